@@ -27,7 +27,7 @@ use crate::stft::stft;
 use crate::tracking::track_harmonic;
 use crate::welch::{WelchConfig, welch_cross};
 use crate::window::WindowKind;
-use crate::wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, wrench_series};
+use crate::wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, remove_axial_inertia, wrench_series};
 use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -434,7 +434,19 @@ impl Detector {
                 }
                 let sub = Recording { sample_rate_hz: rec.sample_rate_hz / factor as f64, channels: dec_channels, commands: vec![] };
                 let w = wrench_series(&sub, m)?;
-                Some(w.iter().map(|s| an.rfft(s)).collect::<Result<Vec<_>>>()?)
+                let mut ws = w.iter().map(|s| an.rfft(s)).collect::<Result<Vec<_>>>()?;
+                let inertia = m.axial_inertia_kg();
+                if inertia.iter().any(|v| *v != 0.0) {
+                    let mean = |name: &str| sub.channel(name).map(|c| c.samples.iter().sum::<f64>() / c.samples.len().max(1) as f64);
+                    let q0: [f64; 6] = std::array::from_fn(|k| mean(POSE_CHANNELS[k]).unwrap_or(0.0));
+                    let legs: Vec<&[Complex64]> = LEG_CHANNELS
+                        .iter()
+                        .map(|n| chans.iter().find(|(c, _)| c == n).map(|(_, s)| s.as_slice()).ok_or(AnalysisError::MissingChannel { channel: (*n).into() }))
+                        .collect::<Result<_>>()?;
+                    let legs: [&[Complex64]; 6] = std::array::from_fn(|i| legs[i]);
+                    remove_axial_inertia(&mut ws, &legs, &m.jacobian(&q0), &inertia, sub.sample_rate_hz, driven_time.len());
+                }
+                Some(ws)
             }
             None => None,
         };

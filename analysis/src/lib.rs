@@ -45,7 +45,7 @@ pub use stft::{Spectrogram, stft};
 pub use tracking::track_harmonic;
 pub use welch::{CrossSpectra, WelchConfig, welch_cross, welch_psd};
 pub use window::{HFT95, Window, WindowKind};
-pub use wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, apparent_mass_difference, wrench_series};
+pub use wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, apparent_mass_difference, remove_axial_inertia, wrench_series};
 pub mod detect;
 pub use detect::{
     Analysis, ChannelCurves, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, Region, Verdict, VerdictKind,

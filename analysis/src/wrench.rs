@@ -28,6 +28,44 @@ pub trait BenchModel {
     fn leg_forces_n(&self, legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]);
     /// The 6x6 kinematic Jacobian dL/dq at a pose q = (x, y, z, roll, pitch, yaw) (m, rad): row i is dL_i/dq.
     fn jacobian(&self, pose: &[f64; 6]) -> nalgebra::Matrix6<f64>;
+    /// Mass per leg, in kg, moved along the leg axis between the actuator reading and the
+    /// platform: the actuator's force includes its inertial force `m L''`, which does not reach
+    /// the platform. An electric screw drive's rotor has the reflected inertia `J K_w^2`; a
+    /// pneumatic muscle has none (the default, zeros). Analysis removes it from the wrench in
+    /// the frequency domain ([`remove_axial_inertia`]).
+    fn axial_inertia_kg(&self) -> [f64; 6] {
+        [0.0; 6]
+    }
+}
+
+/// Removes the actuators' own axial inertia from wrench spectra, in place.
+///
+/// The force reaching the platform is `F_p = F - m L''`; with `L''(w) = -w^2 L(w)` in the
+/// frequency domain and the Jacobian `J0` of the (nearly fixed) mean pose, the wrench is
+/// `W_p(w) = W(w) + w^2 J0^T diag(m) L(w)`. Doing this on spectra rather than on a
+/// twice-differentiated encoder signal adds no differentiation noise. `wrench` and `legs` are
+/// half spectra of series sampled at `sample_rate_hz` with `len` samples each.
+pub fn remove_axial_inertia(
+    wrench: &mut [Vec<rustfft::num_complex::Complex64>],
+    legs: &[&[rustfft::num_complex::Complex64]; 6],
+    j0: &nalgebra::Matrix6<f64>,
+    inertia_kg: &[f64; 6],
+    sample_rate_hz: f64,
+    len: usize,
+) {
+    let df = sample_rate_hz / len as f64;
+    for (d, w) in wrench.iter_mut().enumerate() {
+        for (k, wk) in w.iter_mut().enumerate() {
+            let om = 2.0 * PI * df * k as f64;
+            let mut acc = rustfft::num_complex::Complex64::new(0.0, 0.0);
+            for i in 0..6 {
+                if let Some(l) = legs[i].get(k) {
+                    acc += l * (j0[(i, d)] * inertia_kg[i]);
+                }
+            }
+            *wk += acc * (om * om);
+        }
+    }
 }
 
 /// Platform wrench `J(q)^T F(L, a)` per sample of `rec` (usually a decimated recording), as six

@@ -55,6 +55,12 @@ impl BenchModel for ElectricModel {
     fn jacobian(&self, pose: &[f64; 6]) -> nalgebra::Matrix6<f64> {
         self.bench.hexapod().jacobian(&Pose::from_row_slice(pose))
     }
+
+    /// The rotor's reflected inertia `J K_w^2` (6.9e5 kg per leg by default): the drive force
+    /// `K_m I_q K_w` mostly accelerates the rotor, not the platform.
+    fn axial_inertia_kg(&self) -> [f64; 6] {
+        [self.bench.params().drive.reflected_inertia_kg(); 6]
+    }
 }
 
 /// What analysis knows of the pneumatic bench: eq. 15 and the kinematic Jacobian.
