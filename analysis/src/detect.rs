@@ -441,7 +441,13 @@ impl Detector {
                     let q0: [f64; 6] = std::array::from_fn(|k| mean(POSE_CHANNELS[k]).unwrap_or(0.0));
                     let legs: Vec<&[Complex64]> = LEG_CHANNELS
                         .iter()
-                        .map(|n| chans.iter().find(|(c, _)| c == n).map(|(_, s)| s.as_slice()).ok_or(AnalysisError::MissingChannel { channel: (*n).into() }))
+                        .map(|n| {
+                            chans
+                                .iter()
+                                .find(|(c, _)| c == n)
+                                .map(|(_, s)| s.as_slice())
+                                .ok_or(AnalysisError::MissingChannel { channel: (*n).into() })
+                        })
                         .collect::<Result<_>>()?;
                     let legs: [&[Complex64]; 6] = std::array::from_fn(|i| legs[i]);
                     remove_axial_inertia(&mut ws, &legs, &m.jacobian(&q0), &inertia, sub.sample_rate_hz, driven_time.len());

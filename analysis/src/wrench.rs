@@ -148,4 +148,30 @@ mod tests {
         );
         assert_eq!(dm.re, 100.0);
     }
+
+    #[test]
+    fn axial_inertia_is_removed_from_the_wrench() {
+        // A leg oscillating at bin k of a 100-sample series at 100 Hz (f = k Hz): its inertial
+        // force is -m w^2 L, which the actuator reading includes; after removal the wrench of
+        // a massless platform is zero. Leg 3 (index 2) drives DOF 2 through J0 = identity.
+        let len = 100;
+        let k = 7;
+        let w = 2.0 * PI * k as f64;
+        let m = 2.0;
+        let l_k = rustfft::num_complex::Complex64::new(1e-3, -2e-3);
+        let zero = vec![rustfft::num_complex::Complex64::new(0.0, 0.0); len / 2 + 1];
+        let mut leg = zero.clone();
+        leg[k] = l_k;
+        let mut wrench: Vec<Vec<_>> = (0..6).map(|_| zero.clone()).collect();
+        wrench[2][k] = -l_k * (m * w * w);
+        let legs: [&[rustfft::num_complex::Complex64]; 6] = [&zero, &zero, &leg, &zero, &zero, &zero];
+        remove_axial_inertia(&mut wrench, &legs, &Matrix6::identity(), &[m; 6], 100.0, len);
+        for (d, ch) in wrench.iter().enumerate() {
+            for (j, v) in ch.iter().enumerate() {
+                assert!(v.norm() < 1e-12 * (m * w * w * l_k.norm()), "dof {d} bin {j}: {v}");
+            }
+        }
+        // A model without axial inertia leaves the wrench alone (the default).
+        assert_eq!(Identity.axial_inertia_kg(), [0.0; 6]);
+    }
 }

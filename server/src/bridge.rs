@@ -27,8 +27,8 @@ pub fn model_of(bench: &Bench) -> Box<dyn BenchModel + Send + Sync> {
 }
 
 /// What analysis knows of the electric bench: the current-derived leg force `K_m I_q K_w`
-/// (`I_q` from the measured phase currents by the Park transform at the encoder angle) and
-/// the kinematic Jacobian.
+/// (`I_q` as the drive reports it, averaged over each sample period), the rotor's reflected
+/// inertia and the kinematic Jacobian. Detent and friction are not modelled.
 #[derive(Debug, Clone)]
 pub struct ElectricModel {
     bench: ElectricBench,
@@ -43,12 +43,12 @@ impl ElectricModel {
 
 impl BenchModel for ElectricModel {
     fn actuator_channels(&self) -> Vec<String> {
-        (1..=6).map(|i| format!("current_a_{i}")).chain((1..=6).map(|i| format!("current_b_{i}"))).collect()
+        (1..=6).map(|i| format!("current_q_{i}")).collect()
     }
 
-    fn leg_forces_n(&self, legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]) {
+    fn leg_forces_n(&self, _legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]) {
         for i in 0..6 {
-            out[i] = self.bench.leg_force_from_currents_n(i, legs_m[i], actuator[i], actuator[6 + i]);
+            out[i] = self.bench.leg_force_from_iq_n(actuator[i]);
         }
     }
 

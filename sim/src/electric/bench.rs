@@ -305,6 +305,13 @@ impl ElectricBench {
         d.transmission.force_n(d.motor.torque_constant_n_m_per_a * iq)
     }
 
+    /// Axial drive force from the drive's q-axis current, `K_w K_m I_q`, N (detent and friction
+    /// not included).
+    pub fn leg_force_from_iq_n(&self, current_q_a: f64) -> f64 {
+        let d = &self.params.drive;
+        d.transmission.force_n(d.motor.torque_constant_n_m_per_a * current_q_a)
+    }
+
     /// The friction parameters in effect (the drive's, scaled by `friction_scale`), or `None`
     /// when friction is off.
     pub fn effective_friction(&self) -> Option<super::FrictionParams> {
@@ -404,8 +411,10 @@ impl ElectricBench {
     /// `progress` gets the fraction done about every 0.1 s of simulated time and returns
     /// `false` to cancel.
     ///
-    /// Channels: `leg_1..6` (m, encoder), `current_a_1..6`, `current_b_1..6` (A), the measured
-    /// pose `x .. yaw`; commands `cmd_x .. cmd_yaw`; truth (on request) `true_x .. true_yaw`,
+    /// Channels: `leg_1..6` (m, encoder), `current_a_1..6`, `current_b_1..6` (A, phase currents
+    /// sampled at the sample instant), `current_q_1..6` (A, the drive's q-axis current averaged
+    /// over one sample period centred on the sample instant, see [`sample_window_weights`]), the
+    /// measured pose `x .. yaw`; commands `cmd_x .. cmd_yaw`; truth (on request) `true_x .. true_yaw`,
     /// `true_leg_1..6`, `friction_1..6` (N) and `part{k}_w`.
     ///
     /// # Errors
@@ -477,6 +486,21 @@ impl ElectricBench {
         for (name, unit) in DOF_NAMES.iter().zip(DOF_UNITS) {
             channels.push(Signal::with_capacity(name, unit, n));
         }
+        // The drive's own I_q telemetry: its vector controller computes I_q at every cycle; the
+        // logger records the mean over the sample period (an anti-aliasing boxcar). Noise: the
+        // phase-current noise averaged over the substeps; its own random stream, so the other
+        // channels' noise does not depend on it.
+        let q_first = channels.len();
+        for i in 1..=6 {
+            channels.push(Signal::with_capacity(&format!("current_q_{i}"), "A", n));
+        }
+        let iq_noise_sd = p.sensors.current_noise_a * ns / (p.substeps as f64).sqrt();
+        let mut iq_noise = NoiseSource::new(opts.seed ^ 0x4951_5f54_454c_454d);
+        let (w_this, w_next, close_at) = sample_window_weights(p.substeps);
+        let mut iq_acc = [0.0f64; 6];
+        let mut iq_weight = 0.0f64;
+        let mut iq_acc_next = [0.0f64; 6];
+        let mut iq_weight_next = 0.0f64;
         let mut commands: Vec<Signal> =
             DOF_NAMES.iter().zip(DOF_UNITS).map(|(dn, u)| Signal::with_capacity(&format!("cmd_{dn}"), u, n)).collect();
         let mut truth: Vec<Signal> = Vec::new();
@@ -587,6 +611,25 @@ impl ElectricBench {
                 let j = self.hex.jacobian_from(&s.mech.q, &leg_state);
                 let legs = leg_state.lengths_m;
                 let ldot = j * s.mech.qd;
+                // I_q telemetry: this state (at t + sub h) in the windows of this sample and the next.
+                for i in 0..6 {
+                    let theta = k_w * (legs[i] - self.l0[i]);
+                    let iq = park(AbFrame { a: s.cur[i][0], b: s.cur[i][1] }, d.motor.electrical_angle_rad(theta)).q;
+                    iq_acc[i] += w_this[sub] * iq;
+                    iq_acc_next[i] += w_next[sub] * iq;
+                }
+                iq_weight += w_this[sub];
+                iq_weight_next += w_next[sub];
+                if sub == close_at {
+                    for i in 0..6 {
+                        let v = iq_acc[i] / iq_weight + iq_noise_sd * iq_noise.normal();
+                        channels[q_first + i].samples.push(v);
+                    }
+                    iq_acc = iq_acc_next;
+                    iq_weight = iq_weight_next;
+                    iq_acc_next = [0.0; 6];
+                    iq_weight_next = 0.0;
+                }
                 if ts + 0.5 * h.min(ctl_period) >= next_ctl {
                     for i in 0..6 {
                         let out = ctl[i].update(
@@ -630,10 +673,52 @@ impl ElectricBench {
     }
 }
 
+/// Weights of the substep states in a sample-period average centred on the sample instant.
+///
+/// The states of one sample period are at `t_k + j h`, `j = 0 .. substeps` (`h = dt /
+/// substeps`). The window of sample `k` is `[t_k - dt/2, t_k + dt/2]`, by the trapezoidal rule
+/// for an even count (the states at `+-dt/2` weigh one half, shared with the neighbouring
+/// window) and the midpoint rule for an odd one. Returns, per substep index, its weight in the
+/// current sample's window and in the next sample's window, and the substep index after which
+/// the current window is complete. One substep is a point sample.
+pub fn sample_window_weights(substeps: usize) -> (Vec<f64>, Vec<f64>, usize) {
+    let s = substeps.max(1);
+    let m = s / 2;
+    let (this, next): (Vec<f64>, Vec<f64>) = if s % 2 == 0 {
+        (0..s)
+            .map(|j| match j.cmp(&m) {
+                std::cmp::Ordering::Less => (1.0, 0.0),
+                std::cmp::Ordering::Equal => (0.5, 0.5),
+                std::cmp::Ordering::Greater => (0.0, 1.0),
+            })
+            .unzip()
+    } else {
+        (0..s).map(|j| if j <= m { (1.0, 0.0) } else { (0.0, 1.0) }).unzip()
+    };
+    (this, next, m)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::trajectory::Hold;
+
+    #[test]
+    fn sample_window_weights_sum_to_one_period_and_are_centred() {
+        for s in 1..=12usize {
+            let (a, b, close) = sample_window_weights(s);
+            // Window of sample k: this period's weights at offsets j, the previous period's
+            // `next` weights at offsets j - s.
+            let total: f64 = a.iter().sum::<f64>() + b.iter().sum::<f64>();
+            assert!((total - s as f64).abs() < 1e-12, "substeps {s}");
+            let centre: f64 = a.iter().enumerate().map(|(j, w)| w * j as f64).sum::<f64>()
+                + b.iter().enumerate().map(|(j, w)| w * (j as f64 - s as f64)).sum::<f64>();
+            assert!(centre.abs() < 1e-12, "substeps {s}: centre {centre}");
+            assert!(a[close] > 0.0 && a[close + 1..].iter().all(|w| *w == 0.0));
+        }
+        assert_eq!(sample_window_weights(1), (vec![1.0], vec![0.0], 0));
+        assert_eq!(sample_window_weights(4), (vec![1.0, 1.0, 0.5, 0.0], vec![0.0, 0.0, 0.5, 1.0], 2));
+    }
 
     fn rigid() -> Payload {
         serde_json::from_str(r#"{"mass_kg": 20}"#).unwrap()
@@ -651,7 +736,13 @@ mod tests {
             println!("{name}: max deviation {dev:.3e}");
             assert!(dev < 1e-8, "{name} moved by {dev:e}");
         }
-        assert_eq!(out.channels.len(), 24);
+        assert_eq!(out.channels.len(), 30);
         assert!(out.channel("current_b_1").is_some());
+        // Holding the statics: the drive's averaged I_q carries each leg's share of the weight,
+        // K_w K_m I_q = the static leg force (within the detent term the currents also hold).
+        let q = &out.channel("current_q_1").unwrap().samples;
+        assert_eq!(q.len(), out.channel("leg_1").unwrap().samples.len());
+        let f = bench.leg_force_from_iq_n(q[q.len() / 2]);
+        assert!(f > 50.0 && f < 1000.0, "static leg force from I_q: {f} N");
     }
 }
