@@ -684,7 +684,7 @@ impl ElectricBench {
 pub fn sample_window_weights(substeps: usize) -> (Vec<f64>, Vec<f64>, usize) {
     let s = substeps.max(1);
     let m = s / 2;
-    let (this, next): (Vec<f64>, Vec<f64>) = if s % 2 == 0 {
+    let (this, next): (Vec<f64>, Vec<f64>) = if s.is_multiple_of(2) {
         (0..s)
             .map(|j| match j.cmp(&m) {
                 std::cmp::Ordering::Less => (1.0, 0.0),
