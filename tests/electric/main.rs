@@ -12,14 +12,6 @@ fn case(name: &str) -> JobSpec {
     serde_json::from_value(v["job"].clone()).unwrap()
 }
 
-/// A case of `tests/faults-pending` (the electric sweeps: the analysis is not yet tuned for
-/// this bench, see the README).
-fn pending(name: &str) -> JobSpec {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("faults-pending").join(format!("{name}.json"));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-    serde_json::from_value(v["job"].clone()).unwrap()
-}
-
 #[test]
 fn seed000_positioning_case_meets_0_01_mm_and_30_arcsec() {
     let job = case("seed000-positioning").validate().unwrap();
@@ -55,8 +47,8 @@ fn seed001_sweep_is_refused_on_the_electric_bench_with_leg_time_and_limit() {
 
 #[test]
 fn a_feasible_low_amplitude_sweep_runs_on_the_electric_bench() {
-    let mut spec = pending("seed000-electric-sweep-rigid");
-    // Shortened to 6 s for the test (the case runs 30 s).
+    let mut spec = case("seed000-electric-rigid-3000kg");
+    // Shortened to 6 s for the test (the case runs 60 s).
     if let hexbench_sim::excitation::Excitation::Sweep(s) = &mut spec.excitation {
         s.duration_s = Some(6.0);
         s.fade_in_s = 0.5;
