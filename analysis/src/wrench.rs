@@ -28,6 +28,44 @@ pub trait BenchModel {
     fn leg_forces_n(&self, legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]);
     /// The 6x6 kinematic Jacobian dL/dq at a pose q = (x, y, z, roll, pitch, yaw) (m, rad): row i is dL_i/dq.
     fn jacobian(&self, pose: &[f64; 6]) -> nalgebra::Matrix6<f64>;
+    /// Mass per leg, in kg, moved along the leg axis between the actuator reading and the
+    /// platform: the actuator's force includes its inertial force `m L''`, which does not reach
+    /// the platform. An electric screw drive's rotor has the reflected inertia `J K_w^2`; a
+    /// pneumatic muscle has none (the default, zeros). Analysis removes it from the wrench in
+    /// the frequency domain ([`remove_axial_inertia`]).
+    fn axial_inertia_kg(&self) -> [f64; 6] {
+        [0.0; 6]
+    }
+}
+
+/// Removes the actuators' own axial inertia from wrench spectra, in place.
+///
+/// The force reaching the platform is `F_p = F - m L''`; with `L''(w) = -w^2 L(w)` in the
+/// frequency domain and the Jacobian `J0` of the (nearly fixed) mean pose, the wrench is
+/// `W_p(w) = W(w) + w^2 J0^T diag(m) L(w)`. Doing this on spectra rather than on a
+/// twice-differentiated encoder signal adds no differentiation noise. `wrench` and `legs` are
+/// half spectra of series sampled at `sample_rate_hz` with `len` samples each.
+pub fn remove_axial_inertia(
+    wrench: &mut [Vec<rustfft::num_complex::Complex64>],
+    legs: &[&[rustfft::num_complex::Complex64]; 6],
+    j0: &nalgebra::Matrix6<f64>,
+    inertia_kg: &[f64; 6],
+    sample_rate_hz: f64,
+    len: usize,
+) {
+    let df = sample_rate_hz / len as f64;
+    for (d, w) in wrench.iter_mut().enumerate() {
+        for (k, wk) in w.iter_mut().enumerate() {
+            let om = 2.0 * PI * df * k as f64;
+            let mut acc = rustfft::num_complex::Complex64::new(0.0, 0.0);
+            for i in 0..6 {
+                if let Some(l) = legs[i].get(k) {
+                    acc += l * (j0[(i, d)] * inertia_kg[i]);
+                }
+            }
+            *wk += acc * (om * om);
+        }
+    }
 }
 
 /// Platform wrench `J(q)^T F(L, a)` per sample of `rec` (usually a decimated recording), as six
@@ -109,5 +147,31 @@ mod tests {
             1.0 / (2.0 * PI),
         );
         assert_eq!(dm.re, 100.0);
+    }
+
+    #[test]
+    fn axial_inertia_is_removed_from_the_wrench() {
+        // A leg oscillating at bin k of a 100-sample series at 100 Hz (f = k Hz): its inertial
+        // force is -m w^2 L, which the actuator reading includes; after removal the wrench of
+        // a massless platform is zero. Leg 3 (index 2) drives DOF 2 through J0 = identity.
+        let len = 100;
+        let k = 7;
+        let w = 2.0 * PI * k as f64;
+        let m = 2.0;
+        let l_k = rustfft::num_complex::Complex64::new(1e-3, -2e-3);
+        let zero = vec![rustfft::num_complex::Complex64::new(0.0, 0.0); len / 2 + 1];
+        let mut leg = zero.clone();
+        leg[k] = l_k;
+        let mut wrench: Vec<Vec<_>> = (0..6).map(|_| zero.clone()).collect();
+        wrench[2][k] = -l_k * (m * w * w);
+        let legs: [&[rustfft::num_complex::Complex64]; 6] = [&zero, &zero, &leg, &zero, &zero, &zero];
+        remove_axial_inertia(&mut wrench, &legs, &Matrix6::identity(), &[m; 6], 100.0, len);
+        for (d, ch) in wrench.iter().enumerate() {
+            for (j, v) in ch.iter().enumerate() {
+                assert!(v.norm() < 1e-12 * (m * w * w * l_k.norm()), "dof {d} bin {j}: {v}");
+            }
+        }
+        // A model without axial inertia leaves the wrench alone (the default).
+        assert_eq!(Identity.axial_inertia_kg(), [0.0; 6]);
     }
 }
