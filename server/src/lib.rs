@@ -7,6 +7,7 @@ pub mod config;
 pub mod expect;
 pub mod http;
 pub mod jobfile;
+pub mod link;
 pub mod offline;
 pub mod pipeline;
 pub mod regress;

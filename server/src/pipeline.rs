@@ -20,6 +20,36 @@ pub enum Baseline {
     Recordings(Vec<Recording>),
 }
 
+/// A run of a job's motion on some bench, as a driver gives it back.
+#[derive(Debug)]
+pub struct DriverRun {
+    /// What was recorded (`completed == false` when cancelled or partial).
+    pub output: RunOutput,
+    /// Why the run failed part-way (a link lost, an abort limit); the samples so far are in
+    /// `output`. `None` when it completed or was cancelled on request.
+    pub failure: Option<String>,
+}
+
+/// Where a job's motion runs: the in-process simulator, or a networked real-time controller
+/// (see `crate::link`). The baseline and the analysis are the same whatever the driver.
+pub trait BenchDriver: Sync {
+    /// Runs the job; `progress` gets the fraction done and returns `false` to cancel.
+    ///
+    /// # Errors
+    /// When the run fails before recording anything usable.
+    fn run(&self, job: &ValidJob, progress: &mut dyn FnMut(f64) -> bool) -> Result<DriverRun, PipelineError>;
+}
+
+/// The in-process simulator, faster than real time.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct InProcess;
+
+impl BenchDriver for InProcess {
+    fn run(&self, job: &ValidJob, progress: &mut dyn FnMut(f64) -> bool) -> Result<DriverRun, PipelineError> {
+        Ok(DriverRun { output: job.run(progress)?, failure: None })
+    }
+}
+
 /// Wall-clock time of each stage, in s.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Timing {
@@ -46,6 +76,8 @@ pub struct Outcome {
     pub twin_seed: Option<u64>,
     /// Whether the caller cancelled.
     pub cancelled: bool,
+    /// Why the run failed part-way (from the driver); no analysis then.
+    pub failure: Option<String>,
     /// Stage times.
     pub timing: Timing,
 }
@@ -59,6 +91,9 @@ pub enum PipelineError {
     /// The analysis refused the recordings.
     #[error("analysis: {0}")]
     Analysis(#[from] hexbench_analysis::AnalysisError),
+    /// The bench could not run the job (no link, handshake refused, limits).
+    #[error("{0}")]
+    Bench(String),
 }
 
 /// Analyses `run` against `baselines` with the job's bench model.
@@ -79,15 +114,30 @@ pub fn analyze(job: &ValidJob, run: &Recording, baselines: &[Recording]) -> Resu
 /// # Errors
 /// When the simulation or the analysis fails.
 pub fn execute(job: &ValidJob, baseline: Baseline, progress: &mut dyn FnMut(f64) -> bool) -> Result<Outcome, PipelineError> {
+    execute_on(&InProcess, job, baseline, progress)
+}
+
+/// [`execute`] with the job's motion run by `driver`.
+///
+/// # Errors
+/// When the run or the analysis fails.
+pub fn execute_on(
+    driver: &dyn BenchDriver,
+    job: &ValidJob,
+    baseline: Baseline,
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> Result<Outcome, PipelineError> {
+    let failure;
     let mut timing = Timing::default();
     let t0 = Instant::now();
-    let done = |output, recording, twin_seed, timing| Outcome {
+    let done = |output: RunOutput, recording, twin_seed, timing, failure: Option<String>| Outcome {
         output,
         recording,
         baselines: Vec::new(),
         analysis: None,
         twin_seed,
-        cancelled: true,
+        cancelled: failure.is_none(),
+        failure,
         timing,
     };
     let (output, baselines, seed) = match baseline {
@@ -113,8 +163,8 @@ pub fn execute(job: &ValidJob, baseline: Baseline, progress: &mut dyn FnMut(f64)
                     }
                     go
                 };
-                let output = job.run(&mut report);
-                if output.is_err() {
+                let output = driver.run(job, &mut report);
+                if !output.as_ref().is_ok_and(|o| o.failure.is_none() && o.output.completed) {
                     cancel.store(true, Ordering::Relaxed);
                 }
                 while !handle.is_finished() {
@@ -127,31 +177,33 @@ pub fn execute(job: &ValidJob, baseline: Baseline, progress: &mut dyn FnMut(f64)
                 ));
                 (output, twin_out, twin_s)
             });
-            let output = output?;
+            let DriverRun { output, failure: f } = output?;
+            failure = f;
             timing.simulate_s = t0.elapsed().as_secs_f64();
             timing.baseline_s = twin_s;
             let recording = recording_of(&output);
-            if !output.completed {
-                return Ok(done(output, recording, Some(seed), timing));
+            if !output.completed || failure.is_some() {
+                return Ok(done(output, recording, Some(seed), timing, failure));
             }
             let twin_out = twin_out?;
             if !twin_out.completed {
-                return Ok(done(output, recording, Some(seed), timing));
+                return Ok(done(output, recording, Some(seed), timing, None));
             }
             (output, vec![recording_of(&twin_out)], Some(seed))
         }
         Baseline::Recordings(r) => {
-            let output = job.run(&mut |f| progress(f * 0.95))?;
+            let DriverRun { output, failure: f } = driver.run(job, &mut |f| progress(f * 0.95))?;
+            failure = f;
             timing.simulate_s = t0.elapsed().as_secs_f64();
             (output, r, None)
         }
     };
     let recording = recording_of(&output);
-    if !output.completed || !progress(0.95) {
-        return Ok(done(output, recording, seed, timing));
+    if failure.is_some() || !output.completed || !progress(0.95) {
+        return Ok(done(output, recording, seed, timing, failure));
     }
     let t2 = Instant::now();
     let analysis = analyze(job, &recording, &baselines)?;
     timing.analyze_s = t2.elapsed().as_secs_f64();
-    Ok(Outcome { output, recording, baselines, analysis: Some(analysis), twin_seed: seed, cancelled: false, timing })
+    Ok(Outcome { output, recording, baselines, analysis: Some(analysis), twin_seed: seed, cancelled: false, failure: None, timing })
 }

@@ -22,7 +22,7 @@ use crate::electric::{ElectricBench, ElectricParams};
 use crate::error::SimError;
 use crate::excitation::{Excitation, LegLimits, Profile, ProfileReport, check_profile};
 use crate::kinematics::Hexapod;
-use crate::output::RunOutput;
+use crate::output::{CycleObserver, RunOutput};
 use crate::payload::Payload;
 use crate::pneumatic::{PneumaticBench, PneumaticParams, RunOptions};
 use crate::trajectory::Trajectory;
@@ -108,6 +108,24 @@ impl Bench {
         match self {
             Bench::Pneumatic(b) => b.run(payload, traj, opts, progress),
             Bench::Electric(b) => b.run(payload, traj, opts, progress),
+        }
+    }
+
+    /// [`Self::run`] with a [`CycleObserver`] called once per control cycle.
+    ///
+    /// # Errors
+    /// As [`Self::run`].
+    pub fn run_observed(
+        &self,
+        payload: &Payload,
+        traj: &dyn Trajectory,
+        opts: &RunOptions,
+        progress: &mut dyn FnMut(f64) -> bool,
+        observer: &mut dyn CycleObserver,
+    ) -> Result<RunOutput, SimError> {
+        match self {
+            Bench::Pneumatic(b) => b.run_observed(payload, traj, opts, progress, Some(observer)),
+            Bench::Electric(b) => b.run_observed(payload, traj, opts, progress, Some(observer)),
         }
     }
 

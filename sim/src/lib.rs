@@ -22,5 +22,5 @@ pub mod spring;
 pub mod trajectory;
 
 pub use job::{Bench, BenchSpec, JobSpec, NoiseSpec, ValidJob};
-pub use output::{RunOutput, Signal};
+pub use output::{CycleObserver, RunOutput, Signal};
 pub use payload::{LoosePart, Payload};

@@ -1,6 +1,7 @@
 //! Command-line interface: argument parsing, and the offline commands.
 
 pub mod analyze;
+pub mod controller;
 pub mod regress;
 pub mod run;
 
@@ -39,6 +40,9 @@ pub enum Command {
     },
     /// Serve the REST API: job scheduler, SQLite store, SSE progress (see docs/SERVICE.md).
     Serve(crate::serve::ServeArgs),
+    /// The virtual real-time controller: the simulated bench paced in real time behind the
+    /// bench-link protocol (docs/PROTOCOL.md), a stand-in for the bench's own board.
+    Controller(controller::ControllerArgs),
     /// Analyse CSV recordings (for example from another rig) against baselines.
     Analyze {
         /// The recording to judge (CSV, see README).
@@ -105,5 +109,6 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
         Command::Analyze { recording, baseline, pneumatic_model } => analyze::analyze(&recording, &baseline, pneumatic_model),
         Command::Regress { dir, junit, jobs } => regress::regress(&dir, junit.as_deref(), jobs),
         Command::Serve(args) => crate::serve::serve(args),
+        Command::Controller(args) => controller::controller(args),
     }
 }

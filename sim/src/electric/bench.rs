@@ -61,7 +61,7 @@ use crate::excitation::LegLimits;
 use crate::geometry::Geometry;
 use crate::kinematics::{FkOptions, Hexapod, LegState, Pose};
 use crate::mechanics::{MechState, Mechanics, PartState};
-use crate::output::{DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
+use crate::output::{CycleObserver, DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
 use crate::payload::{MAX_LOOSE_PARTS, MassProperties, Payload};
 use crate::pneumatic::{RunOptions, payload_models};
 use crate::sensors::{NoiseSource, SensorModel};
@@ -417,6 +417,22 @@ impl ElectricBench {
         opts: &RunOptions,
         progress: &mut dyn FnMut(f64) -> bool,
     ) -> Result<RunOutput, SimError> {
+        self.run_observed(payload, traj, opts, progress, None)
+    }
+
+    /// [`Self::run`] with a [`CycleObserver`] called once per control cycle (the real-time
+    /// controller's hook). Without an observer the numbers are those of `run`, bit for bit.
+    ///
+    /// # Errors
+    /// As [`Self::run`].
+    pub fn run_observed(
+        &self,
+        payload: &Payload,
+        traj: &dyn Trajectory,
+        opts: &RunOptions,
+        progress: &mut dyn FnMut(f64) -> bool,
+        mut observer: Option<&mut dyn CycleObserver>,
+    ) -> Result<RunOutput, SimError> {
         let p = &self.params;
         let d = &p.drive;
         let k_w = d.transmission.k_w();
@@ -546,6 +562,16 @@ impl ElectricBench {
                 for v in [ia, ib] {
                     stats.actuator_range.0 = stats.actuator_range.0.min(v);
                     stats.actuator_range.1 = stats.actuator_range.1.max(v);
+                }
+            }
+            if let Some(obs) = observer.as_deref_mut() {
+                let mut row = [0.0; 24];
+                for (k, c) in channels.iter().enumerate() {
+                    row[k] = c.samples[step];
+                }
+                if !obs.cycle(step, &row) {
+                    completed = false;
+                    break;
                 }
             }
             if opts.record_truth {

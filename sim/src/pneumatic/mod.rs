@@ -25,7 +25,7 @@ use crate::excitation::LegLimits;
 use crate::geometry::Geometry;
 use crate::kinematics::{FkOptions, Hexapod, Pose};
 use crate::mechanics::{MechState, Mechanics, PartModel, PartState, STANDARD_GRAVITY_M_S2};
-use crate::output::{DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
+use crate::output::{CycleObserver, DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
 use crate::payload::{MAX_LOOSE_PARTS, MassProperties, Payload};
 use crate::sensors::{NoiseSource, SensorModel};
 use crate::spring::CentreSpring;
@@ -345,6 +345,22 @@ impl PneumaticBench {
         opts: &RunOptions,
         progress: &mut dyn FnMut(f64) -> bool,
     ) -> Result<RunOutput, SimError> {
+        self.run_observed(payload, traj, opts, progress, None)
+    }
+
+    /// [`Self::run`] with a [`CycleObserver`] called once per control cycle (the real-time
+    /// controller's hook). Without an observer the numbers are those of `run`, bit for bit.
+    ///
+    /// # Errors
+    /// As [`Self::run`].
+    pub fn run_observed(
+        &self,
+        payload: &Payload,
+        traj: &dyn Trajectory,
+        opts: &RunOptions,
+        progress: &mut dyn FnMut(f64) -> bool,
+        mut observer: Option<&mut dyn CycleObserver>,
+    ) -> Result<RunOutput, SimError> {
         let p = &self.params;
         let v = &p.valve;
         let ctl = &p.control;
@@ -462,6 +478,18 @@ impl PneumaticBench {
                 commands[i].samples.push(sp.pose[i] - neutral[i]);
                 stats.actuator_range.0 = stats.actuator_range.0.min(p_meas[i]);
                 stats.actuator_range.1 = stats.actuator_range.1.max(p_meas[i]);
+            }
+            if let Some(obs) = observer.as_deref_mut() {
+                let mut row = [0.0; 18];
+                for i in 0..6 {
+                    row[i] = legs_meas[i];
+                    row[6 + i] = p_meas[i];
+                    row[12 + i] = pose_meas[i];
+                }
+                if !obs.cycle(step, &row) {
+                    completed = false;
+                    break;
+                }
             }
             if opts.record_truth {
                 for i in 0..6 {

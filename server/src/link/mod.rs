@@ -1,0 +1,129 @@
+//! The bench link: the wire protocol to a networked real-time controller (docs/PROTOCOL.md),
+//! the host-side driver that runs jobs over it, and the pieces the virtual controller
+//! (`hexbench controller`) shares with it.
+//!
+//! TCP, not UDP: the trajectory must arrive complete and in order (a lost set point is a step
+//! in the command), TCP gives that plus back-pressure for free, and the credit window on top
+//! keeps the controller's buffer bounded while staying seconds ahead of its 1 kHz loop.
+
+pub mod conn;
+pub mod frame;
+pub mod host;
+pub mod ramp;
+
+use hexbench_sim::{Bench, BenchSpec, Payload};
+use serde::{Deserialize, Serialize};
+
+pub use frame::{AbortLimits, Code, Frame, PROTOCOL_VERSION};
+
+/// Setup of a virtual bench, sent in the LOAD frame: what is mounted on it and how its
+/// sensors are seeded. A hardware controller ignores it (the specimen is physically there).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualSetup {
+    /// Bench model and parameters (the job's).
+    pub bench: BenchSpec,
+    /// The specimen.
+    pub payload: Payload,
+    /// Factor on the sensor noise.
+    pub noise_scale: f64,
+    /// Seed of the sensor noise (the job's, so a virtual run equals the in-process one).
+    pub seed: u64,
+}
+
+/// Abort limits of a bench (per bench in the config or `POST /api/benches`; every field has
+/// a default).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct AbortConfig {
+    /// Largest measured translation of the platform from neutral (response amplitude), in m
+    /// (default: `0.02`).
+    pub amplitude_m: f64,
+    /// Largest leg tracking error (commanded minus measured leg length), in m (default: `0.005`).
+    pub tracking_error_m: f64,
+    /// Lowest allowed actuator reading, gauge Pa or A (default: the bench's own band from its handshake).
+    pub actuator_min: Option<f64>,
+    /// Highest allowed actuator reading (default: the bench's own band).
+    pub actuator_max: Option<f64>,
+    /// Duration of the abort ramp to neutral, in s (default: `1.0`).
+    pub ramp_s: f64,
+}
+
+impl Default for AbortConfig {
+    fn default() -> Self {
+        Self { amplitude_m: 0.02, tracking_error_m: 0.005, actuator_min: None, actuator_max: None, ramp_s: 1.0 }
+    }
+}
+
+impl AbortConfig {
+    /// Checks the values, naming the field.
+    ///
+    /// # Errors
+    /// `(field, message)` of the first bad value.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        for (f, v) in [("abort.amplitude_m", self.amplitude_m), ("abort.tracking_error_m", self.tracking_error_m)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((f.into(), format!("must be positive, got {v}")));
+            }
+        }
+        if !(self.ramp_s.is_finite() && (0.05..=30.0).contains(&self.ramp_s)) {
+            return Err(("abort.ramp_s".into(), format!("must be within 0.05..=30 s, got {}", self.ramp_s)));
+        }
+        if let (Some(lo), Some(hi)) = (self.actuator_min, self.actuator_max)
+            && !(lo.is_finite() && hi.is_finite() && lo < hi)
+        {
+            return Err(("abort.actuator_max".into(), "must be finite and above actuator_min".into()));
+        }
+        Ok(())
+    }
+
+    /// The limits sent to a bench whose own actuator band is `band`.
+    pub fn limits(&self, band: (f64, f64)) -> AbortLimits {
+        AbortLimits {
+            amplitude_m: self.amplitude_m,
+            tracking_error_m: self.tracking_error_m,
+            actuator_min: self.actuator_min.unwrap_or(band.0),
+            actuator_max: self.actuator_max.unwrap_or(band.1),
+            ramp_s: self.ramp_s,
+        }
+    }
+}
+
+/// Channels a bench model streams, in sample order: `(name, unit)`.
+pub fn channels_of(bench: &Bench) -> Vec<(String, &'static str)> {
+    let mut c: Vec<(String, &'static str)> = (1..=6).map(|i| (format!("leg_{i}"), "m")).collect();
+    match bench {
+        Bench::Pneumatic(_) => c.extend((1..=6).map(|i| (format!("pressure_{i}"), "Pa"))),
+        Bench::Electric(_) => {
+            c.extend((1..=6).map(|i| (format!("current_a_{i}"), "A")));
+            c.extend((1..=6).map(|i| (format!("current_b_{i}"), "A")));
+        }
+    }
+    for (d, u) in hexbench_sim::output::DOF_NAMES.iter().zip(hexbench_sim::output::DOF_UNITS) {
+        c.push(((*d).to_owned(), u));
+    }
+    c
+}
+
+/// Range of a channel group the actuator limits apply to: `(first, count)` in the sample row.
+pub fn actuator_span(bench: &Bench) -> (usize, usize) {
+    match bench {
+        Bench::Pneumatic(_) => (6, 6),
+        Bench::Electric(_) => (6, 12),
+    }
+}
+
+/// The actuator band a bench allows: gauge pressure from slightly below ambient up to the
+/// supply (pneumatic), or twice the rated phase current either way (electric).
+pub fn actuator_band(bench: &Bench) -> (f64, f64) {
+    match bench {
+        Bench::Pneumatic(b) => {
+            let v = &b.params().valve;
+            (-0.1e5, v.supply_pressure_pa - v.ambient_pressure_pa + 0.1e5)
+        }
+        Bench::Electric(b) => {
+            let i = 2.0 * b.params().drive.motor.rated_current_a;
+            (-i, i)
+        }
+    }
+}
