@@ -22,6 +22,25 @@ pub struct FileConfig {
     pub queue_capacity: Option<usize>,
     /// Largest request body in bytes (default: `1048576`).
     pub max_body_bytes: Option<usize>,
+    /// Networked benches (`[[benches]]` tables).
+    pub benches: Option<Vec<BenchConfig>>,
+}
+
+/// A networked bench in the config file:
+/// `[[benches]] name = "rig-1", driver = "network", addr = "10.0.0.5:7000"`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BenchConfig {
+    /// Unique name.
+    pub name: String,
+    /// `network` (a real-time controller over the bench link).
+    pub driver: String,
+    /// The controller's `host:port`.
+    pub addr: String,
+    /// `pneumatic` (default) or `electric`.
+    pub model: Option<String>,
+    /// Abort limits (defaults in docs/PROTOCOL.md).
+    pub abort: Option<crate::link::AbortConfig>,
 }
 
 /// What the flags and environment gave (each `None` when not given).
@@ -39,6 +58,8 @@ pub struct Overrides {
     pub queue_capacity: Option<usize>,
     /// `--config` / `HEXBENCH_CONFIG`.
     pub config: Option<PathBuf>,
+    /// `--bench NAME=ADDR` (networked pneumatic benches, added to the file's).
+    pub benches: Vec<String>,
 }
 
 /// The resolved configuration.
@@ -56,6 +77,8 @@ pub struct Config {
     pub queue_capacity: usize,
     /// Body size limit in bytes.
     pub max_body_bytes: usize,
+    /// Networked benches.
+    pub benches: Vec<BenchConfig>,
 }
 
 /// Default listen address.
@@ -92,6 +115,14 @@ impl Config {
         if queue_capacity == 0 {
             anyhow::bail!("queue_capacity must be at least 1");
         }
+        let mut benches = file.benches.unwrap_or_default();
+        for b in &o.benches {
+            let (name, a) = b.split_once('=').ok_or_else(|| anyhow::anyhow!("--bench `{b}`: expected NAME=HOST:PORT"))?;
+            benches.push(BenchConfig { name: name.into(), driver: "network".into(), addr: a.into(), model: None, abort: None });
+        }
+        for b in &benches {
+            crate::http::link_check(b).map_err(|m| anyhow::anyhow!("bench `{}`: {m}", b.name))?;
+        }
         if token.is_none() && !addr.ip().is_loopback() {
             anyhow::bail!("refusing to listen on {addr} without HEXBENCH_TOKEN: set a token or use a loopback address");
         }
@@ -102,6 +133,7 @@ impl Config {
             sim_benches,
             queue_capacity,
             max_body_bytes: file.max_body_bytes.unwrap_or(DEFAULT_MAX_BODY_BYTES),
+            benches,
         })
     }
 }
@@ -121,6 +153,11 @@ mod tests {
         std::fs::write(&f, "addr = \"127.0.0.1:9000\"\nqueue_capacity = 7\nsim_benches = 3\n").unwrap();
         let c = Config::resolve(Overrides { config: Some(f.clone()), queue_capacity: Some(9), ..Default::default() }).unwrap();
         assert_eq!((c.addr.port(), c.queue_capacity, c.sim_benches), (9000, 9, 3));
+        std::fs::write(&f, "[[benches]]\nname = \"rig\"\ndriver = \"network\"\naddr = \"127.0.0.1:7000\"\n").unwrap();
+        let c = Config::resolve(Overrides { config: Some(f.clone()), benches: vec!["b2=localhost:7001".into()], ..Default::default() }).unwrap();
+        assert_eq!(c.benches.iter().map(|b| b.name.as_str()).collect::<Vec<_>>(), ["rig", "b2"]);
+        let bad = Overrides { benches: vec!["b3=nowhere".into()], ..Default::default() };
+        assert!(Config::resolve(bad).unwrap_err().to_string().contains("addr"));
         std::fs::write(&f, "adr = 1\n").unwrap();
         assert!(Config::resolve(Overrides { config: Some(f), ..Default::default() }).is_err());
     }

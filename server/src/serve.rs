@@ -21,9 +21,13 @@ pub struct ServeArgs {
     /// Jobs that may wait in the queue before submissions get 429 [default: 256].
     #[arg(long, env = "HEXBENCH_QUEUE_CAPACITY")]
     pub queue_capacity: Option<usize>,
-    /// TOML configuration file (keys: addr, db, token, sim_benches, queue_capacity, max_body_bytes).
+    /// TOML configuration file (keys: addr, db, token, sim_benches, queue_capacity, max_body_bytes,
+    /// [[benches]]).
     #[arg(long, env = "HEXBENCH_CONFIG")]
     pub config: Option<PathBuf>,
+    /// A networked pneumatic bench, `NAME=HOST:PORT` (a `hexbench controller` or a real board); repeatable.
+    #[arg(long = "bench")]
+    pub benches: Vec<String>,
 }
 
 /// Runs the service until Ctrl-C / SIGTERM.
@@ -45,6 +49,7 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
         sim_benches: args.sim_benches,
         queue_capacity: args.queue_capacity,
         config: args.config,
+        benches: args.benches,
     })
     .map_err(|e| CliError::Input(e.to_string()))?;
     if config.token.is_none() {
@@ -61,6 +66,11 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
 async fn run(config: Config) -> anyhow::Result<()> {
     let pool = crate::store::open(&config.db).await?;
     let bench_id = crate::store::ensure_sim_bench(&pool).await?;
+    for b in &config.benches {
+        let model = b.model.as_deref().unwrap_or("pneumatic");
+        let id = crate::store::upsert_network_bench(&pool, &b.name, model, &b.addr, &b.abort.unwrap_or_default()).await?;
+        tracing::info!(bench = %b.name, id, addr = %b.addr, "networked bench");
+    }
     let sched = crate::scheduler::Scheduler::start(pool.clone(), config.sim_benches, config.queue_capacity).await?;
     let listener = tokio::net::TcpListener::bind(config.addr).await?;
     let addr = listener.local_addr()?;

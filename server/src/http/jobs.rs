@@ -96,8 +96,11 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         return Err(ApiError::invalid("specimen_id", format!("no specimen {id}")));
     }
     let bench_id = req.bench_id.unwrap_or(s.bench_id);
-    if store::bench(&s.pool, bench_id).await?.is_none() {
+    let Some(bench) = store::bench(&s.pool, bench_id).await? else {
         return Err(ApiError::invalid("bench_id", format!("no bench {bench_id}")));
+    };
+    if bench.driver == "network" && bench.model != spec.bench.model() {
+        return Err(ApiError::invalid("bench_id", format!("bench {bench_id} is a {} bench; the job is for {}", bench.model, spec.bench.model())));
     }
     let (baseline_kind, baseline_run_id) = match req.baseline.unwrap_or(BaselineChoice::RigidTwin) {
         BaselineChoice::RigidTwin => ("rigid_twin", None),

@@ -49,6 +49,9 @@ pub(crate) fn router() -> Router<AppState> {
         super::specimens::remove_baseline,
         super::specimens::benches,
         super::specimens::bench,
+        super::link::create_bench,
+        super::link::estop,
+        super::link::estop_bench,
     ),
     components(schemas(super::ErrorBody, crate::scheduler::JobEvent))
 )]

@@ -2,6 +2,7 @@
 
 pub mod error;
 mod jobs;
+mod link;
 mod meta;
 mod runs;
 mod specimens;
@@ -78,10 +79,24 @@ pub fn app(state: AppState) -> Router {
         .merge(specimens::router())
         .merge(jobs::router())
         .merge(runs::router())
+        .merge(link::router())
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth_and_count))
         .layer(DefaultBodyLimit::max(limit))
         .with_state(state)
+}
+
+/// Checks a configured networked bench like `POST /api/benches` does; the message names the field.
+///
+/// # Errors
+/// The first bad field.
+pub fn link_check(b: &crate::config::BenchConfig) -> Result<String, String> {
+    link::check_bench(&b.name, &b.driver, &b.addr, b.model.as_deref(), &b.abort.unwrap_or_default()).map_err(|e| match e {
+        ApiError::Invalid { field, message } | ApiError::BadRequest { field, message } => {
+            format!("{}: {message}", field.unwrap_or_default())
+        }
+        other => format!("{:?}", other.status_code()),
+    })
 }
 
 /// Parses a path id; anything but a positive integer is a 404 (no such resource).

@@ -18,7 +18,7 @@ pub(crate) fn router() -> Router<AppState> {
         .route("/api/specimens/{id}", get(get_one))
         .route("/api/specimens/{id}/baselines", get(list_baselines).post(add_baseline))
         .route("/api/specimens/{id}/baselines/{run_id}", delete(remove_baseline))
-        .route("/api/benches", get(benches))
+        .route("/api/benches", get(benches).post(super::link::create_bench))
         .route("/api/benches/{id}", get(bench))
 }
 

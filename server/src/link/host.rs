@@ -53,11 +53,31 @@ pub enum LinkError {
     Limits(String),
 }
 
-/// The e-stop and cancel flags of a run.
+/// The e-stop flag of a running job (shared with the scheduler).
 #[derive(Debug, Default)]
 pub struct Flags {
     /// Emergency stop requested.
     pub estop: AtomicBool,
+    /// The job's bench.
+    pub bench_id: std::sync::atomic::AtomicU64,
+}
+
+/// The networked-controller driver of one job.
+#[derive(Debug)]
+pub struct NetworkDriver {
+    /// Where and with which limits.
+    pub cfg: LinkConfig,
+    /// The job.
+    pub job_id: i64,
+    /// Its e-stop flag.
+    pub flags: std::sync::Arc<Flags>,
+}
+
+impl crate::pipeline::BenchDriver for NetworkDriver {
+    fn run(&self, job: &ValidJob, progress: &mut dyn FnMut(f64) -> bool) -> Result<crate::pipeline::DriverRun, crate::pipeline::PipelineError> {
+        let r = run_job(&self.cfg, self.job_id, job, &self.flags, progress).map_err(|e| crate::pipeline::PipelineError::Bench(e.to_string()))?;
+        Ok(crate::pipeline::DriverRun { output: r.output, failure: r.failure })
+    }
 }
 
 fn connect(addr: &str) -> Result<TcpStream, LinkError> {

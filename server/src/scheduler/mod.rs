@@ -1,11 +1,13 @@
 //! The job scheduler: a bounded priority queue (FIFO within a priority) and a pool of workers,
 //! one per simulated bench slot. CPU work runs on blocking threads, never on the async ones.
 //!
-//! A physical bench is one resource: it would get one slot (one job at a time). The simulated
-//! bench is a pool of `sim_benches` slots.
+//! A physical bench is one resource: it gets one slot (one job at a time). The simulated
+//! bench is a pool of `sim_benches` slots. Each job runs through a bench driver
+//! ([`pipeline::BenchDriver`]): the in-process simulator, or a networked real-time controller
+//! over the bench link ([`crate::link`]); the baseline and the analysis are the same.
 
 use std::cmp::Ordering as CmpOrdering;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -47,6 +49,7 @@ pub fn is_terminal(state: &str) -> bool {
 struct Entry {
     priority: i64,
     id: i64,
+    bench_id: i64,
 }
 
 impl Ord for Entry {
@@ -66,6 +69,15 @@ struct Live {
     cancel: Arc<AtomicBool>,
     progress: Arc<AtomicU64>,
     started: Instant,
+    flags: Arc<crate::link::host::Flags>,
+}
+
+/// Which slots are taken: the simulator pool, and each physical bench (one job at a time).
+#[derive(Debug, Default)]
+struct Slots {
+    sim_running: usize,
+    busy: HashSet<i64>,
+    physical: HashSet<i64>,
 }
 
 /// Counters for `/metrics`.
@@ -96,6 +108,8 @@ struct Inner {
     live: Mutex<HashMap<i64, Live>>,
     events: broadcast::Sender<JobEvent>,
     metrics: Metrics,
+    sim_slots: usize,
+    slots: Mutex<Slots>,
 }
 
 /// A handle on the scheduler (cheap to clone).
@@ -126,6 +140,9 @@ pub enum CancelOutcome {
     Final(String),
 }
 
+/// Workers beyond the simulator pool, for jobs on physical benches (mostly waiting on I/O).
+const PHYSICAL_WORKERS: usize = 16;
+
 fn eta(progress: f64, started: Instant) -> Option<f64> {
     (progress > 0.01).then(|| started.elapsed().as_secs_f64() * (1.0 - progress) / progress)
 }
@@ -142,7 +159,14 @@ impl Scheduler {
             live: Mutex::new(HashMap::new()),
             events,
             metrics: Metrics::default(),
+            sim_slots: slots.max(1),
+            slots: Mutex::new(Slots::default()),
         });
+        for b in store::benches(&inner.pool).await? {
+            if b.driver == "network" {
+                inner.slots.lock().unwrap_or_else(|e| e.into_inner()).physical.insert(b.id);
+            }
+        }
         let (requeued, failed) = store::recover_interrupted(&inner.pool).await?;
         if requeued + failed > 0 {
             tracing::warn!(requeued, failed, "jobs interrupted by a restart");
@@ -152,9 +176,11 @@ impl Scheduler {
             .queue
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .extend(queued.into_iter().map(|(id, priority, _bench)| Entry { priority, id }));
+            .extend(queued.into_iter().map(|(id, priority, bench_id)| Entry { priority, id, bench_id }));
         let s = Self { inner };
-        for _ in 0..slots.max(1) {
+        // Workers for the simulator pool plus one per physical bench (up to 16); `pick` keeps
+        // each resource to its slots.
+        for _ in 0..slots.max(1) + PHYSICAL_WORKERS {
             let w = s.clone();
             tokio::spawn(async move { w.worker().await });
         }
@@ -228,7 +254,7 @@ impl Scheduler {
             let mut q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
             let full = q.len() >= self.inner.capacity;
             if !full {
-                q.push(Entry { priority: row.priority, id: row.id });
+                q.push(Entry { priority: row.priority, id: row.id, bench_id: row.bench_id });
             }
             full
         };
@@ -273,9 +299,71 @@ impl Scheduler {
         }
     }
 
+    /// Marks a bench as physical (one job at a time, run over the bench link).
+    pub fn register_physical(&self, bench_id: i64) {
+        self.inner.slots.lock().unwrap_or_else(|e| e.into_inner()).physical.insert(bench_id);
+        self.inner.notify.notify_waiters();
+    }
+
+    /// Emergency stop: every running job gets an e-stop (networked benches ramp down fast and
+    /// go safe; the job fails with the reason) and a cancel (in-process simulations stop within
+    /// a control cycle). With `bench`, only that bench's jobs. Returns the job ids stopped.
+    pub fn estop(&self, bench: Option<i64>) -> Vec<i64> {
+        let live = self.inner.live.lock().unwrap_or_else(|e| e.into_inner());
+        let mut ids: Vec<i64> = live
+            .iter()
+            .filter(|(_, l)| bench.is_none_or(|b| b == l.flags.bench_id.load(Ordering::Relaxed) as i64))
+            .map(|(id, l)| {
+                l.flags.estop.store(true, Ordering::Relaxed);
+                l.cancel.store(true, Ordering::Relaxed);
+                *id
+            })
+            .collect();
+        ids.sort_unstable();
+        if !ids.is_empty() {
+            tracing::warn!(jobs = ?ids, "emergency stop");
+        }
+        ids
+    }
+
+    /// The highest-priority queued job whose bench has a free slot; takes the slot.
+    fn pick(&self) -> Option<Entry> {
+        let mut q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
+        let mut slots = self.inner.slots.lock().unwrap_or_else(|e| e.into_inner());
+        let mut skipped = Vec::new();
+        let mut found = None;
+        while let Some(e) = q.pop() {
+            let free = if slots.physical.contains(&e.bench_id) { !slots.busy.contains(&e.bench_id) } else { slots.sim_running < self.inner.sim_slots };
+            if free {
+                if slots.physical.contains(&e.bench_id) {
+                    slots.busy.insert(e.bench_id);
+                } else {
+                    slots.sim_running += 1;
+                }
+                found = Some(e);
+                break;
+            }
+            skipped.push(e);
+        }
+        q.extend(skipped);
+        found
+    }
+
+    fn release(&self, e: &Entry) {
+        {
+            let mut slots = self.inner.slots.lock().unwrap_or_else(|e| e.into_inner());
+            if slots.physical.contains(&e.bench_id) {
+                slots.busy.remove(&e.bench_id);
+            } else {
+                slots.sim_running = slots.sim_running.saturating_sub(1);
+            }
+        }
+        self.inner.notify.notify_waiters();
+    }
+
     async fn worker(self) {
         loop {
-            let next = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).pop();
+            let next = self.pick();
             match next {
                 Some(e) => {
                     if let Err(err) = self.process(e.id).await {
@@ -286,8 +374,13 @@ impl Scheduler {
                             self.state_event(&j);
                         }
                     }
+                    self.release(&e);
                 }
-                None => self.inner.notify.notified().await,
+                // A slot freed by another worker wakes every waiter; the timeout covers a
+                // wake-up that falls between `pick` and the wait.
+                None => {
+                    let _ = tokio::time::timeout(std::time::Duration::from_millis(250), self.inner.notify.notified()).await;
+                }
             }
         }
     }
@@ -297,25 +390,31 @@ impl Scheduler {
         let cancel = Arc::new(AtomicBool::new(false));
         let progress = Arc::new(AtomicU64::new(0f64.to_bits()));
         let started = Instant::now();
+        let flags = Arc::new(crate::link::host::Flags::default());
         // Register before the state change so a cancel never falls between the two.
         self.inner
             .live
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .insert(id, Live { cancel: cancel.clone(), progress: progress.clone(), started });
+            .insert(id, Live { cancel: cancel.clone(), progress: progress.clone(), started, flags: flags.clone() });
         if !store::start_job(pool, id).await? {
             self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
             return Ok(());
         }
         let job = store::job(pool, id).await?.ok_or_else(|| anyhow::anyhow!("job {id} vanished"))?;
         self.state_event(&job);
-        let result = self.execute(&job, cancel, progress, started).await;
+        flags.bench_id.store(job.bench_id as u64, Ordering::Relaxed);
+        let result = self.execute(&job, cancel, progress, started, flags).await;
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
         let ms = started.elapsed().as_millis() as u64;
         self.inner.metrics.job_ms_sum.fetch_add(ms, Ordering::Relaxed);
         match result {
             Ok(state) => {
-                let counter = if state == "succeeded" { &self.inner.metrics.succeeded } else { &self.inner.metrics.cancelled };
+                let counter = match state {
+                    "succeeded" => &self.inner.metrics.succeeded,
+                    "failed" => &self.inner.metrics.failed,
+                    _ => &self.inner.metrics.cancelled,
+                };
                 counter.fetch_add(1, Ordering::Relaxed);
             }
             Err(e) => {
@@ -335,8 +434,26 @@ impl Scheduler {
         cancel: Arc<AtomicBool>,
         progress: Arc<AtomicU64>,
         started: Instant,
+        flags: Arc<crate::link::host::Flags>,
     ) -> anyhow::Result<&'static str> {
         let pool = &self.inner.pool;
+        let bench = store::bench(pool, job.bench_id).await?.ok_or_else(|| anyhow::anyhow!("bench {} is gone", job.bench_id))?;
+        let driver: Box<dyn pipeline::BenchDriver + Send> = match (bench.driver.as_str(), &bench.addr) {
+            ("network", Some(addr)) => {
+                let abort: crate::link::AbortConfig = bench.abort.clone().and_then(|a| serde_json::from_value(a).ok()).unwrap_or_default();
+                Box::new(crate::link::host::NetworkDriver {
+                    cfg: crate::link::host::LinkConfig {
+                        addr: addr.clone(),
+                        abort,
+                        heartbeat_timeout: std::time::Duration::from_millis(1000),
+                    },
+                    job_id: job.id,
+                    flags,
+                })
+            }
+            ("network", None) => anyhow::bail!("bench {} is networked but has no address", bench.name),
+            _ => Box::new(pipeline::InProcess),
+        };
         let spec = crate::jobfile::job_from_value(job.spec.clone(), "job.")?;
         let valid = spec.validate()?;
         let (baseline, baseline_json) = match job.baseline_kind.as_str() {
@@ -371,7 +488,7 @@ impl Scheduler {
         let outcome = tokio::task::spawn_blocking(move || {
             let mut last_sent = 0.0f64;
             let mut last_t = Instant::now();
-            let out = pipeline::execute(&valid, baseline, &mut |f| {
+            let out = pipeline::execute_on(driver.as_ref(), &valid, baseline, &mut |f| {
                 progress.store(f.to_bits(), Ordering::Relaxed);
                 if f - last_sent >= 0.01 && last_t.elapsed().as_millis() >= 100 {
                     last_sent = f;
@@ -420,12 +537,21 @@ impl Scheduler {
             },
             "verdict": o.analysis.as_ref().map(|a| &a.verdict),
             "timing": o.timing,
+            "driver": bench.driver,
+            "bench": bench.name,
+            "failure": o.failure,
         });
         let mut baseline_json = baseline_json;
         if let Some(seed) = o.twin_seed {
             baseline_json["seed"] = serde_json::json!(seed.to_string());
         }
-        let final_state = if o.cancelled { "cancelled" } else { "succeeded" };
+        let final_state = if o.failure.is_some() {
+            "failed"
+        } else if o.cancelled {
+            "cancelled"
+        } else {
+            "succeeded"
+        };
         let rec = store::RunRecord {
             job_id: job.id,
             specimen_id: job.specimen_id,
@@ -441,6 +567,7 @@ impl Scheduler {
             analysis: o.analysis.as_ref(),
             summary,
             final_state,
+            error: o.failure.clone(),
         };
         let t = Instant::now();
         let run_id = store::store_run(pool, &rec, blobs).await?;
@@ -457,7 +584,7 @@ mod tests {
     fn higher_priority_first_then_fifo() {
         let mut q = BinaryHeap::new();
         for (id, priority) in [(1, 0), (2, 5), (3, 0), (4, 5), (5, -1)] {
-            q.push(Entry { priority, id });
+            q.push(Entry { priority, id, bench_id: 1 });
         }
         let order: Vec<i64> = std::iter::from_fn(|| q.pop().map(|e| e.id)).collect();
         assert_eq!(order, [2, 4, 1, 3, 5]);

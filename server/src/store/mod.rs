@@ -126,6 +126,14 @@ pub struct Bench {
     /// Leg limits.
     #[schema(value_type = Object)]
     pub limits: serde_json::Value,
+    /// How jobs run: `in_process` (the simulator in the service) or `network` (a real-time
+    /// controller over the bench link).
+    pub driver: String,
+    /// The controller's `host:port` (network benches).
+    pub addr: Option<String>,
+    /// Abort limits (network benches; `null` = the defaults).
+    #[schema(value_type = Option<Object>)]
+    pub abort: Option<serde_json::Value>,
 }
 
 fn bench_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<Bench> {
@@ -138,7 +146,34 @@ fn bench_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<Bench> {
         model: r.try_get("model")?,
         params: serde_json::from_str(&p).unwrap_or_default(),
         limits: serde_json::from_str(&l).unwrap_or_default(),
+        driver: r.try_get("driver")?,
+        addr: r.try_get("addr")?,
+        abort: r.try_get::<Option<String>, _>("abort_json")?.and_then(|a| serde_json::from_str(&a).ok()),
     })
+}
+
+/// Registers (or updates, by name) a networked bench; returns its id.
+pub async fn upsert_network_bench(
+    pool: &SqlitePool,
+    name: &str,
+    model: &str,
+    addr: &str,
+    abort: &crate::link::AbortConfig,
+) -> sqlx::Result<i64> {
+    let abort_json = serde_json::to_string(abort).unwrap_or_default();
+    sqlx::query(
+        "INSERT INTO benches (name, kind, model, params_json, limits_json, driver, addr, abort_json) \
+         VALUES (?, 'physical', ?, '{}', '{\"from\": \"handshake\"}', 'network', ?, ?) \
+         ON CONFLICT (name) DO UPDATE SET kind = 'physical', model = excluded.model, driver = 'network', addr = excluded.addr, \
+         abort_json = excluded.abort_json",
+    )
+    .bind(name)
+    .bind(model)
+    .bind(addr)
+    .bind(&abort_json)
+    .execute(pool)
+    .await?;
+    sqlx::query("SELECT id FROM benches WHERE name = ?").bind(name).fetch_one(pool).await?.try_get("id")
 }
 
 /// Makes sure the default simulated bench exists; returns its id.
@@ -187,6 +222,9 @@ pub struct JobRow {
     pub specimen_id: Option<i64>,
     /// Bench.
     pub bench_id: i64,
+    /// How the bench runs the job: `in_process` (simulator) or `network` (a real-time
+    /// controller over the bench link).
+    pub bench_driver: Option<String>,
     /// `rigid_twin`, `run` or `specimen_baseline`.
     pub baseline_kind: String,
     /// The baseline run for `run`.
@@ -222,6 +260,7 @@ fn job_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<JobRow> {
         spec: serde_json::from_str(&spec).unwrap_or_default(),
         specimen_id: r.try_get("specimen_id")?,
         bench_id: r.try_get("bench_id")?,
+        bench_driver: r.try_get::<Option<String>, _>("bench_driver").ok().flatten(),
         baseline_kind: r.try_get("baseline_kind")?,
         baseline_run_id: r.try_get("baseline_run_id")?,
         attempts: r.try_get("attempts")?,
@@ -274,7 +313,7 @@ pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
 
 /// A job by id.
 pub async fn job(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<JobRow>> {
-    sqlx::query("SELECT * FROM jobs WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(job_of).transpose()
+    sqlx::query("SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(job_of).transpose()
 }
 
 /// Job list filter.
@@ -291,7 +330,7 @@ pub struct JobFilter {
 /// A page of jobs (newest first) and the total matching.
 pub async fn jobs(pool: &SqlitePool, f: &JobFilter, limit: i64, offset: i64) -> sqlx::Result<(Vec<JobRow>, i64)> {
     let rows = sqlx::query(
-        "SELECT * FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR specimen_id = ?2) AND (?3 IS NULL OR verdict = ?3) \
+        "SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR specimen_id = ?2) AND (?3 IS NULL OR verdict = ?3) \
          ORDER BY id DESC LIMIT ?4 OFFSET ?5",
     )
     .bind(&f.state)
@@ -406,8 +445,10 @@ pub struct RunRecord<'a> {
     pub analysis: Option<&'a Analysis>,
     /// The summary JSON.
     pub summary: serde_json::Value,
-    /// Final job state: `succeeded` or `cancelled`.
+    /// Final job state: `succeeded`, `cancelled`, or `failed` (a partial run: link lost, abort).
     pub final_state: &'static str,
+    /// Why it failed (with `final_state == "failed"`).
+    pub error: Option<String>,
 }
 
 /// Encodes the channels (CPU work: call from a blocking thread), returns (kind, name, unit, blob).
@@ -533,12 +574,13 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<(&'stati
             .await?;
         }
     }
-    sqlx::query("UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ? WHERE id = ?")
+    sqlx::query("UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ?, error = ? WHERE id = ?")
         .bind(r.final_state)
         .bind(run_id)
         .bind(&verdict)
         .bind(if r.final_state == "succeeded" { 1.0 } else { 0.0 })
         .bind(now_ms())
+        .bind(&r.error)
         .bind(r.job_id)
         .execute(&mut *tx)
         .await?;
