@@ -165,6 +165,8 @@ struct Buffer {
     base: usize,
     /// Set points received in total.
     received: usize,
+    /// The `next` of the last CREDIT sent: the host may send up to `credit_next + window`.
+    credit_next: usize,
 }
 
 #[derive(Debug)]
@@ -325,7 +327,7 @@ fn serve_session(
                         let total = load.as_ref().map_or(0, |l| l.0.total as usize);
                         let mut b = shared.buf.lock().unwrap_or_else(|e| e.into_inner());
                         let n = values.len() / SETPOINT_VALUES;
-                        let allowed = b.base + opts.window as usize;
+                        let allowed = b.credit_next + opts.window as usize;
                         if first as usize != b.received || b.received + n > total || b.received + n > allowed {
                             let msg = format!(
                                 "chunk {first}+{n} out of order or over the window (expected {}, window up to {allowed}, total {total})",
@@ -381,6 +383,7 @@ fn serve_session(
                 let _ = wr.send(&Frame::Error { code: e.code(), message: e.to_string() });
                 break Err(lose(format!("malformed frame from the host: {e}")));
             }
+            Err(ReadError::Closed) if run.is_none() => break Ok(()),
             Err(ReadError::Closed) => break Err(lose("the host closed the link".into())),
             Err(ReadError::Io(e)) => break Err(lose(format!("socket: {e}"))),
         }
@@ -566,6 +569,7 @@ impl Pacer<'_> {
                 values: std::mem::take(&mut self.batch_values),
             });
             let next = (self.batch_first + n) as u32;
+            self.shared.buf.lock().unwrap_or_else(|e| e.into_inner()).credit_next = next as usize;
             if self.wr.send(&f).is_err() || self.wr.send(&Frame::Credit { next, window: self.window }).is_err() {
                 self.shared.link_lost.store(true, Ordering::Relaxed);
                 let _ = self.shared.request.compare_exchange(0, Code::HeartbeatTimeout as u16, Ordering::Relaxed, Ordering::Relaxed);
