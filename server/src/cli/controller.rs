@@ -383,7 +383,7 @@ fn serve_session(
                 let _ = wr.send(&Frame::Error { code: e.code(), message: e.to_string() });
                 break Err(lose(format!("malformed frame from the host: {e}")));
             }
-            Err(ReadError::Closed) if run.is_none() => break Ok(()),
+            Err(ReadError::Closed) if run.as_ref().is_none_or(|h| h.is_finished()) => break Ok(()),
             Err(ReadError::Closed) => break Err(lose("the host closed the link".into())),
             Err(ReadError::Io(e)) => break Err(lose(format!("socket: {e}"))),
         }

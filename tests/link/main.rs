@@ -1,0 +1,356 @@
+//! End-to-end tests of the bench link: `hexbench serve` drives `hexbench controller` (the
+//! virtual real-time controller) over loopback TCP, and the fault cases of docs/PROTOCOL.md.
+//!
+//! Build the binary first: `cargo build --bin hexbench && cargo test -p hexbench-tests --test link`
+//! (or name another build with `HEXBENCH_BIN`). Sweeps are short and the controller runs faster
+//! than real time (`--speed`), so each test takes seconds.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use reqwest::blocking::Client;
+use serde_json::{Value, json};
+
+fn bin() -> PathBuf {
+    if let Some(b) = std::env::var_os("HEXBENCH_BIN") {
+        return PathBuf::from(b);
+    }
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().and_then(Path::parent).unwrap();
+    let bin = dir.join(format!("hexbench{}", std::env::consts::EXE_SUFFIX));
+    assert!(bin.exists(), "{} is missing: run `cargo build --bin hexbench` before the link tests", bin.display());
+    bin
+}
+
+/// A child process killed on drop; its first `listening on ADDR` line gives the address.
+struct Proc {
+    child: Child,
+    addr: String,
+    log: PathBuf,
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Proc {
+    fn spawn(args: &[&str], log: PathBuf) -> Proc {
+        let err = std::fs::File::create(&log).unwrap();
+        let mut cmd = Command::new(bin());
+        cmd.args(args).env_remove("HEXBENCH_TOKEN").env_remove("HEXBENCH_CONFIG").env_remove("HEXBENCH_ADDR");
+        let mut child = cmd.stdout(Stdio::piped()).stderr(err).spawn().unwrap();
+        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+        let addr = loop {
+            match lines.next() {
+                Some(Ok(l)) => {
+                    if let Some(a) = l.strip_prefix("listening on ") {
+                        break a.trim().to_owned();
+                    }
+                }
+                _ => panic!("{args:?} exited before listening: {:?}\n{}", child.wait(), std::fs::read_to_string(&log).unwrap_or_default()),
+            }
+        };
+        std::thread::spawn(move || for _ in lines {});
+        Proc { child, addr, log }
+    }
+
+    fn log_text(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Waits until the log holds `needle`.
+    fn wait_log(&self, needle: &str, timeout_s: u64) -> String {
+        let t = Instant::now();
+        loop {
+            let l = self.log_text();
+            if l.contains(needle) {
+                return l;
+            }
+            assert!(t.elapsed().as_secs() < timeout_s, "`{needle}` not in the log within {timeout_s} s:\n{l}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+struct Rig {
+    dir: tempfile::TempDir,
+    ctl: Proc,
+    srv: Proc,
+}
+
+fn controller(dir: &Path, extra: &[&str]) -> Proc {
+    let mut args = vec!["controller", "--listen", "127.0.0.1:0", "--window", "20000", "--heartbeat-timeout-ms", "1500"];
+    args.extend_from_slice(extra);
+    Proc::spawn(&args, dir.join(format!("controller-{}.log", std::process::id() as u64 * 1000 + rand_suffix())))
+}
+
+fn rand_suffix() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    N.fetch_add(1, Ordering::Relaxed)
+}
+
+fn serve(dir: &Path, ctl_addr: &str) -> Proc {
+    let db = dir.join("hexbench.db");
+    let bench = format!("rig={ctl_addr}");
+    Proc::spawn(
+        &["serve", "--addr", "127.0.0.1:0", "--db", db.to_str().unwrap(), "--bench", &bench, "--sim-benches", "1"],
+        dir.join(format!("serve-{}.log", rand_suffix())),
+    )
+}
+
+fn rig(ctl_args: &[&str]) -> Rig {
+    let dir = tempfile::tempdir().unwrap();
+    let ctl = controller(dir.path(), ctl_args);
+    let srv = serve(dir.path(), &ctl.addr);
+    Rig { dir, ctl, srv }
+}
+
+fn client() -> Client {
+    Client::builder().timeout(Duration::from_secs(60)).build().unwrap()
+}
+
+impl Rig {
+    fn url(&self, p: &str) -> String {
+        format!("{}{p}", self.srv.addr)
+    }
+    fn get(&self, p: &str) -> Value {
+        let r = client().get(self.url(p)).send().unwrap();
+        assert_eq!(r.status(), 200, "GET {p}");
+        r.json().unwrap()
+    }
+    fn post(&self, p: &str, body: &Value) -> (u16, Value) {
+        let r = client().post(self.url(p)).json(body).send().unwrap();
+        (r.status().as_u16(), r.json().unwrap_or(Value::Null))
+    }
+    fn bench_id(&self, name: &str) -> i64 {
+        self.get("/api/benches").as_array().unwrap().iter().find(|b| b["name"] == name).unwrap()["id"].as_i64().unwrap()
+    }
+    fn submit(&self, job: &Value, bench: Option<i64>) -> i64 {
+        let (st, j) = self.post("/api/jobs", &json!({"job": job, "bench_id": bench}));
+        assert_eq!(st, 201, "{j}");
+        j["id"].as_i64().unwrap()
+    }
+    fn wait(&self, id: i64, timeout_s: u64) -> Value {
+        let t = Instant::now();
+        loop {
+            let j = self.get(&format!("/api/jobs/{id}"));
+            if ["succeeded", "failed", "cancelled"].contains(&j["state"].as_str().unwrap()) {
+                return j;
+            }
+            assert!(t.elapsed().as_secs() < timeout_s, "job {id} not done: {j}\n{}", self.srv.log_text());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    /// Waits until job `id` is running with at least `frac` of its bench run done (the
+    /// reported progress averages the bench run and the rigid twin, which is quick).
+    fn wait_progress(&self, id: i64, frac: f64) {
+        let frac = 0.95 * 0.5 * (frac + 1.0);
+        let t = Instant::now();
+        loop {
+            let j = self.get(&format!("/api/jobs/{id}"));
+            assert_ne!(j["state"], "succeeded", "finished before the fault could be injected");
+            if j["state"] == "running" && j["progress"].as_f64().unwrap() >= frac {
+                return;
+            }
+            assert!(t.elapsed().as_secs() < 60, "job {id} never reached {frac}: {j}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// Seed 001's config 1 with a shortened sweep (6..16 Hz over `duration_s`).
+fn config1(duration_s: f64) -> Value {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/seed001-config1.json");
+    let mut j = serde_json::from_str::<Value>(&std::fs::read_to_string(p).unwrap()).unwrap()["job"].clone();
+    j["excitation"]["start_hz"] = json!(6.0);
+    j["excitation"]["end_hz"] = json!(16.0);
+    j["excitation"]["duration_s"] = json!(duration_s);
+    j["excitation"]["fade_in_s"] = json!(0.5);
+    j["excitation"]["fade_out_s"] = json!(0.5);
+    j
+}
+
+fn findings(r: &Rig, job: &Value) -> Vec<f64> {
+    let run = job["run_id"].as_i64().unwrap();
+    r.get(&format!("/api/runs/{run}/findings")).as_array().unwrap().iter().map(|f| f["frequency_hz"].as_f64().unwrap()).collect()
+}
+
+/// Asserts a failed job kept its partial samples, marked incomplete.
+fn partial_run(r: &Rig, job: &Value) -> i64 {
+    let run_id = job["run_id"].as_i64().unwrap_or_else(|| panic!("no partial run stored: {job}"));
+    let run = r.get(&format!("/api/runs/{run_id}"));
+    assert_eq!(run["completed"], false, "{run}");
+    let n = run["samples"].as_i64().unwrap();
+    assert!(n > 0, "{run}");
+    n
+}
+
+#[test]
+fn config1_over_the_link_matches_the_in_process_run() {
+    let r = rig(&["--speed", "20"]);
+    let net = r.bench_id("rig");
+    let job = config1(12.0);
+    let a = r.submit(&job, None);
+    let b = r.submit(&job, Some(net));
+    let (ja, jb) = (r.wait(a, 120), r.wait(b, 120));
+    assert_eq!(ja["state"], "succeeded", "{ja}");
+    assert_eq!(jb["state"], "succeeded", "{jb}\n{}", r.ctl.log_text());
+    assert_eq!(jb["bench_driver"], "network");
+    assert_eq!(ja["bench_driver"], "in_process");
+    assert_eq!(ja["verdict"], "loose_part");
+    assert_eq!(jb["verdict"], ja["verdict"]);
+    let (fa, fb) = (findings(&r, &ja), findings(&r, &jb));
+    assert_eq!(fa.len(), fb.len(), "{fa:?} vs {fb:?}");
+    for (x, y) in fa.iter().zip(&fb) {
+        assert!((x - y).abs() <= 0.01 * x, "in-process {x} Hz, over the link {y} Hz");
+    }
+    assert!((fb[0] - 11.0).abs() <= 0.02 * 11.0, "{fb:?}");
+    let run = r.get(&format!("/api/runs/{}", jb["run_id"]));
+    assert_eq!(run["completed"], true);
+    assert_eq!(run["samples"], 12001);
+}
+
+#[test]
+fn a_killed_controller_fails_the_job_keeps_the_samples_and_the_service_serves_on() {
+    let mut r = rig(&["--speed", "4"]);
+    let id = r.submit(&config1(12.0), Some(r.bench_id("rig")));
+    r.wait_progress(id, 0.2);
+    r.ctl.child.kill().unwrap();
+    let j = r.wait(id, 30);
+    assert_eq!(j["state"], "failed");
+    let e = j["error"].as_str().unwrap();
+    assert!(e.starts_with("bench link lost at t = ") && e.contains("closed the connection"), "{e}");
+    partial_run(&r, &j);
+    // Other jobs still run.
+    let other = r.submit(&config1(4.0), None);
+    assert_eq!(r.wait(other, 60)["state"], "succeeded");
+}
+
+#[test]
+fn a_stalled_controller_times_out_and_goes_safe_by_itself() {
+    let r = rig(&["--speed", "4", "--inject", "stall@3000"]);
+    let id = r.submit(&config1(12.0), Some(r.bench_id("rig")));
+    let j = r.wait(id, 30);
+    assert_eq!(j["state"], "failed");
+    let e = j["error"].as_str().unwrap();
+    assert!(e.starts_with("bench link lost at t = ") && e.contains("heartbeat timeout"), "{e}");
+    let n = partial_run(&r, &j);
+    assert!((2000..=3001).contains(&n), "{n} samples");
+    // The service closed the link: the controller ramps down and reports its safe state.
+    r.ctl.wait_log("safe state", 20);
+}
+
+#[test]
+fn a_garbage_frame_closes_the_link_with_a_logged_reason() {
+    let r = rig(&["--speed", "4", "--inject", "garbage@2000"]);
+    let id = r.submit(&config1(12.0), Some(r.bench_id("rig")));
+    let j = r.wait(id, 30);
+    assert_eq!(j["state"], "failed");
+    let e = j["error"].as_str().unwrap();
+    assert!(e.contains("malformed frame from the controller"), "{e}");
+    partial_run(&r, &j);
+    r.srv.wait_log("malformed frame", 5);
+    r.ctl.wait_log("safe state", 20);
+}
+
+#[test]
+fn a_wrong_protocol_version_is_refused_on_both_sides() {
+    // The controller answers with version 2: the service refuses the bench.
+    let r = rig(&["--inject", "version"]);
+    let id = r.submit(&config1(4.0), Some(r.bench_id("rig")));
+    let j = r.wait(id, 30);
+    assert_eq!(j["state"], "failed");
+    assert!(j["error"].as_str().unwrap().contains("protocol version mismatch"), "{j}");
+    assert!(j["run_id"].is_null(), "nothing ran, nothing stored: {j}");
+
+    // A host speaking version 2 gets an ERROR frame (code 1) and a closed connection; the
+    // controller logs why and serves the next host.
+    let dir = tempfile::tempdir().unwrap();
+    let ctl = controller(dir.path(), &[]);
+    let mut s = TcpStream::connect(&ctl.addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let client = b"test";
+    let mut hello = vec![b'H', b'B', 2, 0x01];
+    hello.extend_from_slice(&((client.len() + 2) as u32).to_le_bytes());
+    hello.extend_from_slice(&(client.len() as u16).to_le_bytes());
+    hello.extend_from_slice(client);
+    s.write_all(&hello).unwrap();
+    let mut got = Vec::new();
+    let _ = s.read_to_end(&mut got);
+    assert!(got.len() >= 10, "{got:?}");
+    assert_eq!(&got[..2], b"HB");
+    assert_eq!(got[3], 0x7F, "an ERROR frame");
+    assert_eq!(u16::from_le_bytes([got[8], got[9]]), 1, "code 1: version mismatch");
+    ctl.wait_log("protocol version 2", 5);
+    // Garbage instead of a handshake: closed, logged, no crash.
+    let mut s = TcpStream::connect(&ctl.addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    s.write_all(b"GET / HTTP/1.1\r\n\r\n").unwrap();
+    let mut got = Vec::new();
+    let _ = s.read_to_end(&mut got);
+    ctl.wait_log("bad magic", 5);
+    // Still serving: a whole job runs on it.
+    let srv = serve(dir.path(), &ctl.addr);
+    let rr = Rig { dir, ctl, srv };
+    let id = rr.submit(&config1(3.0), Some(rr.bench_id("rig")));
+    assert_eq!(rr.wait(id, 60)["state"], "succeeded");
+}
+
+#[test]
+fn a_service_restart_mid_run_requeues_the_job_and_the_controller_goes_safe() {
+    let mut r = rig(&["--speed", "3"]);
+    let id = r.submit(&config1(12.0), Some(r.bench_id("rig")));
+    r.wait_progress(id, 0.15);
+    r.srv.child.kill().unwrap();
+    let _ = r.srv.child.wait();
+    r.ctl.wait_log("safe state", 20);
+    // Restart on the same database: the interrupted job is re-queued once and runs again.
+    r.srv = serve(r.dir.path(), &r.ctl.addr);
+    let j = r.wait(id, 60);
+    assert_eq!(j["state"], "succeeded", "{j}");
+    assert_eq!(j["attempts"], 2);
+    assert_eq!(j["interruptions"], 1);
+}
+
+#[test]
+fn emergency_stop_ramps_down_and_fails_the_job() {
+    let r = rig(&["--speed", "3"]);
+    let id = r.submit(&config1(12.0), Some(r.bench_id("rig")));
+    r.wait_progress(id, 0.1);
+    let (st, body) = r.post("/api/estop", &json!({}));
+    assert_eq!(st, 202);
+    assert_eq!(body["stopped_jobs"], json!([id]));
+    let j = r.wait(id, 30);
+    assert_eq!(j["state"], "failed");
+    assert!(j["error"].as_str().unwrap().contains("emergency stop"), "{j}");
+    partial_run(&r, &j);
+    r.ctl.wait_log("EmergencyStop", 5);
+    let (st, body) = r.post("/api/estop", &json!({}));
+    assert_eq!((st, body["stopped_jobs"].clone()), (202, json!([])));
+}
+
+#[test]
+fn an_abort_limit_trips_in_the_controller_and_the_job_fails_with_the_reason() {
+    let r = rig(&["--speed", "10"]);
+    let (st, b) = r.post(
+        "/api/benches",
+        &json!({"name": "tight", "driver": "network", "addr": r.ctl.addr, "abort": {"tracking_error_m": 0.0001, "ramp_s": 0.5}}),
+    );
+    assert_eq!(st, 201, "{b}");
+    assert_eq!(b["kind"], "physical");
+    let (st, e) = r.post("/api/benches", &json!({"name": "x", "driver": "network", "addr": "nowhere"}));
+    assert_eq!((st, e["field"].as_str()), (422, Some("addr")));
+    let id = r.submit(&config1(6.0), Some(b["id"].as_i64().unwrap()));
+    let j = r.wait(id, 30);
+    assert_eq!(j["state"], "failed");
+    let e = j["error"].as_str().unwrap();
+    assert!(e.contains("tracking error"), "{e}");
+    partial_run(&r, &j);
+}
