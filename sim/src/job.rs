@@ -347,6 +347,40 @@ mod tests {
         assert_ne!(a.channels[0].samples, c.channels[0].samples);
     }
 
+    /// Records every row it is given; stops after `stop_at` cycles.
+    struct Rows(Vec<Vec<f64>>, usize);
+
+    impl CycleObserver for Rows {
+        fn cycle(&mut self, step: usize, measured: &[f64]) -> bool {
+            assert_eq!(step, self.0.len());
+            self.0.push(measured.to_vec());
+            self.0.len() < self.1
+        }
+    }
+
+    #[test]
+    fn an_observed_run_is_the_batch_run_bit_for_bit_and_sees_every_sample() {
+        for model in ["pneumatic", "electric"] {
+            // The electric bench is slow (0.34 mm/s legs): a smaller amplitude.
+            let amp = if model == "electric" { "0.000002" } else { "0.001" };
+            let json = BASE.replace("\"model\": \"pneumatic\"", &format!("\"model\": \"{model}\"")).replace("0.001", amp);
+            let j = spec(&json).validate().unwrap();
+            let a = j.run(&mut |_| true).unwrap();
+            let mut rows = Rows(Vec::new(), usize::MAX);
+            let opts = RunOptions { sample_rate_hz: 1000.0, noise_scale: 1.0, seed: 3, record_truth: false };
+            let b = j.bench().run_observed(&j.spec().payload, j.profile(), &opts, &mut |_| true, &mut rows).unwrap();
+            assert_eq!(a, b, "{model}");
+            assert_eq!(rows.0.len(), a.len());
+            for (c, ch) in a.channels.iter().enumerate() {
+                assert!(rows.0.iter().zip(&ch.samples).all(|(r, v)| r[c].to_bits() == v.to_bits()), "{model} {}", ch.name);
+            }
+            // An observer that says stop ends the run there, samples kept.
+            let mut rows = Rows(Vec::new(), 100);
+            let c = j.bench().run_observed(&j.spec().payload, j.profile(), &opts, &mut |_| true, &mut rows).unwrap();
+            assert!(!c.completed && c.len() == 100, "{model}");
+        }
+    }
+
     #[test]
     fn cancelling_keeps_what_was_recorded() {
         let j = spec(BASE).validate().unwrap();

@@ -207,7 +207,6 @@ fn session(stream: TcpStream, opts: &Opts) -> Result<(), String> {
         Err(ReadError::Malformed(e)) => return Err(close(&wr, e.code(), format!("handshake: {e}"))),
         Err(e) => return Err(format!("handshake: {e}")),
     }
-    let hex = opts.bench.hexapod();
     let geometry = match &opts.bench {
         Bench::Pneumatic(b) => serde_json::to_string(&b.params().geometry),
         Bench::Electric(b) => serde_json::to_string(&b.params().geometry),
@@ -259,21 +258,19 @@ fn session(stream: TcpStream, opts: &Opts) -> Result<(), String> {
             }
         })
     };
-    let result = serve_session(&mut rd, &wr, opts, &shared, &silent, hex.neutral_pose(), t0);
+    let result = serve_session(&mut rd, &wr, opts, &shared, &silent, t0);
     hb_stop.store(true, Ordering::Relaxed);
     let _ = hb.join();
     wr.shutdown();
     result
 }
 
-#[allow(clippy::too_many_arguments)]
 fn serve_session(
     rd: &mut FrameReader,
     wr: &FrameWriter,
     opts: &Opts,
     shared: &Arc<Shared>,
     silent: &Arc<AtomicBool>,
-    neutral: Pose,
     t0: Instant,
 ) -> Result<(), String> {
     let mut last_heard = Instant::now();
@@ -354,7 +351,6 @@ fn serve_session(
                             window: opts.window,
                             inject: opts.inject,
                             pacing_report: opts.pacing_report.clone(),
-                            neutral,
                         };
                         run = Some(std::thread::spawn(move || control_loop(&l, &setup, &cfg, &shared, &wr, &silent, t0)));
                     }
@@ -396,7 +392,6 @@ fn serve_session(
     if let Err(why) = &outcome {
         tracing::warn!(reason = %why, "link lost: at neutral, actuators held (safe state)");
     }
-    let _ = now_us(t0);
     outcome
 }
 
@@ -420,7 +415,6 @@ struct RunCfg {
     window: u32,
     inject: Option<Inject>,
     pacing_report: Option<PathBuf>,
-    neutral: Pose,
 }
 
 /// Why the loop is ramping down.
@@ -684,7 +678,6 @@ fn control_loop(l: &Load, setup: &VirtualSetup, cfg: &RunCfg, shared: &Shared, w
     let abort = std::cell::Cell::new(None);
     let tripped = std::cell::Cell::new(None);
     let neutral = bench.hexapod().neutral_pose();
-    let _ = cfg.neutral;
     let traj = Streamed {
         shared,
         total: l.total as usize,

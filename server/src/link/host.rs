@@ -118,7 +118,6 @@ fn check_welcome(w: &Welcome, job: &ValidJob) -> Result<(), LinkError> {
 
 /// Service-side abort checks on the streamed samples.
 struct Watch {
-    hex: Hexapod,
     limits: super::AbortLimits,
     act: (usize, usize),
     pose_at: usize,
@@ -141,7 +140,6 @@ impl Watch {
         if let Some(v) = act.iter().find(|v| **v < l.actuator_min || **v > l.actuator_max) {
             return Some((Code::AbortActuator, format!("actuator reading {v:.1} out of [{}, {}] at t = {t:.3} s", l.actuator_min, l.actuator_max)));
         }
-        let _ = &self.hex;
         None
     }
 }
@@ -200,7 +198,7 @@ pub fn run_job(cfg: &LinkConfig, job_id: i64, job: &ValidJob, flags: &Flags, pro
         hexbench_sim::Bench::Pneumatic(_) => (6, 6),
         hexbench_sim::Bench::Electric(_) => (6, 12),
     };
-    let watch = Watch { hex: hex.clone(), limits, act, pose_at: 6 + act.1, neutral };
+    let watch = Watch { limits, act, pose_at: 6 + act.1, neutral };
     if nch != 6 + act.1 + 6 {
         wr.shutdown();
         return Err(hs(format!("the bench streams {nch} channels, a {} bench has {}", welcome.model, 12 + act.1)));
