@@ -154,7 +154,8 @@ mod tests {
         let c = Config::resolve(Overrides { config: Some(f.clone()), queue_capacity: Some(9), ..Default::default() }).unwrap();
         assert_eq!((c.addr.port(), c.queue_capacity, c.sim_benches), (9000, 9, 3));
         std::fs::write(&f, "[[benches]]\nname = \"rig\"\ndriver = \"network\"\naddr = \"127.0.0.1:7000\"\n").unwrap();
-        let c = Config::resolve(Overrides { config: Some(f.clone()), benches: vec!["b2=localhost:7001".into()], ..Default::default() }).unwrap();
+        let c = Config::resolve(Overrides { config: Some(f.clone()), benches: vec!["b2=localhost:7001".into()], ..Default::default() })
+            .unwrap();
         assert_eq!(c.benches.iter().map(|b| b.name.as_str()).collect::<Vec<_>>(), ["rig", "b2"]);
         let bad = Overrides { benches: vec!["b3=nowhere".into()], ..Default::default() };
         assert!(Config::resolve(bad).unwrap_err().to_string().contains("addr"));

@@ -308,7 +308,10 @@ fn serve_session(
                         if (l.sample_rate_hz - 1000.0).abs() > 1e-9 || l.total == 0 {
                             let _ = wr.send(&Frame::Error {
                                 code: Code::BadSetup,
-                                message: format!("this bench runs at 1000 Hz with at least one set point; got {} Hz, {}", l.sample_rate_hz, l.total),
+                                message: format!(
+                                    "this bench runs at 1000 Hz with at least one set point; got {} Hz, {}",
+                                    l.sample_rate_hz, l.total
+                                ),
                             });
                             continue;
                         }
@@ -372,7 +375,10 @@ fn serve_session(
             }
             Err(ReadError::Timeout(_)) => {
                 if last_heard.elapsed() > opts.heartbeat_timeout {
-                    break Err(lose(format!("no frame from the host for {} ms (heartbeat timeout): safe state", opts.heartbeat_timeout.as_millis())));
+                    break Err(lose(format!(
+                        "no frame from the host for {} ms (heartbeat timeout): safe state",
+                        opts.heartbeat_timeout.as_millis()
+                    )));
                 }
             }
             Err(ReadError::Malformed(e)) => {

@@ -100,7 +100,10 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         return Err(ApiError::invalid("bench_id", format!("no bench {bench_id}")));
     };
     if bench.driver == "network" && bench.model != spec.bench.model() {
-        return Err(ApiError::invalid("bench_id", format!("bench {bench_id} is a {} bench; the job is for {}", bench.model, spec.bench.model())));
+        return Err(ApiError::invalid(
+            "bench_id",
+            format!("bench {bench_id} is a {} bench; the job is for {}", bench.model, spec.bench.model()),
+        ));
     }
     let (baseline_kind, baseline_run_id) = match req.baseline.unwrap_or(BaselineChoice::RigidTwin) {
         BaselineChoice::RigidTwin => ("rigid_twin", None),

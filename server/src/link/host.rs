@@ -74,8 +74,13 @@ pub struct NetworkDriver {
 }
 
 impl crate::pipeline::BenchDriver for NetworkDriver {
-    fn run(&self, job: &ValidJob, progress: &mut dyn FnMut(f64) -> bool) -> Result<crate::pipeline::DriverRun, crate::pipeline::PipelineError> {
-        let r = run_job(&self.cfg, self.job_id, job, &self.flags, progress).map_err(|e| crate::pipeline::PipelineError::Bench(e.to_string()))?;
+    fn run(
+        &self,
+        job: &ValidJob,
+        progress: &mut dyn FnMut(f64) -> bool,
+    ) -> Result<crate::pipeline::DriverRun, crate::pipeline::PipelineError> {
+        let r = run_job(&self.cfg, self.job_id, job, &self.flags, progress)
+            .map_err(|e| crate::pipeline::PipelineError::Bench(e.to_string()))?;
         Ok(crate::pipeline::DriverRun { output: r.output, failure: r.failure })
     }
 }
@@ -98,7 +103,11 @@ fn check_welcome(w: &Welcome, job: &ValidJob) -> Result<(), LinkError> {
         return Err(LinkError::Handshake(format!("the bench is a {} bench, the job is for {}", w.model, job.spec().bench.model())));
     }
     if (w.sample_rate_hz - job.spec().sample_rate_hz).abs() > 1e-9 {
-        return Err(LinkError::Handshake(format!("the bench samples at {} Hz, the job at {} Hz", w.sample_rate_hz, job.spec().sample_rate_hz)));
+        return Err(LinkError::Handshake(format!(
+            "the bench samples at {} Hz, the job at {} Hz",
+            w.sample_rate_hz,
+            job.spec().sample_rate_hz
+        )));
     }
     if w.window < CHUNK as u32 {
         return Err(LinkError::Handshake(format!("credit window {} is below one chunk ({CHUNK})", w.window)));
@@ -112,7 +121,8 @@ fn check_welcome(w: &Welcome, job: &ValidJob) -> Result<(), LinkError> {
         max_velocity_m_s: w.max_leg_velocity_m_s,
         max_acceleration_m_s2: w.max_leg_acceleration_m_s2,
     };
-    check_profile(&Hexapod::new(geometry), job.profile(), &limits, job.spec().sample_rate_hz).map_err(|e| LinkError::Limits(e.to_string()))?;
+    check_profile(&Hexapod::new(geometry), job.profile(), &limits, job.spec().sample_rate_hz)
+        .map_err(|e| LinkError::Limits(e.to_string()))?;
     Ok(())
 }
 
@@ -128,17 +138,27 @@ impl Watch {
     fn check(&self, legs_cmd: &[f64; 6], row: &[f64], t: f64) -> Option<(Code, String)> {
         let track = (0..6).map(|i| (legs_cmd[i] - row[i]).abs()).fold(0.0, f64::max);
         let p = self.pose_at;
-        let amp = ((row[p] - self.neutral[0]).powi(2) + (row[p + 1] - self.neutral[1]).powi(2) + (row[p + 2] - self.neutral[2]).powi(2)).sqrt();
+        let amp =
+            ((row[p] - self.neutral[0]).powi(2) + (row[p + 1] - self.neutral[1]).powi(2) + (row[p + 2] - self.neutral[2]).powi(2)).sqrt();
         let l = &self.limits;
         if amp > l.amplitude_m {
-            return Some((Code::AbortAmplitude, format!("response amplitude {amp:.4} m over the limit {} m at t = {t:.3} s", l.amplitude_m)));
+            return Some((
+                Code::AbortAmplitude,
+                format!("response amplitude {amp:.4} m over the limit {} m at t = {t:.3} s", l.amplitude_m),
+            ));
         }
         if track > l.tracking_error_m {
-            return Some((Code::AbortTracking, format!("tracking error {track:.5} m over the limit {} m at t = {t:.3} s", l.tracking_error_m)));
+            return Some((
+                Code::AbortTracking,
+                format!("tracking error {track:.5} m over the limit {} m at t = {t:.3} s", l.tracking_error_m),
+            ));
         }
         let act = &row[self.act.0..self.act.0 + self.act.1];
         if let Some(v) = act.iter().find(|v| **v < l.actuator_min || **v > l.actuator_max) {
-            return Some((Code::AbortActuator, format!("actuator reading {v:.1} out of [{}, {}] at t = {t:.3} s", l.actuator_min, l.actuator_max)));
+            return Some((
+                Code::AbortActuator,
+                format!("actuator reading {v:.1} out of [{}, {}] at t = {t:.3} s", l.actuator_min, l.actuator_max),
+            ));
         }
         None
     }
@@ -150,7 +170,13 @@ impl Watch {
 /// # Errors
 /// When the run cannot start: no connection, a failed handshake (wrong protocol version,
 /// another bench model or sample rate) or a trajectory outside the bench's reported limits.
-pub fn run_job(cfg: &LinkConfig, job_id: i64, job: &ValidJob, flags: &Flags, progress: &mut dyn FnMut(f64) -> bool) -> Result<LinkRun, LinkError> {
+pub fn run_job(
+    cfg: &LinkConfig,
+    job_id: i64,
+    job: &ValidJob,
+    flags: &Flags,
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> Result<LinkRun, LinkError> {
     let stream = connect(&cfg.addr)?;
     let (mut rd, wr) = split(stream).map_err(|e| LinkError::Handshake(e.to_string()))?;
     let hs = |e: String| LinkError::Handshake(e);
@@ -318,7 +344,9 @@ pub fn run_job(cfg: &LinkConfig, job_id: i64, job: &ValidJob, flags: &Flags, pro
                         if !(stop_sent && code == Code::StopRequested) {
                             failure = Some(match (&abort_sent, code) {
                                 (Some(why), _) => format!("aborted (service-side limit): {why}; the bench {message}"),
-                                (None, Code::EmergencyStop) => format!("emergency stop at t = {:.3} s; the bench {message}", received as f64 * dt),
+                                (None, Code::EmergencyStop) => {
+                                    format!("emergency stop at t = {:.3} s; the bench {message}", received as f64 * dt)
+                                }
                                 (None, _) => format!("aborted by the bench at t = {:.3} s ({code}): {message}", received as f64 * dt),
                             });
                         }
@@ -370,12 +398,8 @@ pub fn run_job(cfg: &LinkConfig, job_id: i64, job: &ValidJob, flags: &Flags, pro
     if finished_ok && received != n && failure.is_none() {
         failure = Some(format!("the bench reported done after {received} of {n} samples"));
     }
-    let channels = welcome
-        .channels
-        .iter()
-        .zip(values)
-        .map(|(c, samples)| Signal { name: c.name.clone(), unit: c.unit.clone(), samples })
-        .collect();
+    let channels =
+        welcome.channels.iter().zip(values).map(|(c, samples)| Signal { name: c.name.clone(), unit: c.unit.clone(), samples }).collect();
     let commands = DOF_NAMES
         .iter()
         .zip(DOF_UNITS)

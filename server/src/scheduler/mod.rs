@@ -172,11 +172,11 @@ impl Scheduler {
             tracing::warn!(requeued, failed, "jobs interrupted by a restart");
         }
         let queued = store::queued_jobs(&inner.pool).await?;
-        inner
-            .queue
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .extend(queued.into_iter().map(|(id, priority, bench_id)| Entry { priority, id, bench_id }));
+        inner.queue.lock().unwrap_or_else(|e| e.into_inner()).extend(queued.into_iter().map(|(id, priority, bench_id)| Entry {
+            priority,
+            id,
+            bench_id,
+        }));
         let s = Self { inner };
         // Workers for the simulator pool plus one per physical bench (up to 16); `pick` keeps
         // each resource to its slots.
@@ -333,7 +333,11 @@ impl Scheduler {
         let mut skipped = Vec::new();
         let mut found = None;
         while let Some(e) = q.pop() {
-            let free = if slots.physical.contains(&e.bench_id) { !slots.busy.contains(&e.bench_id) } else { slots.sim_running < self.inner.sim_slots };
+            let free = if slots.physical.contains(&e.bench_id) {
+                !slots.busy.contains(&e.bench_id)
+            } else {
+                slots.sim_running < self.inner.sim_slots
+            };
             if free {
                 if slots.physical.contains(&e.bench_id) {
                     slots.busy.insert(e.bench_id);

@@ -313,7 +313,13 @@ pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
 
 /// A job by id.
 pub async fn job(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<JobRow>> {
-    sqlx::query("SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(job_of).transpose()
+    sqlx::query("SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE id = ?")
+        .bind(id)
+        .fetch_optional(pool)
+        .await?
+        .as_ref()
+        .map(job_of)
+        .transpose()
 }
 
 /// Job list filter.
