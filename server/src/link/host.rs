@@ -415,3 +415,32 @@ pub fn run_job(
         bench: welcome.bench_id,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn service_side_abort_limits_name_what_tripped() {
+        let neutral = hexbench_sim::Pose::new(0.0, 0.0, 0.4, 0.0, 0.0, 0.0);
+        let limits =
+            super::super::AbortLimits { amplitude_m: 0.01, tracking_error_m: 0.001, actuator_min: 0.0, actuator_max: 5e5, ramp_s: 1.0 };
+        let w = Watch { limits, act: (6, 6), pose_at: 12, neutral };
+        let cmd = [0.42; 6];
+        let mut row = vec![0.42; 18];
+        row[6..12].fill(2e5);
+        row[12..18].copy_from_slice(neutral.as_slice());
+        assert!(w.check(&cmd, &row, 1.0).is_none());
+        let mut r = row.clone();
+        r[3] += 0.002;
+        assert_eq!(w.check(&cmd, &r, 1.5).map(|c| c.0), Some(Code::AbortTracking));
+        let mut r = row.clone();
+        r[14] += 0.02;
+        let (code, why) = w.check(&cmd, &r, 2.0).unwrap();
+        assert_eq!(code, Code::AbortAmplitude);
+        assert!(why.contains("t = 2.000 s"), "{why}");
+        let mut r = row;
+        r[8] = 6e5;
+        assert_eq!(w.check(&cmd, &r, 0.0).map(|c| c.0), Some(Code::AbortActuator));
+    }
+}
