@@ -215,6 +215,14 @@ fn config1_over_the_link_matches_the_in_process_run() {
     let run = r.get(&format!("/api/runs/{}", jb["run_id"]));
     assert_eq!(run["completed"], true);
     assert_eq!(run["samples"], 12001);
+    // The controller runs the same simulation with the job's seed: the samples that crossed
+    // the link are the in-process ones, bit for bit.
+    let sig = |j: &Value| r.get(&format!("/api/runs/{}/signals?channels=leg_1,pressure_3,z", j["run_id"]));
+    let (sa, sb) = (sig(&ja), sig(&jb));
+    for (ca, cb) in sa["channels"].as_array().unwrap().iter().zip(sb["channels"].as_array().unwrap()) {
+        assert_eq!(ca["samples"].as_array().unwrap().len(), 12001);
+        assert_eq!(ca["samples"], cb["samples"], "{}", ca["name"]);
+    }
 }
 
 #[test]
@@ -353,4 +361,28 @@ fn an_abort_limit_trips_in_the_controller_and_the_job_fails_with_the_reason() {
     let e = j["error"].as_str().unwrap();
     assert!(e.contains("tracking error"), "{e}");
     partial_run(&r, &j);
+}
+
+#[test]
+fn an_electric_bench_runs_over_the_link_like_in_process() {
+    let r = rig(&["--speed", "20", "--bench", "electric"]);
+    // The pneumatic `rig` from --bench refuses an electric job; a bench registered as electric takes it.
+    let job: Value = serde_json::from_str(
+        r#"{"bench": {"model": "electric"}, "payload": {"mass_kg": 5},
+            "excitation": {"type": "sweep", "dofs": {"z": 1}, "law": "linear", "start_hz": 1, "end_hz": 10, "duration_s": 3,
+                           "amplitude": {"displacement": 0.000002}, "fade_in_s": 0.2, "fade_out_s": 0.2}, "seed": 3}"#,
+    )
+    .unwrap();
+    let (st, e) = r.post("/api/jobs", &json!({"job": job, "bench_id": r.bench_id("rig")}));
+    assert_eq!((st, e["field"].as_str()), (422, Some("bench_id")), "{e}");
+    let (st, b) = r.post("/api/benches", &json!({"name": "erig", "driver": "network", "addr": r.ctl.addr, "model": "electric"}));
+    assert_eq!(st, 201, "{b}");
+    let a = r.submit(&job, None);
+    let n = r.submit(&job, Some(b["id"].as_i64().unwrap()));
+    let (ja, jn) = (r.wait(a, 60), r.wait(n, 60));
+    assert_eq!(ja["state"], "succeeded", "{ja}");
+    assert_eq!(jn["state"], "succeeded", "{jn}\n{}", r.ctl.log_text());
+    assert_eq!(jn["verdict"], ja["verdict"]);
+    let run = r.get(&format!("/api/runs/{}", jn["run_id"]));
+    assert_eq!((run["completed"].clone(), run["samples"].clone()), (json!(true), json!(3001)));
 }
