@@ -349,12 +349,14 @@ fn an_abort_limit_trips_in_the_controller_and_the_job_fails_with_the_reason() {
     let r = rig(&["--speed", "10"]);
     let (st, b) = r.post(
         "/api/benches",
-        &json!({"name": "tight", "driver": "network", "addr": r.ctl.addr, "abort": {"tracking_error_m": 0.0001, "ramp_s": 0.5}}),
+        &json!({"name": "tight", "driver": "network", "addr": r.ctl.addr, "abort": {"tracking_error_m": 0.0001, "ramp_s": 0.5, "link_timeout_ms": 3000}}),
     );
     assert_eq!(st, 201, "{b}");
     assert_eq!(b["kind"], "physical");
     let (st, e) = r.post("/api/benches", &json!({"name": "x", "driver": "network", "addr": "nowhere"}));
     assert_eq!((st, e["field"].as_str()), (422, Some("addr")));
+    let (st, e) = r.post("/api/benches", &json!({"name": "x", "driver": "network", "addr": "h:1", "abort": {"ramp_s": 0}}));
+    assert_eq!((st, e["field"].as_str()), (422, Some("abort.ramp_s")));
     let id = r.submit(&config1(6.0), Some(b["id"].as_i64().unwrap()));
     let j = r.wait(id, 30);
     assert_eq!(j["state"], "failed");

@@ -47,11 +47,14 @@ pub struct AbortConfig {
     pub actuator_max: Option<f64>,
     /// Duration of the abort ramp to neutral, in s (default: `1.0`).
     pub ramp_s: f64,
+    /// Without a frame from the bench for this long the host counts the link as lost and
+    /// fails the job, in ms (default: `1000`).
+    pub link_timeout_ms: u64,
 }
 
 impl Default for AbortConfig {
     fn default() -> Self {
-        Self { amplitude_m: 0.02, tracking_error_m: 0.005, actuator_min: None, actuator_max: None, ramp_s: 1.0 }
+        Self { amplitude_m: 0.02, tracking_error_m: 0.005, actuator_min: None, actuator_max: None, ramp_s: 1.0, link_timeout_ms: 1000 }
     }
 }
 
@@ -68,6 +71,9 @@ impl AbortConfig {
         }
         if !(self.ramp_s.is_finite() && (0.05..=30.0).contains(&self.ramp_s)) {
             return Err(("abort.ramp_s".into(), format!("must be within 0.05..=30 s, got {}", self.ramp_s)));
+        }
+        if !(50..=60_000).contains(&self.link_timeout_ms) {
+            return Err(("abort.link_timeout_ms".into(), format!("must be within 50..=60000 ms, got {}", self.link_timeout_ms)));
         }
         if let (Some(lo), Some(hi)) = (self.actuator_min, self.actuator_max)
             && !(lo.is_finite() && hi.is_finite() && lo < hi)

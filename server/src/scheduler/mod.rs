@@ -449,7 +449,7 @@ impl Scheduler {
                     cfg: crate::link::host::LinkConfig {
                         addr: addr.clone(),
                         abort,
-                        heartbeat_timeout: std::time::Duration::from_millis(1000),
+                        heartbeat_timeout: std::time::Duration::from_millis(abort.link_timeout_ms),
                     },
                     job_id: job.id,
                     flags,
