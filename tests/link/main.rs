@@ -187,6 +187,8 @@ fn partial_run(r: &Rig, job: &Value) -> i64 {
     let run_id = job["run_id"].as_i64().unwrap_or_else(|| panic!("no partial run stored: {job}"));
     let run = r.get(&format!("/api/runs/{run_id}"));
     assert_eq!(run["completed"], false, "{run}");
+    assert_eq!(run["summary"]["failure"], job["error"], "the run carries the reason");
+    assert_eq!(run["summary"]["driver"], "network");
     let n = run["samples"].as_i64().unwrap();
     assert!(n > 0, "{run}");
     n
@@ -304,6 +306,15 @@ fn a_wrong_protocol_version_is_refused_on_both_sides() {
     let mut got = Vec::new();
     let _ = s.read_to_end(&mut got);
     ctl.wait_log("bad magic", 5);
+    // A host that says HELLO (version 1) and then goes silent with the socket open: the
+    // controller's own watchdog ends the session after its heartbeat timeout (1.5 s here).
+    let mut s = TcpStream::connect(&ctl.addr).unwrap();
+    hello[2] = 1;
+    s.write_all(&hello).unwrap();
+    let t = Instant::now();
+    ctl.wait_log("heartbeat timeout", 10);
+    assert!(t.elapsed() >= Duration::from_millis(1400), "{:?}", t.elapsed());
+    drop(s);
     // Still serving: a whole job runs on it.
     let srv = serve(dir.path(), &ctl.addr);
     let rr = Rig { dir, ctl, srv };
@@ -342,6 +353,11 @@ fn emergency_stop_ramps_down_and_fails_the_job() {
     r.ctl.wait_log("EmergencyStop", 5);
     let (st, body) = r.post("/api/estop", &json!({}));
     assert_eq!((st, body["stopped_jobs"].clone()), (202, json!([])));
+    let doc = r.get("/api/openapi.json");
+    for p in ["/api/estop", "/api/benches/{id}/estop"] {
+        assert!(doc["paths"][p]["post"].is_object(), "{p} in the OpenAPI document");
+    }
+    assert!(doc["paths"]["/api/benches"]["post"].is_object());
 }
 
 #[test]
