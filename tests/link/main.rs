@@ -404,3 +404,18 @@ fn an_electric_bench_runs_over_the_link_like_in_process() {
     let run = r.get(&format!("/api/runs/{}", jn["run_id"]));
     assert_eq!((run["completed"].clone(), run["samples"].clone()), (json!(true), json!(3001)));
 }
+
+#[test]
+fn cancelling_a_networked_job_stops_the_bench_and_keeps_the_samples() {
+    let r = rig(&["--speed", "3"]);
+    let id = r.submit(&config1(12.0), Some(r.bench_id("rig")));
+    r.wait_progress(id, 0.1);
+    let (st, _) = r.post(&format!("/api/jobs/{id}/cancel"), &json!({}));
+    assert_eq!(st, 202);
+    let j = r.wait(id, 30);
+    assert_eq!(j["state"], "cancelled", "{j}");
+    let run = r.get(&format!("/api/runs/{}", j["run_id"]));
+    assert_eq!(run["completed"], false);
+    assert!(run["samples"].as_i64().unwrap() > 0);
+    r.ctl.wait_log("StopRequested", 5);
+}
