@@ -419,3 +419,17 @@ fn cancelling_a_networked_job_stops_the_bench_and_keeps_the_samples() {
     assert!(run["samples"].as_i64().unwrap() > 0);
     r.ctl.wait_log("StopRequested", 5);
 }
+
+#[test]
+fn bad_controller_flags_exit_2_with_the_reason() {
+    for (args, needle) in [
+        (vec!["controller", "--listen", "127.0.0.1:0", "--speed", "0"], "--speed"),
+        (vec!["controller", "--listen", "not-an-address"], "--listen"),
+        (vec!["controller", "--listen", "127.0.0.1:0", "--inject", "boom"], "--inject"),
+    ] {
+        let out = Command::new(bin()).args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
