@@ -22,7 +22,7 @@ use crate::electric::{ElectricBench, ElectricParams};
 use crate::error::SimError;
 use crate::excitation::{Excitation, LegLimits, Profile, ProfileReport, check_profile};
 use crate::kinematics::Hexapod;
-use crate::output::RunOutput;
+use crate::output::{CycleObserver, RunOutput};
 use crate::payload::Payload;
 use crate::pneumatic::{PneumaticBench, PneumaticParams, RunOptions};
 use crate::trajectory::Trajectory;
@@ -108,6 +108,24 @@ impl Bench {
         match self {
             Bench::Pneumatic(b) => b.run(payload, traj, opts, progress),
             Bench::Electric(b) => b.run(payload, traj, opts, progress),
+        }
+    }
+
+    /// [`Self::run`] with a [`CycleObserver`] called once per control cycle.
+    ///
+    /// # Errors
+    /// As [`Self::run`].
+    pub fn run_observed(
+        &self,
+        payload: &Payload,
+        traj: &dyn Trajectory,
+        opts: &RunOptions,
+        progress: &mut dyn FnMut(f64) -> bool,
+        observer: &mut dyn CycleObserver,
+    ) -> Result<RunOutput, SimError> {
+        match self {
+            Bench::Pneumatic(b) => b.run_observed(payload, traj, opts, progress, Some(observer)),
+            Bench::Electric(b) => b.run_observed(payload, traj, opts, progress, Some(observer)),
         }
     }
 
@@ -327,6 +345,40 @@ mod tests {
         assert_eq!(a, b);
         let c = spec(&BASE.replace("\"seed\": 3", "\"seed\": 4")).validate().unwrap().run(&mut |_| true).unwrap();
         assert_ne!(a.channels[0].samples, c.channels[0].samples);
+    }
+
+    /// Records every row it is given; stops after `stop_at` cycles.
+    struct Rows(Vec<Vec<f64>>, usize);
+
+    impl CycleObserver for Rows {
+        fn cycle(&mut self, step: usize, measured: &[f64]) -> bool {
+            assert_eq!(step, self.0.len());
+            self.0.push(measured.to_vec());
+            self.0.len() < self.1
+        }
+    }
+
+    #[test]
+    fn an_observed_run_is_the_batch_run_bit_for_bit_and_sees_every_sample() {
+        for model in ["pneumatic", "electric"] {
+            // The electric bench is slow (0.34 mm/s legs): a smaller amplitude.
+            let amp = if model == "electric" { "0.000002" } else { "0.001" };
+            let json = BASE.replace("\"model\": \"pneumatic\"", &format!("\"model\": \"{model}\"")).replace("0.001", amp);
+            let j = spec(&json).validate().unwrap();
+            let a = j.run(&mut |_| true).unwrap();
+            let mut rows = Rows(Vec::new(), usize::MAX);
+            let opts = RunOptions { sample_rate_hz: 1000.0, noise_scale: 1.0, seed: 3, record_truth: false };
+            let b = j.bench().run_observed(&j.spec().payload, j.profile(), &opts, &mut |_| true, &mut rows).unwrap();
+            assert_eq!(a, b, "{model}");
+            assert_eq!(rows.0.len(), a.len());
+            for (c, ch) in a.channels.iter().enumerate() {
+                assert!(rows.0.iter().zip(&ch.samples).all(|(r, v)| r[c].to_bits() == v.to_bits()), "{model} {}", ch.name);
+            }
+            // An observer that says stop ends the run there, samples kept.
+            let mut rows = Rows(Vec::new(), 100);
+            let c = j.bench().run_observed(&j.spec().payload, j.profile(), &opts, &mut |_| true, &mut rows).unwrap();
+            assert!(!c.completed && c.len() == 100, "{model}");
+        }
     }
 
     #[test]
