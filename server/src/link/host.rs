@@ -225,9 +225,10 @@ pub fn run_job(
         hexbench_sim::Bench::Electric(_) => (6, 12),
     };
     let watch = Watch { limits, act, pose_at: 6 + act.1, neutral };
-    if nch != 6 + act.1 + 6 {
+    let expected = crate::link::channels_of(job.bench()).len();
+    if nch != expected {
         wr.shutdown();
-        return Err(hs(format!("the bench streams {nch} channels, a {} bench has {}", welcome.model, 12 + act.1)));
+        return Err(hs(format!("the bench streams {nch} channels, a {} bench has {expected}", welcome.model)));
     }
     let mut values: Vec<Vec<f64>> = (0..nch).map(|_| Vec::with_capacity(n)).collect();
     let mut commands: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(n)).collect();

@@ -108,6 +108,10 @@ pub fn channels_of(bench: &Bench) -> Vec<(String, &'static str)> {
     for (d, u) in hexbench_sim::output::DOF_NAMES.iter().zip(hexbench_sim::output::DOF_UNITS) {
         c.push(((*d).to_owned(), u));
     }
+    if let Bench::Electric(_) = bench {
+        // The drive's I_q telemetry (averaged over each sample period) follows the pose.
+        c.extend((1..=6).map(|i| (format!("current_q_{i}"), "A")));
+    }
     c
 }
 

@@ -545,6 +545,7 @@ impl ElectricBench {
         let mut i_ff = Vector6::zeros();
         let mut theta_ref = Vector6::zeros();
         let mut completed = true;
+        let mut stopped = false;
 
         for step in 0..n {
             let t = step as f64 * dt;
@@ -586,16 +587,6 @@ impl ElectricBench {
                 for v in [ia, ib] {
                     stats.actuator_range.0 = stats.actuator_range.0.min(v);
                     stats.actuator_range.1 = stats.actuator_range.1.max(v);
-                }
-            }
-            if let Some(obs) = observer.as_deref_mut() {
-                let mut row = [0.0; 24];
-                for (k, c) in channels.iter().enumerate() {
-                    row[k] = c.samples[step];
-                }
-                if !obs.cycle(step, &row) {
-                    completed = false;
-                    break;
                 }
             }
             if opts.record_truth {
@@ -655,6 +646,18 @@ impl ElectricBench {
                     iq_weight = iq_weight_next;
                     iq_acc_next = [0.0; 6];
                     iq_weight_next = 0.0;
+                    // This sample is complete (its I_q window closes half a period after the
+                    // sample instant): hand it to the observer.
+                    if let Some(obs) = observer.as_deref_mut() {
+                        let mut row = [0.0; 30];
+                        for (k, c) in channels.iter().enumerate() {
+                            row[k] = c.samples[step];
+                        }
+                        if !obs.cycle(step, &row) {
+                            stopped = true;
+                            break;
+                        }
+                    }
                 }
                 if ts + 0.5 * h.min(ctl_period) >= next_ctl {
                     for i in 0..6 {
@@ -686,6 +689,10 @@ impl ElectricBench {
                 let k3 = self.derivative(&plant, &f, &s.axpy(&k2, h / 2.0));
                 let k4 = self.derivative(&plant, &f, &s.axpy(&k3, h));
                 s = s.axpy(&k1, h / 6.0).axpy(&k2, h / 3.0).axpy(&k3, h / 3.0).axpy(&k4, h / 6.0);
+            }
+            if stopped {
+                completed = false;
+                break;
             }
             if !(s.mech.q.iter().all(|x| x.is_finite()) && s.cur.iter().flatten().all(|x| x.is_finite())) {
                 return Err(SimError::Diverged { time_s: t, what: "non-finite platform or current state".into() });
