@@ -25,6 +25,9 @@ pub struct LegState {
     pub rotation: Matrix3<f64>,
     /// The platform's angular-velocity matrix `H` at this pose ([`crate::rotation`]).
     pub angular_velocity_matrix: Matrix3<f64>,
+    /// Sines and cosines of the pose's Cardan angles, for callers that need more of the
+    /// rotation's terms at this pose (e.g. the equations of motion).
+    pub trig: CardanTrig,
 }
 
 /// Universal-joint angles and the axial rotation of one leg, in rad.
@@ -143,7 +146,7 @@ impl Hexapod {
             lengths[i] = n;
             units[i] = l / n;
         }
-        LegState { vectors, lengths_m: lengths, units, rotation: a, angular_velocity_matrix: trig.angular_velocity_matrix() }
+        LegState { vectors, lengths_m: lengths, units, rotation: a, angular_velocity_matrix: trig.angular_velocity_matrix(), trig }
     }
 
     /// Leg lengths only, in m.

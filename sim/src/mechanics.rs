@@ -19,6 +19,7 @@
 
 use nalgebra::{Cholesky, Matrix3, Matrix6, Vector3, Vector6};
 
+use crate::kinematics::LegState;
 use crate::payload::{MAX_LOOSE_PARTS, MassProperties};
 use crate::rotation::{CardanTrig, angular_velocity_matrix, cardan_matrix};
 
@@ -247,22 +248,15 @@ impl Mechanics {
 
     fn kin(&self, q: &Vector6<f64>, qd: &Vector6<f64>) -> Kin {
         let trig = CardanTrig::new(&Vector3::new(q[3], q[4], q[5]));
-        self.kin_from(&trig.matrix(), &trig.angular_velocity_matrix(), q, qd)
+        self.kin_from(&trig, &trig.matrix(), &trig.angular_velocity_matrix(), qd)
     }
 
-    fn kin_from(&self, rotation: &Matrix3<f64>, h: &Matrix3<f64>, q: &Vector6<f64>, qd: &Vector6<f64>) -> Kin {
+    /// The platform's kinematic terms from the trigonometry, rotation `A_IK` and `H` of its
+    /// Cardan angles (all at the same pose) and its rates.
+    fn kin_from(&self, trig: &CardanTrig, rotation: &Matrix3<f64>, h: &Matrix3<f64>, qd: &Vector6<f64>) -> Kin {
         let rates = Vector3::new(qd[3], qd[4], qd[5]);
         let r_t = rotation.transpose();
-        // H' rates (see `rotation::angular_velocity_bias`) from beta and gamma alone.
-        let (sb, cb) = q[4].sin_cos();
-        let (sg, cg) = q[5].sin_cos();
-        let (da, db, dg) = (rates.x, rates.y, rates.z);
-        let hdot_rates = Vector3::new(
-            -sb * cg * db * da + dg * (-cb * sg * da + cg * db),
-            sb * sg * db * da + dg * (-cb * cg * da - sg * db),
-            cb * db * da,
-        );
-        Kin { r_t, h: *h, omega: h * rates, hdot_rates, gravity_k: r_t * self.gravity }
+        Kin { r_t, h: *h, omega: h * rates, hdot_rates: trig.angular_velocity_bias(&rates), gravity_k: r_t * self.gravity }
     }
 
     /// Platform block of the rigid composite: mass matrix and `Q_gravity - g` (eq. 13 terms).
@@ -295,18 +289,18 @@ impl Mechanics {
         self.accelerations_from(self.kin(&s.q, &s.qd), s, q_ext)
     }
 
-    /// [`Mechanics::accelerations`] for a caller that already holds the platform's rotation
-    /// `A_IK` and angular-velocity matrix `H` at `s.q` (e.g. from inverse kinematics).
-    pub fn accelerations_with_rotation(&self, s: &MechState, q_ext: &Vector6<f64>, rotation: &Matrix3<f64>, h: &Matrix3<f64>) -> MechAccel {
-        self.accelerations_from(self.kin_from(rotation, h, &s.q, &s.qd), s, q_ext)
+    /// [`Mechanics::accelerations`] for a caller that already holds the inverse kinematics of
+    /// the platform pose `s.q` (its rotation, `H` and their trigonometry are reused).
+    pub fn accelerations_with_legs(&self, s: &MechState, q_ext: &Vector6<f64>, legs: &LegState) -> MechAccel {
+        self.accelerations_from(self.kin_from(&legs.trig, &legs.rotation, &legs.angular_velocity_matrix, &s.qd), s, q_ext)
     }
 
     fn accelerations_from(&self, k: Kin, s: &MechState, q_ext: &Vector6<f64>) -> MechAccel {
         let (mpp, fp0) = self.rigid_terms(&k);
         let mut fp = fp0 + q_ext;
         let mut out = MechAccel::default();
-        // Per loose part: (J_Bp, D_B^-1 (net + w), H_B^-1).
-        let mut keep = [(Matrix6::<f64>::zeros(), Vector6::<f64>::zeros(), Matrix3::<f64>::identity()); MAX_LOOSE_PARTS];
+        // Per loose part: (J_Bp, D_B^-1 (net + w), H_B^-1); `None` slots are never written.
+        let mut keep: [Option<(Matrix6<f64>, Vector6<f64>, Matrix3<f64>)>; MAX_LOOSE_PARTS] = [None; MAX_LOOSE_PARTS];
         for p in 0..self.n_parts {
             if !self.loose[p] {
                 continue;
@@ -339,13 +333,12 @@ impl Mechanics {
             let th_inv = &self.inertia_inv[p];
             let acc_t = (m * k.gravity_k - bias_t + wt) / m;
             let acc_r = th_inv * (wr - bias_r);
-            keep[p] = (jbp, stack(&acc_t, &acc_r), hb_inv);
+            keep[p] = Some((jbp, stack(&acc_t, &acc_r), hb_inv));
         }
         let chol = Cholesky::new(mpp).expect("the platform's mass matrix is positive definite");
         out.qdd = chol.solve(&fp);
         for p in 0..self.n_parts {
-            if self.loose[p] {
-                let (jbp, acc, hb_inv) = &keep[p];
+            if let Some((jbp, acc, hb_inv)) = &keep[p] {
                 let rel = acc - jbp * out.qdd;
                 let rot = hb_inv * Vector3::new(rel[3], rel[4], rel[5]);
                 out.parts[p] = Vector6::new(rel[0], rel[1], rel[2], rot.x, rot.y, rot.z);
@@ -366,6 +359,18 @@ impl Mechanics {
     /// force that moves it with `qdd` (its inverse dynamics), in one pass.
     pub fn rigid_mass_and_inverse_dynamics(&self, q: &Vector6<f64>, qd: &Vector6<f64>, qdd: &Vector6<f64>) -> (Matrix6<f64>, Vector6<f64>) {
         let (mpp, f) = self.rigid_terms(&self.kin(q, qd));
+        (mpp, mpp * qdd - f)
+    }
+
+    /// [`Mechanics::rigid_mass_and_inverse_dynamics`] at the pose whose inverse kinematics
+    /// `legs` the caller already holds.
+    pub fn rigid_mass_and_inverse_dynamics_with_legs(
+        &self,
+        legs: &LegState,
+        qd: &Vector6<f64>,
+        qdd: &Vector6<f64>,
+    ) -> (Matrix6<f64>, Vector6<f64>) {
+        let (mpp, f) = self.rigid_terms(&self.kin_from(&legs.trig, &legs.rotation, &legs.angular_velocity_matrix, qd));
         (mpp, mpp * qdd - f)
     }
 

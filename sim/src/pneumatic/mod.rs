@@ -142,15 +142,20 @@ impl PlantState {
     /// `self + h d` over the platform, the first `parts` part slots, pressures and spools.
     fn axpy(&self, d: &PlantState, h: f64, parts: usize) -> PlantState {
         let mut o = *self;
-        o.mech.q += d.mech.q * h;
-        o.mech.qd += d.mech.qd * h;
-        for k in 0..parts {
-            o.mech.parts[k].q += d.mech.parts[k].q * h;
-            o.mech.parts[k].qd += d.mech.parts[k].qd * h;
-        }
-        o.p += d.p * h;
-        o.spool += d.spool * h;
+        o.add_scaled(d, h, parts);
         o
+    }
+
+    /// `self += h d` in place (as [`PlantState::axpy`], without copying the state).
+    fn add_scaled(&mut self, d: &PlantState, h: f64, parts: usize) {
+        self.mech.q += d.mech.q * h;
+        self.mech.qd += d.mech.qd * h;
+        for k in 0..parts {
+            self.mech.parts[k].q += d.mech.parts[k].q * h;
+            self.mech.parts[k].qd += d.mech.parts[k].qd * h;
+        }
+        self.p += d.p * h;
+        self.spool += d.spool * h;
     }
 }
 
@@ -306,7 +311,7 @@ impl PneumaticBench {
             d.spool[i] = (u[i].clamp(-1.0, 1.0) - s.spool[i]) / v.spool_time_constant_s;
         }
         let q_ext = j.transpose() * f_push + self.params.spring.force(&s.mech.q, &self.q_free);
-        let acc = mech.accelerations_with_rotation(&s.mech, &q_ext, &legs.rotation, &legs.angular_velocity_matrix);
+        let acc = mech.accelerations_with_legs(&s.mech, &q_ext, &legs);
         d.mech.q = s.mech.qd;
         d.mech.qd = acc.qdd;
         for k in 0..mech.part_count() {
@@ -487,7 +492,7 @@ impl PneumaticBench {
             let e = sp.pose - pose_meas;
             let de = sp.velocity - pose_rate_f;
             let tentative = e * dt;
-            let (m_d, q_id) = nominal.rigid_mass_and_inverse_dynamics(&sp.pose, &sp.velocity, &sp.acceleration);
+            let (m_d, q_id) = nominal.rigid_mass_and_inverse_dynamics_with_legs(&legs_d, &sp.velocity, &sp.acceleration);
             let q_fb = m_d * (e * w2 + de * (2.0 * ctl.position_damping * w) + (pose_integral + tentative) * (w2 * wi));
             let q_ff = if ctl.feed_forward { q_id - p.spring.force(&sp.pose, &self.q_free) } else { q_static };
             let j_d = self.hex.jacobian_from(&sp.pose, &legs_d);
@@ -547,7 +552,10 @@ impl PneumaticBench {
                 let k2 = self.derivative(&plant, &s.axpy(&k1, h_sub / 2.0, np), &u);
                 let k3 = self.derivative(&plant, &s.axpy(&k2, h_sub / 2.0, np), &u);
                 let k4 = self.derivative(&plant, &s.axpy(&k3, h_sub, np), &u);
-                s = s.axpy(&k1, h_sub / 6.0, np).axpy(&k2, h_sub / 3.0, np).axpy(&k3, h_sub / 3.0, np).axpy(&k4, h_sub / 6.0, np);
+                s.add_scaled(&k1, h_sub / 6.0, np);
+                s.add_scaled(&k2, h_sub / 3.0, np);
+                s.add_scaled(&k3, h_sub / 3.0, np);
+                s.add_scaled(&k4, h_sub / 6.0, np);
             }
             for i in 0..6 {
                 s.p[i] = s.p[i].max(1.0);
