@@ -185,17 +185,36 @@ impl Hexapod {
     /// tolerance is not reached within the cap (e.g. unreachable leg lengths). Never returns
     /// a pose that does not meet the tolerance.
     pub fn forward(&self, lengths_m: &Vector6<f64>, guess: &Pose, opts: &FkOptions) -> Result<(Pose, usize), SimError> {
+        self.forward_warm(lengths_m, guess, &self.legs(guess), opts).map(|(q, _, it)| (q, it))
+    }
+
+    /// [`Hexapod::forward`] for a caller that holds the inverse kinematics of `guess`
+    /// (`guess_legs == self.legs(guess)`, e.g. the previous sample's result); also returns
+    /// the inverse kinematics of the solution, so a warm-started sequence computes each once.
+    ///
+    /// # Errors
+    /// As [`Hexapod::forward`].
+    pub fn forward_warm(
+        &self,
+        lengths_m: &Vector6<f64>,
+        guess: &Pose,
+        guess_legs: &LegState,
+        opts: &FkOptions,
+    ) -> Result<(Pose, LegState, usize), SimError> {
         let mut q = *guess;
+        let mut legs = *guess_legs;
         let mut residual_m = f64::INFINITY;
         for it in 0..=opts.max_iterations {
-            let legs = self.legs(&q);
+            if it > 0 {
+                legs = self.legs(&q);
+            }
             let phi = legs.lengths_m - lengths_m;
             residual_m = phi.amax();
             if !residual_m.is_finite() {
                 break;
             }
             if residual_m <= opts.tolerance_m {
-                return Ok((q, it));
+                return Ok((q, legs, it));
             }
             if it == opts.max_iterations {
                 break;

@@ -23,7 +23,7 @@ pub use valve::{ValveLut, ValveParams};
 use crate::error::SimError;
 use crate::excitation::LegLimits;
 use crate::geometry::Geometry;
-use crate::kinematics::{FkOptions, Hexapod, Pose};
+use crate::kinematics::{FkOptions, Hexapod, LegState, Pose};
 use crate::mechanics::{MechState, Mechanics, PartModel, PartState, STANDARD_GRAVITY_M_S2};
 use crate::output::{DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
 use crate::payload::{MAX_LOOSE_PARTS, MassProperties, Payload};
@@ -139,11 +139,17 @@ struct PlantState {
 }
 
 impl PlantState {
-    /// `self + h d` over the platform, the first `parts` part slots, pressures and spools.
-    fn axpy(&self, d: &PlantState, h: f64, parts: usize) -> PlantState {
-        let mut o = *self;
-        o.add_scaled(d, h, parts);
-        o
+    /// `self = s + h d` over the platform, the first `parts` part slots, pressures and spools
+    /// (other part slots are left as they are).
+    fn set_axpy(&mut self, s: &PlantState, d: &PlantState, h: f64, parts: usize) {
+        self.mech.q = s.mech.q + d.mech.q * h;
+        self.mech.qd = s.mech.qd + d.mech.qd * h;
+        for k in 0..parts {
+            self.mech.parts[k].q = s.mech.parts[k].q + d.mech.parts[k].q * h;
+            self.mech.parts[k].qd = s.mech.parts[k].qd + d.mech.parts[k].qd * h;
+        }
+        self.p = s.p + d.p * h;
+        self.spool = s.spool + d.spool * h;
     }
 
     /// `self += h d` in place (as [`PlantState::axpy`], without copying the state).
@@ -290,15 +296,15 @@ impl PneumaticBench {
         MassProperties::new(self.params.platform_mass_kg, Vector3::from(self.params.platform_cog_m), self.params.platform_inertia_kg_m2)
     }
 
-    /// Plant derivative for spool commands `u`.
-    fn derivative(&self, mech: &Mechanics, s: &PlantState, u: &Vector6<f64>) -> PlantState {
-        let legs = self.hex.legs(&s.mech.q);
-        let j = self.hex.jacobian_from(&s.mech.q, &legs);
+    /// Plant derivative `d` for spool commands `u`, given the inverse kinematics `legs` of
+    /// the platform pose `s.mech.q`. Writes the platform, the model's part slots, pressures
+    /// and spools of `d` (other part slots are left as they are).
+    fn derivative(&self, mech: &Mechanics, s: &PlantState, legs: &LegState, u: &Vector6<f64>, d: &mut PlantState) {
+        let j = self.hex.jacobian_from(&s.mech.q, legs);
         let ldot = j * s.mech.qd;
         let v = &self.params.valve;
         let mg = &self.params.muscle;
         let mut f_push = Vector6::zeros();
-        let mut d = PlantState::default();
         for i in 0..6 {
             let h = self.contraction_pct(legs.lengths_m[i]);
             let pull = self.params.force.pull_n(h, s.p[i] - v.ambient_pressure_pa);
@@ -311,13 +317,12 @@ impl PneumaticBench {
             d.spool[i] = (u[i].clamp(-1.0, 1.0) - s.spool[i]) / v.spool_time_constant_s;
         }
         let q_ext = j.transpose() * f_push + self.params.spring.force(&s.mech.q, &self.q_free);
-        let acc = mech.accelerations_with_legs(&s.mech, &q_ext, &legs);
+        let acc = mech.accelerations_with_legs(&s.mech, &q_ext, legs);
         d.mech.q = s.mech.qd;
         d.mech.qd = acc.qdd;
         for k in 0..mech.part_count() {
             d.mech.parts[k] = PartState { q: s.mech.parts[k].qd, qd: acc.parts[k] };
         }
-        d
     }
 
     /// Muscle pulls (N) that hold the nominal rigid model on a set point, by inverse
@@ -409,6 +414,7 @@ impl PneumaticBench {
         let fk_opts = FkOptions { tolerance_m: 1e-10, max_iterations: 30, singular_rcond: 1e-9 };
         let alpha_v = control::low_pass_alpha(ctl.velocity_filter_hz, dt);
         let mut pose_meas = sp0.pose;
+        let mut pose_meas_legs = self.hex.legs(&pose_meas);
         let mut prev_legs_meas: Option<Vector6<f64>> = None;
         let mut legvel_f = Vector6::zeros();
         let mut prev_pose_meas: Option<Pose> = None;
@@ -424,6 +430,9 @@ impl PneumaticBench {
         let mut prev_p_ff: Option<Vector6<f64>> = None;
         let mut stats = RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() };
         let h_sub = dt / p.substeps as f64;
+        // Runge-Kutta stage derivatives and stage state, allocated once for the run.
+        let mut rk = [PlantState::default(); 4];
+        let mut stage_state = PlantState::default();
         let report_every = ((0.1 * opts.sample_rate_hz) as usize).max(1);
         let mut completed = true;
 
@@ -442,8 +451,10 @@ impl PneumaticBench {
                     s.mech.parts[k] = PartState::default();
                 }
             }
-            // Sensors.
-            let legs_true = self.hex.leg_lengths(&s.mech.q);
+            // Sensors (the inverse kinematics of the true pose also serves the first
+            // Runge-Kutta stage).
+            let legs_now = self.hex.legs(&s.mech.q);
+            let legs_true = legs_now.lengths_m;
             let mut legs_meas = Vector6::zeros();
             let mut p_meas = Vector6::zeros();
             for i in 0..6 {
@@ -452,11 +463,12 @@ impl PneumaticBench {
             for i in 0..6 {
                 p_meas[i] = p_sensor.read(s.p[i] - v.ambient_pressure_pa, &mut noise);
             }
-            let (pose, iters) = self
+            let (pose, pose_legs, iters) = self
                 .hex
-                .forward(&legs_meas, &pose_meas, &fk_opts)
+                .forward_warm(&legs_meas, &pose_meas, &pose_meas_legs, &fk_opts)
                 .map_err(|e| SimError::Diverged { time_s: t, what: format!("forward kinematics of the measured legs: {e}") })?;
             pose_meas = pose;
+            pose_meas_legs = pose_legs;
             stats.max_fk_iterations = stats.max_fk_iterations.max(iters);
 
             let sp = traj.setpoint(t);
@@ -547,15 +559,18 @@ impl PneumaticBench {
 
             // Plant over one control cycle.
             let np = plant.part_count();
-            for _ in 0..p.substeps {
-                let k1 = self.derivative(&plant, &s, &u);
-                let k2 = self.derivative(&plant, &s.axpy(&k1, h_sub / 2.0, np), &u);
-                let k3 = self.derivative(&plant, &s.axpy(&k2, h_sub / 2.0, np), &u);
-                let k4 = self.derivative(&plant, &s.axpy(&k3, h_sub, np), &u);
-                s.add_scaled(&k1, h_sub / 6.0, np);
-                s.add_scaled(&k2, h_sub / 3.0, np);
-                s.add_scaled(&k3, h_sub / 3.0, np);
-                s.add_scaled(&k4, h_sub / 6.0, np);
+            for sub in 0..p.substeps {
+                let legs = if sub == 0 { legs_now } else { self.hex.legs(&s.mech.q) };
+                self.derivative(&plant, &s, &legs, &u, &mut rk[0]);
+                for (stage, h) in [(1, h_sub / 2.0), (2, h_sub / 2.0), (3, h_sub)] {
+                    stage_state.set_axpy(&s, &rk[stage - 1], h, np);
+                    let legs = self.hex.legs(&stage_state.mech.q);
+                    self.derivative(&plant, &stage_state, &legs, &u, &mut rk[stage]);
+                }
+                s.add_scaled(&rk[0], h_sub / 6.0, np);
+                s.add_scaled(&rk[1], h_sub / 3.0, np);
+                s.add_scaled(&rk[2], h_sub / 3.0, np);
+                s.add_scaled(&rk[3], h_sub / 6.0, np);
             }
             for i in 0..6 {
                 s.p[i] = s.p[i].max(1.0);
