@@ -14,10 +14,10 @@
 //! spring; eqs. 7-10), passed in by the bench.
 //!
 //! The mass matrix has arrow structure (each part couples only to the platform), so it is
-//! solved by block elimination ([`Mechanics::accelerations`]) with a nalgebra Cholesky
-//! factorization of the platform block; no heap allocation.
+//! solved by block elimination ([`Mechanics::accelerations`]); the platform block
+//! `J0^T D J0` is solved through its block-triangular factor `J0`; no heap allocation.
 
-use nalgebra::{Cholesky, Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::kinematics::LegState;
 use crate::payload::{MAX_LOOSE_PARTS, MassProperties};
@@ -135,10 +135,13 @@ pub struct Mechanics {
     body0: MassProperties,
     /// Inverse of each part's inertia tensor (constant in its own frame).
     inertia_inv: [Matrix3<f64>; MAX_LOOSE_PARTS],
+    /// Inverse of the composite's inertia tensor about its centre of gravity (in K).
+    body0_inertia_inv: Matrix3<f64>,
     gravity: Vector3<f64>,
 }
 
 struct Kin {
+    trig: CardanTrig,
     r_t: Matrix3<f64>,
     h: Matrix3<f64>,
     omega: Vector3<f64>,
@@ -188,6 +191,7 @@ impl Mechanics {
             loose: [false; MAX_LOOSE_PARTS],
             body0: carrier,
             inertia_inv,
+            body0_inertia_inv: Matrix3::zeros(),
             gravity: gravity_m_s2,
         };
         for k in 0..parts.len() {
@@ -205,6 +209,7 @@ impl Mechanics {
             }
         }
         self.body0 = b;
+        self.body0_inertia_inv = b.inertia_kg_m2.try_inverse().unwrap_or_else(Matrix3::zeros);
     }
 
     /// Makes part `k` loose or rigid (merged into P exactly). A part made rigid should have
@@ -256,23 +261,59 @@ impl Mechanics {
     fn kin_from(&self, trig: &CardanTrig, rotation: &Matrix3<f64>, h: &Matrix3<f64>, qd: &Vector6<f64>) -> Kin {
         let rates = Vector3::new(qd[3], qd[4], qd[5]);
         let r_t = rotation.transpose();
-        Kin { r_t, h: *h, omega: h * rates, hdot_rates: trig.angular_velocity_bias(&rates), gravity_k: r_t * self.gravity }
+        Kin { trig: *trig, r_t, h: *h, omega: h * rates, hdot_rates: trig.angular_velocity_bias(&rates), gravity_k: r_t * self.gravity }
+    }
+
+    /// The block `B = -[c]x H` of the rigid composite's Jacobian `J0 = [[R^T, B], [0, H]]`
+    /// (centre-of-gravity velocity in K and angular velocity from `q'`).
+    fn cog_block(&self, k: &Kin) -> Matrix3<f64> {
+        -skew(&self.body0.cog_m) * k.h
     }
 
     /// Platform block of the rigid composite: mass matrix and `Q_gravity - g` (eq. 13 terms).
     fn rigid_terms(&self, k: &Kin) -> (Matrix6<f64>, Vector6<f64>) {
         let b = &self.body0;
-        let (m, c, th) = (b.mass_kg, b.cog_m, &b.inertia_kg_m2);
-        // J0 = [[R^T, B], [0, H]] with B = -[c]x H; M = J0^T diag(m I, Theta) J0 by blocks.
-        let bm = -skew(&c) * k.h;
+        let (m, th) = (b.mass_kg, &b.inertia_kg_m2);
+        // M = J0^T diag(m I, Theta) J0 by blocks.
+        let bm = self.cog_block(k);
         let top_right = k.r_t.transpose() * bm * m;
         let mpp =
             blocks(&(Matrix3::identity() * m), &top_right, &top_right.transpose(), &(bm.transpose() * bm * m + k.h.transpose() * th * k.h));
-        let j0 = blocks(&k.r_t, &bm, &Matrix3::zeros(), &k.h);
+        (mpp, self.rigid_force(k, &bm))
+    }
+
+    /// `Q_gravity - g` of the rigid composite (eq. 13 terms), given `B` ([`Mechanics::cog_block`]).
+    fn rigid_force(&self, k: &Kin, bm: &Matrix3<f64>) -> Vector6<f64> {
+        let b = &self.body0;
+        let (m, c, th) = (b.mass_kg, b.cog_m, &b.inertia_kg_m2);
+        let j0 = blocks(&k.r_t, bm, &Matrix3::zeros(), &k.h);
         let w = k.omega;
         let bias = stack(&(m * (w.cross(&w.cross(&c)) + k.hdot_rates.cross(&c))), &(th * k.hdot_rates + w.cross(&(th * w))));
         let grav = stack(&(m * k.gravity_k), &Vector3::zeros());
-        (mpp, j0.transpose() * (grav - bias))
+        j0.transpose() * (grav - bias)
+    }
+
+    /// Solves `M x = f` for the rigid composite's mass matrix of [`Mechanics::rigid_terms`]
+    /// without forming it: `M = J0^T D J0` with `D = diag(m I, Theta)` and `J0` block upper
+    /// triangular (`R^T` orthogonal, `H` inverted in closed form), so
+    /// `x = J0^-1 D^-1 J0^-T f` by 3x3 blocks. The same linear system as a factorization of
+    /// `M`, at a fraction of the cost.
+    ///
+    /// # Panics
+    /// At gimbal lock of the platform's Cardan angles (`cos beta = 0`), where `M` is singular.
+    fn solve_rigid_mass(&self, k: &Kin, bm: &Matrix3<f64>, f: &Vector6<f64>) -> Vector6<f64> {
+        let h_inv = k.trig.angular_velocity_matrix_inverse().expect("platform Cardan angles away from gimbal lock");
+        let (f_t, f_r) = (Vector3::new(f[0], f[1], f[2]), Vector3::new(f[3], f[4], f[5]));
+        // J0^T y = f.
+        let y_t = k.r_t * f_t;
+        let y_r = h_inv.transpose() * (f_r - bm.transpose() * y_t);
+        // D z = y.
+        let z_t = y_t / self.body0.mass_kg;
+        let z_r = self.body0_inertia_inv * y_r;
+        // J0 x = z.
+        let x_r = h_inv * z_r;
+        let x_t = k.r_t.transpose() * (z_t - bm * x_r);
+        stack(&x_t, &x_r)
     }
 
     /// The accelerations for a state and the external generalized force on the platform
@@ -296,8 +337,8 @@ impl Mechanics {
     }
 
     fn accelerations_from(&self, k: Kin, s: &MechState, q_ext: &Vector6<f64>) -> MechAccel {
-        let (mpp, fp0) = self.rigid_terms(&k);
-        let mut fp = fp0 + q_ext;
+        let bm = self.cog_block(&k);
+        let mut fp = self.rigid_force(&k, &bm) + q_ext;
         let mut out = MechAccel::default();
         // Per loose part: (J_Bp, D_B^-1 (net + w), H_B^-1); `None` slots are never written.
         let mut keep: [Option<(Matrix6<f64>, Vector6<f64>, Matrix3<f64>)>; MAX_LOOSE_PARTS] = [None; MAX_LOOSE_PARTS];
@@ -315,7 +356,7 @@ impl Mechanics {
             let trig = CardanTrig::new(&psi);
             let c_t = trig.matrix().transpose();
             let hb = trig.angular_velocity_matrix();
-            let hb_inv = hb.try_inverse().expect("relative Cardan angles away from gimbal lock");
+            let hb_inv = trig.angular_velocity_matrix_inverse().expect("relative Cardan angles away from gimbal lock");
             let big_omega = hb * psid;
             let w = k.omega;
             let cw = c_t * w;
@@ -335,8 +376,7 @@ impl Mechanics {
             let acc_r = th_inv * (wr - bias_r);
             keep[p] = Some((jbp, stack(&acc_t, &acc_r), hb_inv));
         }
-        let chol = Cholesky::new(mpp).expect("the platform's mass matrix is positive definite");
-        out.qdd = chol.solve(&fp);
+        out.qdd = self.solve_rigid_mass(&k, &bm, &fp);
         for p in 0..self.n_parts {
             if let Some((jbp, acc, hb_inv)) = &keep[p] {
                 let rel = acc - jbp * out.qdd;
@@ -482,6 +522,18 @@ mod tests {
         let w = 25.0 * STANDARD_GRAVITY_M_S2;
         assert_relative_eq!(f[3], -(-0.02 * -w), epsilon = 1e-9);
         assert_relative_eq!(f[4], -(-0.01 * -w), epsilon = 1e-9);
+    }
+
+    #[test]
+    fn block_solve_inverts_the_mass_matrix() {
+        let m = Mechanics::new(carrier(), &[], Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2));
+        let q = Vector6::new(0.01, -0.02, 0.41, 0.1, -0.2, 0.3);
+        let k = m.kin(&q, &Vector6::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6));
+        let (mpp, _) = m.rigid_terms(&k);
+        let f = Vector6::new(1.0, -2.0, 3.0, 0.5, -0.4, 0.3);
+        let x = m.solve_rigid_mass(&k, &m.cog_block(&k), &f);
+        assert_relative_eq!(mpp * x, f, epsilon = 1e-12);
+        assert_relative_eq!(x, mpp.cholesky().unwrap().solve(&f), epsilon = 1e-12);
     }
 
     #[test]

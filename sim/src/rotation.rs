@@ -51,6 +51,16 @@ impl CardanTrig {
         Matrix3::new(cb * cg, sg, 0.0, -cb * sg, cg, 0.0, sb, 0.0, 1.0)
     }
 
+    /// `H^-1` in closed form (`det H = cos beta`), or `None` at gimbal lock (`cos beta = 0`).
+    pub fn angular_velocity_matrix_inverse(&self) -> Option<Matrix3<f64>> {
+        let CardanTrig { sb, cb, sg, cg, .. } = *self;
+        if cb.abs() < 1e-12 {
+            return None;
+        }
+        let ic = 1.0 / cb;
+        Some(Matrix3::new(cg * ic, -sg * ic, 0.0, sg, cg, 0.0, -sb * cg * ic, sb * sg * ic, 1.0))
+    }
+
     /// `H' angles'` for the given rates.
     pub fn angular_velocity_bias(&self, rates: &Vector3<f64>) -> Vector3<f64> {
         let CardanTrig { sb, cb, sg, cg, .. } = *self;
@@ -131,6 +141,14 @@ mod tests {
             let w = cardan_matrix(&q).transpose() * rdot;
             let omega = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
             prop_assert!((omega - angular_velocity_matrix(&q) * dq).abs().max() < 1e-8);
+        }
+
+        #[test]
+        fn closed_form_inverse_of_h(a in -3.0f64..3.0, b in -1.5f64..1.5, g in -3.0f64..3.0) {
+            let trig = CardanTrig::new(&Vector3::new(a, b, g));
+            let inv = trig.angular_velocity_matrix_inverse().unwrap();
+            let expect = trig.angular_velocity_matrix().try_inverse().unwrap();
+            prop_assert!((inv - expect).abs().max() < 1e-9 * (1.0 + expect.abs().max()));
         }
 
         #[test]
