@@ -185,12 +185,13 @@ impl Hexapod {
     /// tolerance is not reached within the cap (e.g. unreachable leg lengths). Never returns
     /// a pose that does not meet the tolerance.
     pub fn forward(&self, lengths_m: &Vector6<f64>, guess: &Pose, opts: &FkOptions) -> Result<(Pose, usize), SimError> {
-        self.forward_warm(lengths_m, guess, &self.legs(guess), opts).map(|(q, _, it)| (q, it))
+        self.forward_warm(lengths_m, guess, &mut self.legs(guess), opts)
     }
 
-    /// [`Hexapod::forward`] for a caller that holds the inverse kinematics of `guess`
-    /// (`guess_legs == self.legs(guess)`, e.g. the previous sample's result); also returns
-    /// the inverse kinematics of the solution, so a warm-started sequence computes each once.
+    /// [`Hexapod::forward`] for a caller that holds the inverse kinematics `legs` of `guess`
+    /// (`self.legs(guess)`, e.g. the previous sample's result): on success `legs` holds that
+    /// of the returned pose, so a warm-started sequence computes each once (on error, that of
+    /// the last iterate).
     ///
     /// # Errors
     /// As [`Hexapod::forward`].
@@ -198,15 +199,14 @@ impl Hexapod {
         &self,
         lengths_m: &Vector6<f64>,
         guess: &Pose,
-        guess_legs: &LegState,
+        legs: &mut LegState,
         opts: &FkOptions,
-    ) -> Result<(Pose, LegState, usize), SimError> {
+    ) -> Result<(Pose, usize), SimError> {
         let mut q = *guess;
-        let mut legs = *guess_legs;
         let mut residual_m = f64::INFINITY;
         for it in 0..=opts.max_iterations {
             if it > 0 {
-                legs = self.legs(&q);
+                *legs = self.legs(&q);
             }
             let phi = legs.lengths_m - lengths_m;
             residual_m = phi.amax();
@@ -214,12 +214,12 @@ impl Hexapod {
                 break;
             }
             if residual_m <= opts.tolerance_m {
-                return Ok((q, legs, it));
+                return Ok((q, it));
             }
             if it == opts.max_iterations {
                 break;
             }
-            let j = self.jacobian_from(&q, &legs);
+            let j = self.jacobian_from(&q, legs);
             let lu = j.lu();
             let u = lu.u();
             let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);

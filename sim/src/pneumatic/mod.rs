@@ -428,6 +428,9 @@ impl PneumaticBench {
         let mut p_pid = [Pid::default(); 6];
         let pressure_gains = PidGains { kp: ctl.pressure_kp_per_s, ki: ctl.pressure_ki_per_s2, kd: 0.0 };
         let mut prev_p_ff: Option<Vector6<f64>> = None;
+        // Gas constant times temperature, and the valve's flow coefficient (ISO 6358).
+        let rt = valve::R_AIR_J_KG_K * v.temperature_k;
+        let k_flow = v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt();
         let mut stats = RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() };
         let h_sub = dt / p.substeps as f64;
         // Runge-Kutta stage derivatives and stage state, allocated once for the run.
@@ -453,7 +456,7 @@ impl PneumaticBench {
             }
             // Sensors (the inverse kinematics of the true pose also serves the first
             // Runge-Kutta stage).
-            let legs_now = self.hex.legs(&s.mech.q);
+            let mut legs_now = self.hex.legs(&s.mech.q);
             let legs_true = legs_now.lengths_m;
             let mut legs_meas = Vector6::zeros();
             let mut p_meas = Vector6::zeros();
@@ -463,12 +466,11 @@ impl PneumaticBench {
             for i in 0..6 {
                 p_meas[i] = p_sensor.read(s.p[i] - v.ambient_pressure_pa, &mut noise);
             }
-            let (pose, pose_legs, iters) = self
+            let (pose, iters) = self
                 .hex
-                .forward_warm(&legs_meas, &pose_meas, &pose_meas_legs, &fk_opts)
+                .forward_warm(&legs_meas, &pose_meas, &mut pose_meas_legs, &fk_opts)
                 .map_err(|e| SimError::Diverged { time_s: t, what: format!("forward kinematics of the measured legs: {e}") })?;
             pose_meas = pose;
-            pose_meas_legs = pose_legs;
             stats.max_fk_iterations = stats.max_fk_iterations.max(iters);
 
             let sp = traj.setpoint(t);
@@ -542,9 +544,7 @@ impl PneumaticBench {
                 let hdot = -legvel_f[i] / p.muscle.nominal_length_m * 100.0;
                 let vol = p.muscle.volume_m3(h);
                 let vdot = p.muscle.volume_slope_m3_per_pct() * hdot;
-                let rt = valve::R_AIR_J_KG_K * v.temperature_k;
                 let mdot = vol / (v.polytropic_exponent * rt) * pdot_cmd + p_abs * vdot / rt;
-                let k_flow = v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt();
                 u[i] = if mdot >= 0.0 {
                     let cap = k_flow * v.supply_pressure_pa * valve::iso6358_psi(p_abs / v.supply_pressure_pa, v.critical_pressure_ratio);
                     if cap > 0.0 { self.lut.spool_for(mdot / cap) } else { 1.0 }
@@ -560,8 +560,10 @@ impl PneumaticBench {
             // Plant over one control cycle.
             let np = plant.part_count();
             for sub in 0..p.substeps {
-                let legs = if sub == 0 { legs_now } else { self.hex.legs(&s.mech.q) };
-                self.derivative(&plant, &s, &legs, &u, &mut rk[0]);
+                if sub > 0 {
+                    legs_now = self.hex.legs(&s.mech.q);
+                }
+                self.derivative(&plant, &s, &legs_now, &u, &mut rk[0]);
                 for (stage, h) in [(1, h_sub / 2.0), (2, h_sub / 2.0), (3, h_sub)] {
                     stage_state.set_axpy(&s, &rk[stage - 1], h, np);
                     let legs = self.hex.legs(&stage_state.mech.q);
