@@ -20,7 +20,7 @@ use crate::decimate::{choose_decimation_factor, decimate_boxcar};
 use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
 use crate::peaks::half_power_band;
-use crate::recording::{Channel, Recording, rms_and_difference_rms};
+use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
 use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance};
 use crate::spectrum::SpectrumAnalyzer;
 use crate::stft::stft;
@@ -350,6 +350,20 @@ struct Prepared {
     wrench: Option<Vec<Vec<Complex64>>>,
 }
 
+/// A channel block-averaged by `factor`, with [`Channel::check_finite`]'s verdict at the cost
+/// of checking the decimated values: a non-finite sample always makes its block's mean
+/// non-finite (NaN, or an infinity that `1 / factor` keeps), so the full-rate check (which
+/// names the first bad sample) runs only when a decimated value or a sample of the dropped
+/// partial block is not finite.
+fn decimate_checked(c: &Channel, factor: usize) -> Result<Vec<f64>> {
+    let d = decimate_boxcar(&c.samples, factor)?;
+    let tail = &c.samples[c.samples.len() - c.samples.len() % factor.max(1)..];
+    if !(all_finite(&d) && all_finite(tail)) {
+        c.check_finite()?;
+    }
+    Ok(d)
+}
+
 /// Highest frequency of a sweep from its zero crossings (99th percentile of half-period rates).
 fn max_sweep_freq(x: &[f64], fs: f64) -> Option<f64> {
     let mean = x.iter().sum::<f64>() / x.len() as f64;
@@ -413,9 +427,7 @@ impl Detector {
         let mut driven = None;
         for name in POSE_CHANNELS.iter().chain(&LEG_CHANNELS) {
             if let Some(c) = rec.channel(name) {
-                // Finiteness checked here, channel by channel, while the samples are in cache.
-                c.check_finite()?;
-                let d = decimate_boxcar(&c.samples, factor)?;
+                let d = decimate_checked(c, factor)?;
                 let s = an.rfft(&d)?;
                 if *name == driven_pose {
                     driven = Some((s.clone(), d.clone()));
@@ -429,8 +441,7 @@ impl Detector {
             Some(m) => {
                 for a in m.actuator_channels() {
                     let c = rec.channel(&a).ok_or_else(|| AnalysisError::MissingChannel { channel: a.clone() })?;
-                    c.check_finite()?;
-                    dec_channels.push(Channel::new(a, c.unit.clone(), decimate_boxcar(&c.samples, factor)?));
+                    dec_channels.push(Channel::new(a, c.unit.clone(), decimate_checked(c, factor)?));
                 }
                 let sub = Recording { sample_rate_hz: rec.sample_rate_hz / factor as f64, channels: dec_channels, commands: vec![] };
                 let w = wrench_series(&sub, m)?;
@@ -981,4 +992,40 @@ fn onset(
     }
     let tau = 1.0 / (2.0 * PI * fn_hz * zeta);
     Ok(Some((t - 0.5 * tau.min(0.5 * frame_s)).max(0.0)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bad_index(samples: Vec<f64>, factor: usize) -> Option<usize> {
+        match decimate_checked(&Channel::new("z", "m", samples), factor) {
+            Err(AnalysisError::NonFinite { channel, index }) => {
+                assert_eq!(channel, "z");
+                Some(index)
+            }
+            Err(e) => panic!("unexpected error {e}"),
+            Ok(_) => None,
+        }
+    }
+
+    #[test]
+    fn decimated_check_names_the_first_non_finite_sample() {
+        let mut x = vec![1.0; 20];
+        assert_eq!(bad_index(x.clone(), 3), None);
+        x[7] = f64::NAN;
+        x[11] = f64::INFINITY;
+        assert_eq!(bad_index(x.clone(), 3), Some(7));
+        // +inf and -inf in one block average to NaN: still caught.
+        let mut y = vec![1.0; 20];
+        y[3] = f64::INFINITY;
+        y[4] = f64::NEG_INFINITY;
+        assert_eq!(bad_index(y, 3), Some(3));
+        // In the partial block that decimation drops.
+        let mut z = vec![1.0; 20];
+        z[19] = f64::NEG_INFINITY;
+        assert_eq!(bad_index(z, 3), Some(19));
+        // Finite samples whose block sum overflows are finite: no error here.
+        assert_eq!(bad_index(vec![f64::MAX; 9], 3), None);
+    }
 }
