@@ -149,6 +149,10 @@ struct Kin {
     gravity_k: Vector3<f64>,
 }
 
+/// What the block elimination keeps of a loose part between its two passes:
+/// `(J_Bp, D_B^-1 (net + w), H_B^-1)`.
+type PartTerms = (Matrix6<f64>, Vector6<f64>, Matrix3<f64>);
+
 fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
@@ -340,8 +344,8 @@ impl Mechanics {
         let bm = self.cog_block(&k);
         let mut fp = self.rigid_force(&k, &bm) + q_ext;
         let mut out = MechAccel::default();
-        // Per loose part: (J_Bp, D_B^-1 (net + w), H_B^-1); `None` slots are never written.
-        let mut keep: [Option<(Matrix6<f64>, Vector6<f64>, Matrix3<f64>)>; MAX_LOOSE_PARTS] = [None; MAX_LOOSE_PARTS];
+        // Per loose part; `None` slots are never written.
+        let mut keep: [Option<PartTerms>; MAX_LOOSE_PARTS] = [None; MAX_LOOSE_PARTS];
         for p in 0..self.n_parts {
             if !self.loose[p] {
                 continue;
