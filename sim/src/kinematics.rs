@@ -25,6 +25,9 @@ pub struct LegState {
     pub rotation: Matrix3<f64>,
     /// The platform's angular-velocity matrix `H` at this pose ([`crate::rotation`]).
     pub angular_velocity_matrix: Matrix3<f64>,
+    /// Sines and cosines of the pose's Cardan angles, for callers that need more of the
+    /// rotation's terms at this pose (e.g. the equations of motion).
+    pub trig: CardanTrig,
 }
 
 /// Universal-joint angles and the axial rotation of one leg, in rad.
@@ -143,7 +146,7 @@ impl Hexapod {
             lengths[i] = n;
             units[i] = l / n;
         }
-        LegState { vectors, lengths_m: lengths, units, rotation: a, angular_velocity_matrix: trig.angular_velocity_matrix() }
+        LegState { vectors, lengths_m: lengths, units, rotation: a, angular_velocity_matrix: trig.angular_velocity_matrix(), trig }
     }
 
     /// Leg lengths only, in m.
@@ -182,10 +185,29 @@ impl Hexapod {
     /// tolerance is not reached within the cap (e.g. unreachable leg lengths). Never returns
     /// a pose that does not meet the tolerance.
     pub fn forward(&self, lengths_m: &Vector6<f64>, guess: &Pose, opts: &FkOptions) -> Result<(Pose, usize), SimError> {
+        self.forward_warm(lengths_m, guess, &mut self.legs(guess), opts)
+    }
+
+    /// [`Hexapod::forward`] for a caller that holds the inverse kinematics `legs` of `guess`
+    /// (`self.legs(guess)`, e.g. the previous sample's result): on success `legs` holds that
+    /// of the returned pose, so a warm-started sequence computes each once (on error, that of
+    /// the last iterate).
+    ///
+    /// # Errors
+    /// As [`Hexapod::forward`].
+    pub fn forward_warm(
+        &self,
+        lengths_m: &Vector6<f64>,
+        guess: &Pose,
+        legs: &mut LegState,
+        opts: &FkOptions,
+    ) -> Result<(Pose, usize), SimError> {
         let mut q = *guess;
         let mut residual_m = f64::INFINITY;
         for it in 0..=opts.max_iterations {
-            let legs = self.legs(&q);
+            if it > 0 {
+                *legs = self.legs(&q);
+            }
             let phi = legs.lengths_m - lengths_m;
             residual_m = phi.amax();
             if !residual_m.is_finite() {
@@ -197,7 +219,7 @@ impl Hexapod {
             if it == opts.max_iterations {
                 break;
             }
-            let j = self.jacobian_from(&q, &legs);
+            let j = self.jacobian_from(&q, legs);
             let lu = j.lu();
             let u = lu.u();
             let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);

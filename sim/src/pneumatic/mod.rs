@@ -23,7 +23,7 @@ pub use valve::{ValveLut, ValveParams};
 use crate::error::SimError;
 use crate::excitation::LegLimits;
 use crate::geometry::Geometry;
-use crate::kinematics::{FkOptions, Hexapod, Pose};
+use crate::kinematics::{FkOptions, Hexapod, LegState, Pose};
 use crate::mechanics::{MechState, Mechanics, PartModel, PartState, STANDARD_GRAVITY_M_S2};
 use crate::output::{CycleObserver, DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
 use crate::payload::{MAX_LOOSE_PARTS, MassProperties, Payload};
@@ -139,18 +139,29 @@ struct PlantState {
 }
 
 impl PlantState {
-    /// `self + h d` over the platform, the first `parts` part slots, pressures and spools.
-    fn axpy(&self, d: &PlantState, h: f64, parts: usize) -> PlantState {
-        let mut o = *self;
-        o.mech.q += d.mech.q * h;
-        o.mech.qd += d.mech.qd * h;
+    /// `self = s + h d` over the platform, the first `parts` part slots, pressures and spools
+    /// (other part slots are left as they are).
+    fn set_axpy(&mut self, s: &PlantState, d: &PlantState, h: f64, parts: usize) {
+        self.mech.q = s.mech.q + d.mech.q * h;
+        self.mech.qd = s.mech.qd + d.mech.qd * h;
         for k in 0..parts {
-            o.mech.parts[k].q += d.mech.parts[k].q * h;
-            o.mech.parts[k].qd += d.mech.parts[k].qd * h;
+            self.mech.parts[k].q = s.mech.parts[k].q + d.mech.parts[k].q * h;
+            self.mech.parts[k].qd = s.mech.parts[k].qd + d.mech.parts[k].qd * h;
         }
-        o.p += d.p * h;
-        o.spool += d.spool * h;
-        o
+        self.p = s.p + d.p * h;
+        self.spool = s.spool + d.spool * h;
+    }
+
+    /// `self += h d` in place (as [`PlantState::axpy`], without copying the state).
+    fn add_scaled(&mut self, d: &PlantState, h: f64, parts: usize) {
+        self.mech.q += d.mech.q * h;
+        self.mech.qd += d.mech.qd * h;
+        for k in 0..parts {
+            self.mech.parts[k].q += d.mech.parts[k].q * h;
+            self.mech.parts[k].qd += d.mech.parts[k].qd * h;
+        }
+        self.p += d.p * h;
+        self.spool += d.spool * h;
     }
 }
 
@@ -285,15 +296,15 @@ impl PneumaticBench {
         MassProperties::new(self.params.platform_mass_kg, Vector3::from(self.params.platform_cog_m), self.params.platform_inertia_kg_m2)
     }
 
-    /// Plant derivative for spool commands `u`.
-    fn derivative(&self, mech: &Mechanics, s: &PlantState, u: &Vector6<f64>) -> PlantState {
-        let legs = self.hex.legs(&s.mech.q);
-        let j = self.hex.jacobian_from(&s.mech.q, &legs);
+    /// Plant derivative `d` for spool commands `u`, given the inverse kinematics `legs` of
+    /// the platform pose `s.mech.q`. Writes the platform, the model's part slots, pressures
+    /// and spools of `d` (other part slots are left as they are).
+    fn derivative(&self, mech: &Mechanics, s: &PlantState, legs: &LegState, u: &Vector6<f64>, d: &mut PlantState) {
+        let j = self.hex.jacobian_from(&s.mech.q, legs);
         let ldot = j * s.mech.qd;
         let v = &self.params.valve;
         let mg = &self.params.muscle;
         let mut f_push = Vector6::zeros();
-        let mut d = PlantState::default();
         for i in 0..6 {
             let h = self.contraction_pct(legs.lengths_m[i]);
             let pull = self.params.force.pull_n(h, s.p[i] - v.ambient_pressure_pa);
@@ -306,13 +317,12 @@ impl PneumaticBench {
             d.spool[i] = (u[i].clamp(-1.0, 1.0) - s.spool[i]) / v.spool_time_constant_s;
         }
         let q_ext = j.transpose() * f_push + self.params.spring.force(&s.mech.q, &self.q_free);
-        let acc = mech.accelerations_with_rotation(&s.mech, &q_ext, &legs.rotation, &legs.angular_velocity_matrix);
+        let acc = mech.accelerations_with_legs(&s.mech, &q_ext, legs);
         d.mech.q = s.mech.qd;
         d.mech.qd = acc.qdd;
         for k in 0..mech.part_count() {
             d.mech.parts[k] = PartState { q: s.mech.parts[k].qd, qd: acc.parts[k] };
         }
-        d
     }
 
     /// Muscle pulls (N) that hold the nominal rigid model on a set point, by inverse
@@ -420,6 +430,7 @@ impl PneumaticBench {
         let fk_opts = FkOptions { tolerance_m: 1e-10, max_iterations: 30, singular_rcond: 1e-9 };
         let alpha_v = control::low_pass_alpha(ctl.velocity_filter_hz, dt);
         let mut pose_meas = sp0.pose;
+        let mut pose_meas_legs = self.hex.legs(&pose_meas);
         let mut prev_legs_meas: Option<Vector6<f64>> = None;
         let mut legvel_f = Vector6::zeros();
         let mut prev_pose_meas: Option<Pose> = None;
@@ -433,8 +444,14 @@ impl PneumaticBench {
         let mut p_pid = [Pid::default(); 6];
         let pressure_gains = PidGains { kp: ctl.pressure_kp_per_s, ki: ctl.pressure_ki_per_s2, kd: 0.0 };
         let mut prev_p_ff: Option<Vector6<f64>> = None;
+        // Gas constant times temperature, and the valve's flow coefficient (ISO 6358).
+        let rt = valve::R_AIR_J_KG_K * v.temperature_k;
+        let k_flow = v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt();
         let mut stats = RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() };
         let h_sub = dt / p.substeps as f64;
+        // Runge-Kutta stage derivatives and stage state, allocated once for the run.
+        let mut rk = [PlantState::default(); 4];
+        let mut stage_state = PlantState::default();
         let report_every = ((0.1 * opts.sample_rate_hz) as usize).max(1);
         let mut completed = true;
 
@@ -453,8 +470,10 @@ impl PneumaticBench {
                     s.mech.parts[k] = PartState::default();
                 }
             }
-            // Sensors.
-            let legs_true = self.hex.leg_lengths(&s.mech.q);
+            // Sensors (the inverse kinematics of the true pose also serves the first
+            // Runge-Kutta stage).
+            let mut legs_now = self.hex.legs(&s.mech.q);
+            let legs_true = legs_now.lengths_m;
             let mut legs_meas = Vector6::zeros();
             let mut p_meas = Vector6::zeros();
             for i in 0..6 {
@@ -465,7 +484,7 @@ impl PneumaticBench {
             }
             let (pose, iters) = self
                 .hex
-                .forward(&legs_meas, &pose_meas, &fk_opts)
+                .forward_warm(&legs_meas, &pose_meas, &mut pose_meas_legs, &fk_opts)
                 .map_err(|e| SimError::Diverged { time_s: t, what: format!("forward kinematics of the measured legs: {e}") })?;
             pose_meas = pose;
             stats.max_fk_iterations = stats.max_fk_iterations.max(iters);
@@ -515,7 +534,7 @@ impl PneumaticBench {
             let e = sp.pose - pose_meas;
             let de = sp.velocity - pose_rate_f;
             let tentative = e * dt;
-            let (m_d, q_id) = nominal.rigid_mass_and_inverse_dynamics(&sp.pose, &sp.velocity, &sp.acceleration);
+            let (m_d, q_id) = nominal.rigid_mass_and_inverse_dynamics_with_legs(&legs_d, &sp.velocity, &sp.acceleration);
             let q_fb = m_d * (e * w2 + de * (2.0 * ctl.position_damping * w) + (pose_integral + tentative) * (w2 * wi));
             let q_ff = if ctl.feed_forward { q_id - p.spring.force(&sp.pose, &self.q_free) } else { q_static };
             let j_d = self.hex.jacobian_from(&sp.pose, &legs_d);
@@ -553,9 +572,7 @@ impl PneumaticBench {
                 let hdot = -legvel_f[i] / p.muscle.nominal_length_m * 100.0;
                 let vol = p.muscle.volume_m3(h);
                 let vdot = p.muscle.volume_slope_m3_per_pct() * hdot;
-                let rt = valve::R_AIR_J_KG_K * v.temperature_k;
                 let mdot = vol / (v.polytropic_exponent * rt) * pdot_cmd + p_abs * vdot / rt;
-                let k_flow = v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt();
                 u[i] = if mdot >= 0.0 {
                     let cap = k_flow * v.supply_pressure_pa * valve::iso6358_psi(p_abs / v.supply_pressure_pa, v.critical_pressure_ratio);
                     if cap > 0.0 { self.lut.spool_for(mdot / cap) } else { 1.0 }
@@ -570,12 +587,20 @@ impl PneumaticBench {
 
             // Plant over one control cycle.
             let np = plant.part_count();
-            for _ in 0..p.substeps {
-                let k1 = self.derivative(&plant, &s, &u);
-                let k2 = self.derivative(&plant, &s.axpy(&k1, h_sub / 2.0, np), &u);
-                let k3 = self.derivative(&plant, &s.axpy(&k2, h_sub / 2.0, np), &u);
-                let k4 = self.derivative(&plant, &s.axpy(&k3, h_sub, np), &u);
-                s = s.axpy(&k1, h_sub / 6.0, np).axpy(&k2, h_sub / 3.0, np).axpy(&k3, h_sub / 3.0, np).axpy(&k4, h_sub / 6.0, np);
+            for sub in 0..p.substeps {
+                if sub > 0 {
+                    legs_now = self.hex.legs(&s.mech.q);
+                }
+                self.derivative(&plant, &s, &legs_now, &u, &mut rk[0]);
+                for (stage, h) in [(1, h_sub / 2.0), (2, h_sub / 2.0), (3, h_sub)] {
+                    stage_state.set_axpy(&s, &rk[stage - 1], h, np);
+                    let legs = self.hex.legs(&stage_state.mech.q);
+                    self.derivative(&plant, &stage_state, &legs, &u, &mut rk[stage]);
+                }
+                s.add_scaled(&rk[0], h_sub / 6.0, np);
+                s.add_scaled(&rk[1], h_sub / 3.0, np);
+                s.add_scaled(&rk[2], h_sub / 3.0, np);
+                s.add_scaled(&rk[3], h_sub / 6.0, np);
             }
             for i in 0..6 {
                 s.p[i] = s.p[i].max(1.0);
