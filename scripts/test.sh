@@ -7,6 +7,11 @@ cd "$(dirname "$0")/.."
 # pyuff: the third-party UFF58 reader the service's export test reads its files back with.
 python3 -c 'import pyuff' 2>/dev/null || python3 -m pip install --quiet pyuff
 export HEXBENCH_REQUIRE_PYUFF=1
+# Headless Chromium and chromedriver: the dashboard's browser test (tests/browser) drives them.
+if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
+    sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    $sudo apt-get update && $sudo apt-get install -y chromium chromium-driver
+fi
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings

@@ -1,4 +1,4 @@
-//! `/healthz`, `/metrics`, `/api/openapi.json`, `/api/docs` and the index page.
+//! `/healthz`, `/metrics`, `/api/openapi.json` and `/api/docs`.
 
 use std::sync::atomic::Ordering;
 
@@ -17,7 +17,6 @@ use crate::store;
 
 pub(crate) fn router() -> Router<AppState> {
     Router::new()
-        .route("/", get(index))
         .route("/healthz", get(healthz))
         .route("/metrics", get(metrics))
         .route("/api/openapi.json", get(openapi))
@@ -35,12 +34,15 @@ pub(crate) fn router() -> Router<AppState> {
         super::jobs::get_job,
         super::jobs::cancel,
         super::jobs::events,
+        super::dash::events,
         super::runs::summary,
         super::runs::signals,
         super::runs::spectra,
         super::runs::findings,
         super::runs::compare,
         super::runs::export,
+        super::dash::envelope,
+        super::dash::spectrogram,
         super::specimens::create,
         super::specimens::list,
         super::specimens::get_one,
@@ -132,12 +134,4 @@ async fn openapi() -> Json<utoipa::openapi::OpenApi> {
 
 async fn docs() -> Html<&'static str> {
     Html(include_str!("docs.html"))
-}
-
-async fn index() -> Html<&'static str> {
-    Html(
-        "<!doctype html><meta charset=utf-8><title>hexbench</title><h1>hexbench</h1>\
-         <p>The dashboard is not built yet. See the <a href=\"/api/docs\">API reference</a>, \
-         <a href=\"/api/openapi.json\">OpenAPI document</a>, <a href=\"/healthz\">health</a>.</p>",
-    )
 }

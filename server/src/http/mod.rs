@@ -1,10 +1,12 @@
 //! The HTTP API (axum): one file per route group, each with `pub(crate) fn router()`.
 
+mod dash;
 pub mod error;
 mod jobs;
 mod meta;
 mod runs;
 mod specimens;
+mod web;
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -78,6 +80,8 @@ pub fn app(state: AppState) -> Router {
         .merge(specimens::router())
         .merge(jobs::router())
         .merge(runs::router())
+        .merge(dash::router())
+        .merge(web::router())
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth_and_count))
         .layer(DefaultBodyLimit::max(limit))

@@ -1,0 +1,246 @@
+//! The dashboard in a real browser (issue 5): headless Chromium driven over WebDriver
+//! (chromedriver) against the real `hexbench serve`.
+//!
+//! Needs `/usr/bin/chromium` and `/usr/bin/chromedriver` (Debian packages `chromium` and
+//! `chromium-driver`; `scripts/test.sh` installs them) and the binary: `cargo build --bin hexbench`.
+//! Screenshots and the measured render time go to `<target>/browser/`.
+
+mod webdriver;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Instant;
+
+use serde_json::{Value, json};
+use webdriver::{ChromeDriver, Session};
+
+fn target_dir() -> PathBuf {
+    // <target>/debug/deps/browser-HASH
+    let exe = std::env::current_exe().unwrap();
+    exe.ancestors().nth(3).unwrap().to_path_buf()
+}
+
+fn bin() -> PathBuf {
+    if let Some(b) = std::env::var_os("HEXBENCH_BIN") {
+        return PathBuf::from(b);
+    }
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe.parent().and_then(Path::parent).unwrap().join(format!("hexbench{}", std::env::consts::EXE_SUFFIX));
+    assert!(bin.exists(), "{} is missing: run `cargo build --bin hexbench` before the browser test", bin.display());
+    bin
+}
+
+/// The real server on an ephemeral port with a fresh database; killed on drop.
+struct Server {
+    child: Child,
+    base: String,
+    _dir: tempfile::TempDir,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start_server() -> Server {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cmd = Command::new(bin());
+    cmd.arg("serve").arg("--addr").arg("127.0.0.1:0").arg("--db").arg(dir.path().join("hexbench.db"));
+    cmd.env_remove("HEXBENCH_TOKEN").env_remove("HEXBENCH_CONFIG").env_remove("HEXBENCH_ADDR");
+    let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::null()).spawn().unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let base = loop {
+        match lines.next() {
+            Some(Ok(l)) => {
+                if let Some(a) = l.strip_prefix("listening on ") {
+                    break a.trim().to_owned();
+                }
+            }
+            _ => panic!("server exited before listening: {:?}", child.wait()),
+        }
+    };
+    std::thread::spawn(move || for _ in lines {});
+    Server { child, base, _dir: dir }
+}
+
+fn config1() -> Value {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/seed001-config1.json");
+    serde_json::from_str::<Value>(&std::fs::read_to_string(p).unwrap()).unwrap()["job"].clone()
+}
+
+/// Types `value` into the form field named `name` (clearing it first).
+fn set(s: &Session, name: &str, value: impl std::fmt::Display) {
+    let el = s.find(&format!("#new-job [name=\"{name}\"]"));
+    s.clear(&el);
+    s.send_keys(&el, &value.to_string());
+}
+
+fn select(s: &Session, name: &str, value: &str) {
+    let el = s.find(&format!("#new-job [name=\"{name}\"] option[value=\"{value}\"]"));
+    s.click(&el);
+}
+
+/// Fills in the new-job form with seed 001's config 1, field by field, from the case file.
+fn fill_config1(s: &Session, job: &Value) {
+    let p = &job["payload"];
+    set(s, "job.payload.mass_kg", &p["mass_kg"]);
+    for i in 0..3 {
+        set(s, &format!("job.payload.cog_m[{i}]"), &p["cog_m"][i]);
+        set(s, &format!("job.payload.inertia_kg_m2[{i}]"), &p["inertia_kg_m2"][i]);
+    }
+    for (k, part) in p["loose_parts"].as_array().unwrap().iter().enumerate() {
+        s.click(&s.find("#add-part"));
+        let base = format!("job.payload.loose_parts[{k}]");
+        set(s, &format!("{base}.name"), part["name"].as_str().unwrap());
+        set(s, &format!("{base}.mass_kg"), &part["mass_kg"]);
+        for i in 0..3 {
+            set(s, &format!("{base}.position_m[{i}]"), &part["position_m"][i]);
+        }
+        for d in ["x", "y", "z", "roll", "pitch", "yaw"] {
+            set(s, &format!("{base}.freq_hz.{d}"), &part["freq_hz"][d]);
+        }
+        set(s, &format!("{base}.damping_ratio"), &part["damping_ratio"]);
+        assert!(!part["rigid"].as_bool().unwrap());
+    }
+    let e = &job["excitation"];
+    for d in ["x", "y", "z", "roll", "pitch", "yaw"] {
+        set(s, &format!("job.excitation.dofs.{d}"), e["dofs"][d].as_f64().unwrap_or(0.0));
+    }
+    select(s, "job.excitation.law", e["law"].as_str().unwrap());
+    for k in ["start_hz", "end_hz", "duration_s", "fade_in_s", "fade_out_s"] {
+        set(s, &format!("job.excitation.{k}"), &e[k]);
+    }
+    select(s, "amplitude_kind", "displacement");
+    set(s, "job.excitation.amplitude.value", &e["amplitude"]["displacement"]);
+    set(s, "job.sample_rate_hz", &job["sample_rate_hz"]);
+    set(s, "job.noise.scale", &job["noise"]["scale"]);
+    select(s, "baseline.kind", "rigid_twin");
+    set(s, "job.seed", &job["seed"]);
+}
+
+#[test]
+fn dashboard_runs_config1_end_to_end_in_chromium() {
+    let out = target_dir().join("browser");
+    std::fs::create_dir_all(&out).unwrap();
+    let server = start_server();
+    let driver = ChromeDriver::start();
+    let s = driver.session(1280, 800);
+    let job = config1();
+
+    // 1-2. The real server; the new-job form, filled in for config 1.
+    s.goto(&format!("{}/#/new", server.base));
+    s.wait("the new-job form", 20, || s.try_find("#new-job [name=\"job.seed\"]"));
+    fill_config1(&s, &job);
+    // A marker that a reload would wipe: the list must update live.
+    s.exec("window.__noReload = 'still here'; return null", json!([]));
+    // 3. Submit; the list reaches `succeeded` without a reload.
+    s.click(&s.find("#submit-job"));
+    s.wait("the job list", 20, || s.try_find("#jobs-table tr[data-job]"));
+    let saw_running = std::cell::Cell::new(false);
+    let t = Instant::now();
+    s.wait("the job to reach succeeded in the list", 300, || {
+        let st = s.exec("const r = document.querySelector('#jobs-table tr[data-job]'); return r ? r.dataset.state : null", json!([]));
+        if st == "running" {
+            saw_running.set(true);
+        }
+        (st == "succeeded").then_some(())
+    });
+    eprintln!("job succeeded in the list after {:.1} s (saw running: {})", t.elapsed().as_secs_f64(), saw_running.get());
+    assert_eq!(s.exec("return window.__noReload || null", json!([])), "still here", "the page was reloaded");
+    let verdict = s.text(&s.find("#jobs-table tr[data-job] .verdict"));
+    assert_eq!(verdict, "loose_part");
+    s.screenshot(&out.join("jobs.png"));
+
+    // 4. Open the run.
+    s.click(&s.find("#jobs-table tr[data-job] a[href^=\"#/runs/\"]"));
+    s.wait("the run page to render", 60, || {
+        let p = s.exec("return window.hexbenchPerf && window.hexbenchPerf.done ? window.hexbenchPerf : null", json!([]));
+        (!p.is_null()).then_some(p)
+    });
+    let perf = s.exec("return window.hexbenchPerf", json!([]));
+    assert!(perf["error"].is_null(), "{perf}");
+    let render_ms = perf["renderMs"].as_f64().unwrap();
+    let nav = s.exec(
+        "const e = performance.getEntriesByName('run-render')[0]; \
+         const n = performance.getEntriesByType('resource').filter(r => r.name.includes('/api/runs/')); \
+         return {measure_ms: e ? e.duration : null, requests: n.map(r => [r.name.replace(location.origin, ''), Math.round(r.duration), r.transferSize])}",
+        json!([]),
+    );
+    eprintln!("run page rendered in {render_ms:.0} ms (90 s, 18 measured channels); requests: {}", nav["requests"]);
+    std::fs::write(out.join("timing.json"), serde_json::to_string_pretty(&json!({"run_render_ms": render_ms, "detail": nav})).unwrap()).unwrap();
+
+    // 5a. The findings table shows a finding within 2 % of 11 Hz.
+    let freqs: Vec<f64> = s.find_all("#findings td.freq").iter().map(|e| s.text(e).parse::<f64>().unwrap()).collect();
+    assert!(freqs.iter().any(|f| (f - 11.0).abs() <= 0.02 * 11.0), "findings: {freqs:?}");
+    // 5b. The spectrum canvas has drawn non-background pixels.
+    let drawn = s.exec(
+        "const c = document.querySelector('#spectra .chart canvas'); const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; \
+         let n = 0; for (let i = 0; i < d.length; i += 4) { if (d[i + 3] > 0 && !(d[i] > 245 && d[i + 1] > 245 && d[i + 2] > 245)) n++; } return n",
+        json!([]),
+    );
+    assert!(drawn.as_u64().unwrap() > 500, "spectrum pixels drawn: {drawn}");
+    let heat = s.exec(
+        "const c = document.querySelector('#spectrogram'); const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; \
+         const cols = new Set(); for (let i = 0; i < d.length; i += 4 * 97) cols.add(d[i] + ',' + d[i + 1] + ',' + d[i + 2]); return cols.size",
+        json!([]),
+    );
+    assert!(heat.as_u64().unwrap() > 20, "spectrogram colours: {heat}");
+    s.screenshot(&out.join("run.png"));
+
+    // 5c. An invalid field shows the API's message next to it.
+    s.goto(&format!("{}/#/new", server.base));
+    s.wait("the new-job form", 20, || s.try_find("#new-job [name=\"job.seed\"]"));
+    fill_config1(&s, &job);
+    set(&s, "job.payload.mass_kg", -3);
+    s.click(&s.find("#submit-job"));
+    let shown = s.wait("the field's error", 20, || {
+        let t = s.text(&s.find("[data-error-for=\"job.payload.mass_kg\"]"));
+        (!t.is_empty()).then_some(t)
+    });
+    let mut bad = job.clone();
+    bad["payload"]["mass_kg"] = json!(-3.0);
+    let api: Value = reqwest::blocking::Client::new()
+        .post(format!("{}/api/jobs", server.base))
+        .json(&json!({ "job": bad }))
+        .send()
+        .unwrap()
+        .json()
+        .unwrap();
+    assert_eq!(api["field"], "job.payload.mass_kg", "{api}");
+    assert_eq!(shown, api["message"].as_str().unwrap(), "the message next to the field is the API's");
+    let invalid = s.exec("return document.querySelector('[name=\"job.payload.mass_kg\"]').getAttribute('aria-invalid')", json!([]));
+    assert_eq!(invalid, "true");
+
+    // No console errors. Allowed network entries: the deliberate invalid submission (422) and
+    // endpoints of features not on this server yet (404 of /api/catalog, answered by hiding it).
+    let logs = s.browser_log();
+    let bad_logs: Vec<&Value> = logs
+        .iter()
+        .filter(|l| l["level"] == "SEVERE")
+        .filter(|l| {
+            let msg = l["message"].as_str().unwrap_or("");
+            let expected = l["source"] == "network"
+                && ((msg.contains("/api/jobs ") && msg.contains("422")) || (msg.contains("/api/catalog ") && msg.contains("404")));
+            !expected
+        })
+        .collect();
+    assert!(bad_logs.is_empty(), "console errors: {bad_logs:#?}");
+
+    // Phone width: the jobs page still lays out (no horizontal overflow of the page itself).
+    s.set_window(390, 844);
+    s.goto(&format!("{}/#/jobs", server.base));
+    s.wait("the job list", 20, || s.try_find("#jobs-table tr[data-job]"));
+    let overflow = s.exec("return document.documentElement.scrollWidth - document.documentElement.clientWidth", json!([]));
+    assert!(overflow.as_i64().unwrap() <= 0, "the page scrolls sideways at phone width by {overflow} px");
+    s.screenshot(&out.join("jobs-phone.png"));
+
+    // The server goes down: the page says so.
+    drop(server);
+    s.wait("the server-down banner", 20, || {
+        (s.exec("return !document.getElementById('down').hidden", json!([])) == true).then_some(())
+    });
+    eprintln!("screenshots in {}", out.display());
+}

@@ -1,0 +1,101 @@
+// Jobs: a live list over SSE (`/api/events`): state, progress, ETA, bench, specimen, verdict.
+import { api } from './api.js';
+import { h, fmt, badge, empty, errorBox } from './dom.js';
+
+const FINAL = new Set(['succeeded', 'failed', 'cancelled']);
+
+export async function jobsPage(page) {
+  const root = page.root;
+  const stateSel = h('select', { id: 'jobs-state' },
+    ['', 'queued', 'running', 'succeeded', 'failed', 'cancelled', 'interrupted'].map((s) => h('option', { value: s }, s || 'all')));
+  const live = h('span.muted', { id: 'jobs-live', role: 'status' }, 'connecting…');
+  const body = h('div', { id: 'jobs-body' });
+  root.append(h('h1', 'Jobs'), h('div.toolbar', h('label', { for: 'jobs-state' }, 'State'), stateSel,
+    h('a.button', { href: '#/new' }, 'New job'), live), body);
+
+  let benches = new Map(), specimens = new Map();
+  try {
+    const [b, s] = await Promise.all([api('/api/benches'), api('/api/specimens')]);
+    benches = new Map((b || []).map((x) => [x.id, x.name]));
+    specimens = new Map(((s && s.items) || s || []).map((x) => [x.id, x.name]));
+  } catch { /* names are optional; the list still works */ }
+
+  let rows = new Map();
+  let loading = null;
+  async function load() {
+    const q = stateSel.value ? `&state=${stateSel.value}` : '';
+    try {
+      const page_ = await api(`/api/jobs?limit=100${q}`);
+      render(page_.items, page_.total);
+    } catch (e) {
+      body.replaceChildren(errorBox(e, 'the jobs'));
+    }
+  }
+  const reload = () => { if (!loading) loading = setTimeout(() => { loading = null; load(); }, 150); };
+
+  function render(items, total) {
+    rows = new Map();
+    if (!items.length) {
+      body.replaceChildren(empty(stateSel.value ? `No ${stateSel.value} jobs.` : 'No jobs yet.',
+        h('p', h('a.button.primary', { href: '#/new' }, 'Start a job'))));
+      return;
+    }
+    const tbody = h('tbody');
+    for (const j of items) { const tr = row(j); rows.set(j.id, { tr, j }); tbody.append(tr); }
+    body.replaceChildren(h('div.table-wrap', h('table', { id: 'jobs-table' },
+      h('caption.muted', { style: 'text-align:left' }, `${items.length} of ${total} jobs, newest first`),
+      h('thead', h('tr', ['Job', 'Kind', 'State', 'Progress', 'ETA', 'Bench', 'Specimen', 'Verdict', 'Created', ''].map((c) => h('th', { scope: 'col' }, c)))),
+      tbody)));
+  }
+
+  function row(j) {
+    const kind = j.kind || 'simulation';
+    const actions = h('td');
+    if (j.run_id) actions.append(h('a.button.small', { href: `#/runs/${j.run_id}` }, 'Open run'), ' ');
+    if (j.spec && j.spec.excitation) actions.append(h('a.button.small', { href: `#/new?from=${j.id}`, title: 'A new job with this job\'s settings' }, 'New from this'), ' ');
+    if (!FINAL.has(j.state)) {
+      actions.append(h('button.small', { type: 'button', onclick: async (ev) => {
+        ev.target.disabled = true;
+        try { await api(`/api/jobs/${j.id}/cancel`, { method: 'POST', body: {} }); } catch (e) { alertIn(actions, e); }
+        reload();
+      } }, 'Cancel'));
+    }
+    const p = h('progress', { max: 1, value: j.progress || 0, 'aria-label': `progress of job ${j.id}` });
+    return h('tr', { 'data-job': j.id, 'data-state': j.state },
+      h('td', `#${j.id}`), h('td', kind), h('td', { class: 'state' }, badge(j.state)),
+      h('td', p, h('span.muted', ` ${Math.round((j.progress || 0) * 100)} %`)),
+      h('td', { class: 'eta' }, j.state === 'running' ? fmt.eta(j.eta_s) : '—'),
+      h('td', benches.get(j.bench_id) || (j.bench_id ? `bench ${j.bench_id}` : '—')),
+      h('td', j.specimen_id ? h('a', { href: `#/specimens/${j.specimen_id}` }, specimens.get(j.specimen_id) || `specimen ${j.specimen_id}`) : '—'),
+      h('td', { class: 'verdict' }, j.verdict ? badge(j.verdict) : j.error ? h('span', { title: j.error }, 'error') : '—'),
+      h('td', fmt.time(j.created_at_ms)), actions);
+  }
+
+  function alertIn(el, e) { el.append(h('span.err', { role: 'alert' }, ` ${e.message}`)); }
+
+  function onEvent(kind, ev) {
+    const r = rows.get(ev.job_id);
+    if (!r) { reload(); return; }
+    const j = { ...r.j, state: ev.state, progress: ev.progress, eta_s: ev.eta_s, verdict: ev.verdict ?? r.j.verdict, run_id: ev.run_id ?? r.j.run_id, error: ev.error ?? r.j.error };
+    if (stateSel.value && stateSel.value !== j.state) { reload(); return; }
+    if (kind === 'progress' && r.j.state === j.state) {
+      r.tr.querySelector('progress').value = j.progress || 0;
+      r.tr.querySelector('progress').nextSibling.textContent = ` ${Math.round((j.progress || 0) * 100)} %`;
+      r.tr.querySelector('.eta').textContent = fmt.eta(j.eta_s);
+      r.j = j;
+      return;
+    }
+    const tr = row(j);
+    r.tr.replaceWith(tr);
+    rows.set(j.id, { tr, j });
+  }
+
+  stateSel.addEventListener('change', load);
+  await load();
+  const es = new EventSource('/api/events');
+  es.addEventListener('open', () => { live.textContent = 'live'; });
+  es.addEventListener('error', () => { live.textContent = 'reconnecting…'; });
+  es.addEventListener('resync', () => { live.textContent = 'live'; reload(); });
+  for (const k of ['state', 'progress']) es.addEventListener(k, (m) => { try { onEvent(k, JSON.parse(m.data)); } catch { reload(); } });
+  page.onLeave(() => es.close());
+}

@@ -1,0 +1,211 @@
+// Run: spectra per DOF and per leg against the baseline, findings on the curves and in a table,
+// a spectrogram, time signals (min/max overview, full resolution on zoom), a top view, downloads.
+import { api } from './api.js';
+import { h, fmt, badge, empty, errorBox } from './dom.js';
+import { lineChart, heatmap, topView, chartBox, COLORS } from './plot.js';
+
+const POSE = ['x', 'y', 'z', 'roll', 'pitch', 'yaw'];
+
+function group(name) {
+  if (name.startsWith('cmd_')) return 'Commands';
+  if (name.startsWith('leg_')) return 'Leg lengths';
+  if (/^(p_|pressure)/.test(name)) return 'Pressures';
+  if (['x', 'y', 'z'].includes(name)) return 'Pose: translation';
+  if (['roll', 'pitch', 'yaw'].includes(name)) return 'Pose: rotation';
+  return 'Other';
+}
+
+function knownFault(f) {
+  if (f.signature) return `matches known fault ${f.signature.name} (${Number(f.signature.confidence).toFixed(2)})`;
+  if (f.novel === true) return 'new';
+  if (f.novel === false) return 'known';
+  return '—';
+}
+
+export async function runPage(page, id) {
+  const t0 = performance.now();
+  performance.clearMarks(); performance.clearMeasures();
+  performance.mark('run-start');
+  window.hexbenchPerf = { runId: id, done: false };
+  const root = page.root;
+  root.append(h('h1', `Run #${id}`), h('p.muted', { id: 'run-loading', role: 'status' }, 'Loading the run…'));
+  const charts = [];
+  page.onLeave(() => charts.forEach((u) => { u.hexbenchStop && u.hexbenchStop(); u.destroy(); }));
+
+  let run, findings, spectra;
+  const envReq = api(`/api/runs/${id}/envelope?points=${Math.min(1200, Math.max(300, Math.floor(root.clientWidth)))}`);
+  envReq.catch(() => {});
+  try {
+    [run, findings, spectra] = await Promise.all([api(`/api/runs/${id}`), api(`/api/runs/${id}/findings`), api(`/api/runs/${id}/spectra`)]);
+  } catch (e) {
+    root.replaceChildren(h('h1', `Run #${id}`), errorBox(e, `run ${id}`));
+    window.hexbenchPerf.done = true;
+    window.hexbenchPerf.error = e.message;
+    return;
+  }
+  if (!page.current()) return;
+  document.getElementById('run-loading').remove();
+
+  // Findings may also carry signature matches in the summary.
+  const sumF = (run.summary && run.summary.findings) || run.findings || [];
+  findings = findings.map((f, k) => ({ ...(sumF[k] && Math.abs((sumF[k].frequency_hz ?? sumF[k].freq_hz ?? -1) - f.frequency_hz) < 1e-6 ? sumF[k] : {}), ...f }));
+
+  // Header: verdict, facts, downloads.
+  const spec = run.spec || {};
+  const ex = spec.excitation || {};
+  root.append(h('div.two',
+    h('section', { 'aria-labelledby': 'facts-h' }, h('h2', { id: 'facts-h' }, 'Summary'),
+      h('dl.kv',
+        h('dt', 'Verdict'), h('dd', { id: 'run-verdict' }, badge(run.verdict || (run.completed ? 'none' : 'incomplete')), run.confidence != null ? ` confidence ${fmt.num(run.confidence)}` : ''),
+        h('dt', 'Job'), h('dd', `#${run.job_id}`, ' ', h('a', { href: `#/new?from=${run.job_id}` }, 'new job from this')),
+        h('dt', 'Specimen'), h('dd', run.specimen_id ? h('a', { href: `#/specimens/${run.specimen_id}` }, `#${run.specimen_id}`) : '—'),
+        h('dt', 'Excitation'), h('dd', ex.type === 'sweep' ? `${ex.law} sweep ${ex.start_hz}–${ex.end_hz} Hz over ${ex.duration_s ?? '?'} s, DOFs ${Object.keys(ex.dofs || {}).join(', ')}` : ex.type || '—'),
+        h('dt', 'Baseline'), h('dd', run.baseline ? run.baseline.kind + (run.baseline.run_ids ? ` ${run.baseline.run_ids.join(', ')}` : '') : '—'),
+        h('dt', 'Samples'), h('dd', `${run.samples} at ${run.sample_rate_hz} Hz (${(run.samples / run.sample_rate_hz).toFixed(1)} s)${run.completed ? '' : ', incomplete'}`),
+        h('dt', 'Seed'), h('dd', run.seed), h('dt', 'Software'), h('dd', run.software_version),
+        h('dt', 'Stored'), h('dd', fmt.bytes(run.stored_bytes || 0)), h('dt', 'Created'), h('dd', fmt.time(run.created_at_ms))),
+      h('h3', 'Downloads'),
+      h('div.toolbar', ['json', 'csv', 'uff58'].map((f) => h('a.button.small', { href: `/api/runs/${id}/export?format=${f}`, download: '' }, f.toUpperCase())))),
+    h('section', { 'aria-labelledby': 'top-h' }, h('h2', { id: 'top-h' }, 'Location (top view)'), h('div', { id: 'topview' }))));
+
+  // Findings table.
+  const table = h('div.table-wrap');
+  root.append(h('section', { 'aria-labelledby': 'findings-h' }, h('h2', { id: 'findings-h' }, 'Findings'), table));
+  if (!findings.length) {
+    table.append(empty(run.completed ? 'No findings: nothing rattles beyond the baseline.' : 'This run is incomplete (cancelled): it was not analysed.'));
+  } else {
+    table.append(h('table', { id: 'findings' },
+      h('thead', h('tr', ['#', 'Frequency (Hz)', 'Strength (dB)', 'Damping (%)', 'DOFs', 'Legs', 'Location', 'Onset (s)', 'Mass (kg)', 'Kind', 'Known fault']
+        .map((c, i) => h('th', { scope: 'col', class: i > 0 && i < 4 ? 'num' : null }, c)))),
+      h('tbody', findings.map((f, k) => h('tr', { 'data-freq': f.frequency_hz },
+        h('td', String(k + 1)), h('td.num.freq', fmt.num(f.frequency_hz, 2)), h('td.num', fmt.num(f.strength_db, 1)), h('td.num', fmt.num(f.damping_ratio * 100, 2)),
+        h('td', (f.dofs || []).join(', ') || '—'), h('td', (f.legs || []).join(', ') || '—'),
+        h('td', `${f.region}${f.region !== 'centre' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
+        h('td', f.onset_s != null ? fmt.num(f.onset_s, 1) : '—'), h('td', f.mass_kg != null ? fmt.num(f.mass_kg, 2) : '—'), h('td', f.kind),
+        h('td.known', knownFault(f)))))));
+  }
+
+  // Top view.
+  const geo = (run.bench_params && run.bench_params.geometry) || {};
+  const radius = geo.platform_radius_m || geo.top_radius_m || 0.3;
+  const az = geo.platform_joint_azimuths_deg || [0, 60, 120, 180, 240, 300].map((a) => a + 30);
+  document.getElementById('topview').append(topView(radius, az, findings));
+
+  // Spectra per DOF and per leg.
+  const markers = findings.map((f, k) => ({ x: f.frequency_hz, label: `${k + 1}: ${f.frequency_hz.toFixed(2)} Hz`, color: '#d00000' }));
+  const xlog = h('input', { type: 'checkbox', id: 'sp-xlog' }), ylog = h('input', { type: 'checkbox', id: 'sp-ylog', checked: true });
+  const mode = h('select', { id: 'sp-mode' }, h('option', { value: 'both' }, 'run and baseline'), h('option', { value: 'ratio' }, 'ratio run / baseline'));
+  const spGrid = h('div.grid-charts', { id: 'spectra' });
+  root.append(h('section', { 'aria-labelledby': 'spectra-h' }, h('h2', { id: 'spectra-h' }, 'Spectra (FRF magnitude per DOF and per leg)'),
+    h('div.toolbar', h('label', { for: 'sp-mode' }, 'Show'), mode, h('label', xlog, 'log frequency'), h('label', ylog, 'log magnitude'),
+      h('span.muted', 'Drag to zoom, double-click to reset.')), spGrid));
+  const spCharts = [];
+  function drawSpectra() {
+    spCharts.splice(0).forEach((u) => { u.hexbenchStop(); u.destroy(); });
+    spGrid.replaceChildren();
+    if (!spectra.length) { spGrid.append(empty('No spectra: the run was not analysed.')); return; }
+    const order = (c) => { const p = POSE.indexOf(c); return p >= 0 ? p : c.startsWith('leg_') ? 10 + Number(c.slice(4)) : 100; };
+    for (const ch of [...spectra].sort((a, b) => order(a.channel) - order(b.channel))) {
+      const pts = xlog.checked ? ch.points.filter((p) => p.freq_hz > 0) : ch.points;
+      const pos = (v) => (ylog.checked && !(v > 0) ? null : v);
+      const x = pts.map((p) => p.freq_hz);
+      const series = mode.value === 'ratio'
+        ? [{ label: 'run / baseline', stroke: COLORS[0], width: 1.5 }]
+        : [{ label: 'run', stroke: COLORS[0], width: 1.5 }, { label: 'baseline', stroke: '#8a93a0', width: 1.5, dash: [4, 3] }];
+      const data = mode.value === 'ratio' ? [x, pts.map((p) => pos(p.ratio_magnitude))] : [x, pts.map((p) => pos(p.run_magnitude)), pts.map((p) => pos(p.baseline_magnitude))];
+      const box = chartBox(ch.channel, `sp-${ch.channel}`);
+      box.dataset.channel = ch.channel;
+      spGrid.append(box);
+      // Every finding is marked on every channel: a rattle often shows on more than its own DOF.
+      const u = lineChart(box, { series, data, xlog: xlog.checked, ylog: ylog.checked, height: 200, markers, xlabel: 'Hz', ylabel: '|H|', sync: 'spectra' });
+      spCharts.push(u);
+    }
+  }
+  for (const c of [xlog, ylog, mode]) c.addEventListener('change', drawSpectra);
+  drawSpectra();
+  page.onLeave(() => spCharts.forEach((u) => { u.hexbenchStop(); u.destroy(); }));
+
+  // Spectrogram.
+  const channels = spectra.map((s) => s.channel);
+  const firstDof = (findings[0] && findings[0].dofs && findings[0].dofs[0]) || Object.keys(ex.dofs || { z: 1 })[0] || 'z';
+  const sgSel = h('select', { id: 'sg-channel' }, channels.filter((c) => !c.startsWith('f') || POSE.includes(c)).map((c) => h('option', { value: c }, c)));
+  sgSel.value = channels.includes(firstDof) ? firstDof : channels[0] || 'z';
+  const canvas = h('canvas.heat', { id: 'spectrogram', role: 'img', 'aria-label': 'Spectrogram heat map: time across, frequency up, amplitude as colour' });
+  const sgStatus = h('span.muted', { role: 'status' });
+  root.append(h('section', { 'aria-labelledby': 'sg-h' }, h('h2', { id: 'sg-h' }, 'Spectrogram'),
+    h('div.toolbar', h('label', { for: 'sg-channel' }, 'Channel'), sgSel, sgStatus), h('div.chart', canvas)));
+  let sgData = null;
+  async function loadSpectrogram() {
+    sgStatus.textContent = 'loading…';
+    try {
+      sgData = await api(`/api/runs/${id}/spectrogram?channel=${encodeURIComponent(sgSel.value)}&max_hz=${Math.max(30, Math.ceil((ex.end_hz || 25) * 1.3))}`);
+      heatmap(canvas, sgData, findings);
+      sgStatus.textContent = `${sgData.times_s.length} frames of ${sgData.frame_s} s, ${sgData.unit}`;
+    } catch (e) {
+      sgStatus.textContent = '';
+      canvas.replaceWith(errorBox(e, 'the spectrogram'));
+    }
+  }
+  sgSel.addEventListener('change', loadSpectrogram);
+  const sgDone = channels.length ? loadSpectrogram() : Promise.resolve();
+
+  // Time signals: min/max envelope overview; a zoom fetches that window (full resolution when short).
+  const sigBox = h('div', { id: 'signals' });
+  const sigStatus = h('span.muted', { id: 'sig-status', role: 'status' });
+  const reset = h('button.small', { type: 'button', id: 'sig-reset' }, 'Reset zoom');
+  root.append(h('section', { 'aria-labelledby': 'sig-h' }, h('h2', { id: 'sig-h' }, 'Time signals'),
+    h('div.toolbar', reset, h('span.muted', 'Drag across a chart to zoom (full resolution once the window is short); double-click or Reset to go back.'), sigStatus), sigBox));
+  const sigCharts = new Map();
+  page.onLeave(() => sigCharts.forEach((u) => { u.hexbenchStop(); u.destroy(); }));
+  function toGroups(env) {
+    const groups = new Map();
+    for (const c of env.channels) { const g = group(c.name); if (!groups.has(g)) groups.set(g, []); groups.get(g).push(c); }
+    return groups;
+  }
+  function groupData(env, chans) {
+    const d = [env.time_s];
+    for (const c of chans) { d.push(c.max); d.push(c.min); }
+    return d;
+  }
+  function status(env) {
+    sigStatus.textContent = env.bucket === 1 ? `${env.t0_s.toFixed(2)}–${env.t1_s.toFixed(2)} s at full resolution (${env.sample_rate_hz} Hz)`
+      : `${env.t0_s.toFixed(1)}–${env.t1_s.toFixed(1)} s, min/max of ${env.bucket} samples per point`;
+  }
+  let overview = null;
+  async function zoom(a, b) {
+    sigStatus.textContent = 'loading…';
+    try {
+      const env = a === null ? overview : await api(`/api/runs/${id}/envelope?t0=${a}&t1=${b}&points=1200`);
+      for (const [g, chans] of toGroups(env)) { const u = sigCharts.get(g); if (u) u.setData(groupData(env, chans)); }
+      status(env);
+    } catch (e) { sigStatus.textContent = `zoom failed: ${e.message}`; }
+  }
+  reset.addEventListener('click', () => zoom(null));
+  try {
+    overview = await envReq;
+    if (!page.current()) return;
+    const onsets = findings.filter((f) => f.onset_s != null).map((f) => ({ x: f.onset_s, label: `onset ${f.frequency_hz.toFixed(1)} Hz`, color: '#d00000' }));
+    for (const [g, chans] of toGroups(overview)) {
+      const box = chartBox(`${g} (${[...new Set(chans.map((c) => c.unit))].join(', ')})`, `sig-${g.replace(/\W+/g, '-')}`);
+      sigBox.append(box);
+      const series = [], bands = [];
+      chans.forEach((c, k) => {
+        const col = COLORS[k % COLORS.length];
+        series.push({ label: c.name, stroke: col, width: 1 }, { label: `${c.name} min`, stroke: col, width: 1 });
+        bands.push({ series: [series.length - 1, series.length], fill: col + '40' });
+      });
+      const u = lineChart(box, { series, data: groupData(overview, chans), bands, height: 180, xlabel: 's', ylabel: chans[0].unit, markers: onsets, sync: 'signals',
+        onSelect: (a, b) => zoom(a, b), onReset: () => zoom(null) });
+      sigCharts.set(g, u);
+    }
+    status(overview);
+  } catch (e) {
+    sigBox.replaceChildren(errorBox(e, 'the time signals'));
+  }
+  await sgDone;
+  await new Promise((r) => requestAnimationFrame(() => r()));
+  performance.mark('run-rendered');
+  performance.measure('run-render', 'run-start', 'run-rendered');
+  window.hexbenchPerf = { runId: id, done: true, renderMs: performance.now() - t0 };
+  root.append(h('p.muted', { id: 'render-time' }, `Rendered in ${Math.round(performance.now() - t0)} ms.`));
+}
