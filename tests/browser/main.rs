@@ -170,7 +170,8 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
         json!([]),
     );
     eprintln!("run page rendered in {render_ms:.0} ms (90 s, 18 measured channels); requests: {}", nav["requests"]);
-    std::fs::write(out.join("timing.json"), serde_json::to_string_pretty(&json!({"run_render_ms": render_ms, "detail": nav})).unwrap()).unwrap();
+    std::fs::write(out.join("timing.json"), serde_json::to_string_pretty(&json!({"run_render_ms": render_ms, "detail": nav})).unwrap())
+        .unwrap();
 
     // 5a. The findings table shows a finding within 2 % of 11 Hz.
     let freqs: Vec<f64> = s.find_all("#findings td.freq").iter().map(|e| s.text(e).parse::<f64>().unwrap()).collect();
@@ -239,8 +240,6 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
 
     // The server goes down: the page says so.
     drop(server);
-    s.wait("the server-down banner", 20, || {
-        (s.exec("return !document.getElementById('down').hidden", json!([])) == true).then_some(())
-    });
+    s.wait("the server-down banner", 20, || (s.exec("return !document.getElementById('down').hidden", json!([])) == true).then_some(()));
     eprintln!("screenshots in {}", out.display());
 }

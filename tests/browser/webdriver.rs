@@ -9,7 +9,7 @@ use base64::Engine;
 use reqwest::blocking::Client;
 use serde_json::{Value, json};
 
-const ELEMENT: &str = "element-6066-11e4-a52f-4f735466cecf";
+const ELEMENT: &str = "element-6066-11e4-a52e-4f735466cecf";
 
 fn tool(path: &str) -> &str {
     assert!(
@@ -190,9 +190,9 @@ impl Session {
 
     /// The browser's console log since the last call (chromedriver's log endpoint).
     pub fn browser_log(&self) -> Vec<Value> {
-        let v = self.cmd(reqwest::Method::POST, "/se/log", Some(json!({"type": "browser"}))).or_else(|_| {
-            self.cmd(reqwest::Method::POST, "/log", Some(json!({"type": "browser"})))
-        });
+        let v = self
+            .cmd(reqwest::Method::POST, "/se/log", Some(json!({"type": "browser"})))
+            .or_else(|_| self.cmd(reqwest::Method::POST, "/log", Some(json!({"type": "browser"}))));
         v.unwrap_or_else(|e| panic!("cannot read the browser log: {e}")).as_array().cloned().unwrap_or_default()
     }
 
@@ -203,7 +203,11 @@ impl Session {
             if let Some(v) = f() {
                 return v;
             }
-            assert!(t.elapsed() < Duration::from_secs(timeout_s), "timed out after {timeout_s} s waiting for {what}");
+            if t.elapsed() > Duration::from_secs(timeout_s) {
+                // Say what the page shows and what the browser logged: that is what explains it.
+                let page = self.exec("const m = document.querySelector('main'); return m ? m.innerText.slice(0, 2000) : null", json!([]));
+                panic!("timed out after {timeout_s} s waiting for {what}; the page shows: {page}; browser log: {:#?}", self.browser_log());
+            }
             std::thread::sleep(Duration::from_millis(100));
         }
     }

@@ -33,7 +33,10 @@ async function route() {
     }
     const mine = [];
     cleanups = mine;
-    await page(m, { root: main, onLeave: (f) => mine.push(f), current: () => cleanups === mine });
+    // Each page gets its own box: a page still loading when the route changes writes into a detached box.
+    const root = h('div.page');
+    main.append(root);
+    await page(m, { root, onLeave: (f) => mine.push(f), current: () => cleanups === mine });
     return;
   }
   main.append(h('h1', 'Not found'), h('p', 'No such page. ', h('a', { href: '#/jobs' }, 'Go to the jobs.')));

@@ -44,7 +44,7 @@ export async function regressionPage(page, id) {
       h('td', (c.expected_freq_hz || []).map((f) => f.toFixed(2)).join(', ') || '—'), h('td', (c.found_freq_hz || []).map((f) => f.toFixed(2)).join(', ') || '—'),
       h('td', pct(c.freq_error)), h('td', fmt.num(c.time_s, 1)),
       h('td', h('button.small', { type: 'button', onclick: () => history(c.case) }, 'History'), ' ',
-        cases.has(c.case) ? h('a.button.small', { href: `#/new?case=${encodeURIComponent(c.case)}` }, 'New job from case') : null))))))), detail);
+        cases.has(c.case) ? h('a.button.small', { href: `#/new?case=${encodeURIComponent(c.case)}` }, 'New job from case') : null)))))), detail);
   let chart = null;
   page.onLeave(() => { if (chart) { chart.hexbenchStop(); chart.destroy(); } });
   async function history(name) {

@@ -46,9 +46,7 @@ export async function runPage(page, id) {
   if (!page.current()) return;
   document.getElementById('run-loading').remove();
 
-  // Findings may also carry signature matches in the summary.
-  const sumF = (run.summary && run.summary.findings) || run.findings || [];
-  findings = findings.map((f, k) => ({ ...(sumF[k] && Math.abs((sumF[k].frequency_hz ?? sumF[k].freq_hz ?? -1) - f.frequency_hz) < 1e-6 ? sumF[k] : {}), ...f }));
+  // Findings may carry `signature` and `novel` (signature matching): shown as "Known fault".
 
   // Header: verdict, facts, downloads.
   const spec = run.spec || {};
@@ -104,7 +102,7 @@ export async function runPage(page, id) {
     spCharts.splice(0).forEach((u) => { u.hexbenchStop(); u.destroy(); });
     spGrid.replaceChildren();
     if (!spectra.length) { spGrid.append(empty('No spectra: the run was not analysed.')); return; }
-    const order = (c) => { const p = POSE.indexOf(c); return p >= 0 ? p : c.startsWith('leg_') ? 10 + Number(c.slice(4)) : 100; };
+    const order = (c) => { const p = POSE.indexOf(c); return p >= 0 ? p : c.startsWith('leg_') ? 10 + Number(c.slice(4)) : c.startsWith('wrench_') ? 20 + POSE.indexOf(c.slice(7)) : 100; };
     for (const ch of [...spectra].sort((a, b) => order(a.channel) - order(b.channel))) {
       const pts = xlog.checked ? ch.points.filter((p) => p.freq_hz > 0) : ch.points;
       const pos = (v) => (ylog.checked && !(v > 0) ? null : v);
@@ -128,7 +126,7 @@ export async function runPage(page, id) {
   // Spectrogram.
   const channels = spectra.map((s) => s.channel);
   const firstDof = (findings[0] && findings[0].dofs && findings[0].dofs[0]) || Object.keys(ex.dofs || { z: 1 })[0] || 'z';
-  const sgSel = h('select', { id: 'sg-channel' }, channels.filter((c) => !c.startsWith('f') || POSE.includes(c)).map((c) => h('option', { value: c }, c)));
+  const sgSel = h('select', { id: 'sg-channel' }, channels.filter((c) => POSE.includes(c) || c.startsWith('leg_')).map((c) => h('option', { value: c }, c)));
   sgSel.value = channels.includes(firstDof) ? firstDof : channels[0] || 'z';
   const canvas = h('canvas.heat', { id: 'spectrogram', role: 'img', 'aria-label': 'Spectrogram heat map: time across, frequency up, amplitude as colour' });
   const sgStatus = h('span.muted', { role: 'status' });
@@ -199,6 +197,10 @@ export async function runPage(page, id) {
       sigCharts.set(g, u);
     }
     status(overview);
+    // The spectrogram can show any recorded channel.
+    const cur = sgSel.value;
+    sgSel.replaceChildren(...overview.channels.map((c) => h('option', { value: c.name }, c.name)));
+    sgSel.value = overview.channels.some((c) => c.name === cur) ? cur : overview.channels[0].name;
   } catch (e) {
     sigBox.replaceChildren(errorBox(e, 'the time signals'));
   }

@@ -154,7 +154,15 @@ async fn envelope(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap
                 EnvelopeChannel { name: c.name, unit: c.unit, kind, min, max }
             })
             .collect();
-        Envelope { run_id: run.id, sample_rate_hz: fs, t0_s: i0 as f64 / fs, t1_s: i1.saturating_sub(1) as f64 / fs, bucket, time_s, channels }
+        Envelope {
+            run_id: run.id,
+            sample_rate_hz: fs,
+            t0_s: i0 as f64 / fs,
+            t1_s: i1.saturating_sub(1) as f64 / fs,
+            bucket,
+            time_s,
+            channels,
+        }
     })
     .await
     .map_err(|e| ApiError::Internal(e.into()))?;
@@ -219,7 +227,15 @@ async fn spectrogram(State(s): State<AppState>, Path(id): Path<String>, q: Query
     let bins = ((max_hz / sg.df_hz).floor() as usize + 1).min(sg.frame_len / 2 + 1);
     let freq_hz = (0..bins).map(|k| k as f64 * sg.df_hz).collect();
     let magnitude = sg.magnitude.iter().map(|m| m[..bins].iter().map(|v| *v as f32).collect()).collect();
-    Ok(Json(SpectrogramBody { run_id: run.id, channel: name, unit, times_s: sg.times_s, freq_hz, frame_s: frame_len as f64 / fs, magnitude }))
+    Ok(Json(SpectrogramBody {
+        run_id: run.id,
+        channel: name,
+        unit,
+        times_s: sg.times_s,
+        freq_hz,
+        frame_s: frame_len as f64 / fs,
+        magnitude,
+    }))
 }
 
 #[cfg(test)]

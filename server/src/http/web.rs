@@ -6,13 +6,13 @@ use axum::extract::Path;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use rust_embed::Embed;
 
 use super::{ApiError, AppState};
 
 /// The files of `web/` (read from disk in debug builds, embedded in release builds).
-#[derive(rust_embed::Embed)]
+#[derive(Embed)]
 #[folder = "../web/"]
-#[exclude = "README.md"]
 struct Assets;
 
 pub(crate) fn router() -> Router<AppState> {
@@ -59,7 +59,7 @@ mod tests {
     fn serves_embedded_files_only() {
         assert_eq!(serve("index.html").status(), 200);
         assert_eq!(serve("vendor/uplot/uPlot.esm.js").headers()[header::CONTENT_TYPE], "text/javascript; charset=utf-8");
-        for bad in ["../Cargo.toml", "vendor/../../Cargo.toml", "/etc/passwd", "", "README.md", "nope.js", "vendor//uplot/LICENSE"] {
+        for bad in ["../Cargo.toml", "vendor/../../Cargo.toml", "/etc/passwd", "", "nope.js", "vendor//uplot/LICENSE"] {
             assert_eq!(serve(bad).status(), 404, "{bad}");
         }
     }
