@@ -169,8 +169,8 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
          return {measure_ms: e ? e.duration : null, requests: n.map(r => [r.name.replace(location.origin, ''), Math.round(r.duration), r.transferSize])}",
         json!([]),
     );
-    eprintln!("run page rendered in {render_ms:.0} ms (90 s, 18 measured channels); requests: {}", nav["requests"]);
-    std::fs::write(out.join("timing.json"), serde_json::to_string_pretty(&json!({"run_render_ms": render_ms, "detail": nav})).unwrap())
+    eprintln!("run page rendered in {render_ms:.0} ms (90 s, 18 measured channels); marks: {perf}; requests: {}", nav["requests"]);
+    std::fs::write(out.join("timing.json"), serde_json::to_string_pretty(&json!({"run_render_ms": render_ms, "marks": perf, "detail": nav})).unwrap())
         .unwrap();
 
     // 5a. The findings table shows a finding within 2 % of 11 Hz.

@@ -15,6 +15,12 @@ function group(name) {
   return 'Other';
 }
 
+/** The spectrogram's top frequency: a little above the sweep's end. */
+function sgMax(run) {
+  const ex = (run.spec && run.spec.excitation) || {};
+  return Math.max(30, Math.ceil((ex.end_hz || ex.freq_hz || 25) * 1.3));
+}
+
 function knownFault(f) {
   if (f.signature) return `matches known fault ${f.signature.name} (${Number(f.signature.confidence).toFixed(2)})`;
   if (f.novel === true) return 'new';
@@ -33,10 +39,19 @@ export async function runPage(page, id) {
   page.onLeave(() => charts.forEach((u) => { u.hexbenchStop && u.hexbenchStop(); u.destroy(); }));
 
   let run, findings, spectra;
+  const mark = (name) => { window.hexbenchPerf[name] = Math.round(performance.now() - t0); };
+  // Every request starts at once; the spectrogram of the sweep's main DOF as soon as the summary says which.
+  const runReq = api(`/api/runs/${id}`);
   const envReq = api(`/api/runs/${id}/envelope?points=${Math.min(1200, Math.max(300, Math.floor(root.clientWidth)))}`);
-  envReq.catch(() => {});
+  const mainDof = (r) => {
+    const d = Object.entries((r.spec && r.spec.excitation && r.spec.excitation.dofs) || {}).filter(([, w]) => w);
+    return d.length ? d.sort((a, b) => Math.abs(b[1]) - Math.abs(a[1]))[0][0] : 'z';
+  };
+  const sgFirst = runReq.then((r) => api(`/api/runs/${id}/spectrogram?channel=${mainDof(r)}&max_hz=${sgMax(r)}`));
+  for (const p of [envReq, sgFirst]) p.catch(() => {});
   try {
-    [run, findings, spectra] = await Promise.all([api(`/api/runs/${id}`), api(`/api/runs/${id}/findings`), api(`/api/runs/${id}/spectra`)]);
+    [run, findings, spectra] = await Promise.all([runReq, api(`/api/runs/${id}/findings`), api(`/api/runs/${id}/spectra`)]);
+    mark('dataMs');
   } catch (e) {
     root.replaceChildren(h('h1', `Run #${id}`), errorBox(e, `run ${id}`));
     window.hexbenchPerf.done = true;
@@ -57,7 +72,7 @@ export async function runPage(page, id) {
         h('dt', 'Verdict'), h('dd', { id: 'run-verdict' }, badge(run.verdict || (run.completed ? 'none' : 'incomplete')), run.confidence != null ? ` confidence ${fmt.num(run.confidence)}` : ''),
         h('dt', 'Job'), h('dd', `#${run.job_id}`, ' ', h('a', { href: `#/new?from=${run.job_id}` }, 'new job from this')),
         h('dt', 'Specimen'), h('dd', run.specimen_id ? h('a', { href: `#/specimens/${run.specimen_id}` }, `#${run.specimen_id}`) : '—'),
-        h('dt', 'Excitation'), h('dd', ex.type === 'sweep' ? `${ex.law} sweep ${ex.start_hz}–${ex.end_hz} Hz over ${ex.duration_s ?? '?'} s, DOFs ${Object.keys(ex.dofs || {}).join(', ')}` : ex.type || '—'),
+        h('dt', 'Excitation'), h('dd', ex.type === 'sweep' ? `${ex.law} sweep ${ex.start_hz}–${ex.end_hz} Hz over ${ex.duration_s ?? '?'} s, DOFs ${Object.entries(ex.dofs || {}).filter(([, w]) => w).map(([d]) => d).join(', ')}` : ex.type || '—'),
         h('dt', 'Baseline'), h('dd', run.baseline ? run.baseline.kind + (run.baseline.run_ids ? ` ${run.baseline.run_ids.join(', ')}` : '') : '—'),
         h('dt', 'Samples'), h('dd', `${run.samples} at ${run.sample_rate_hz} Hz (${(run.samples / run.sample_rate_hz).toFixed(1)} s)${run.completed ? '' : ', incomplete'}`),
         h('dt', 'Seed'), h('dd', run.seed), h('dt', 'Software'), h('dd', run.software_version),
@@ -121,6 +136,7 @@ export async function runPage(page, id) {
   }
   for (const c of [xlog, ylog, mode]) c.addEventListener('change', drawSpectra);
   drawSpectra();
+  mark('spectraMs');
   page.onLeave(() => spCharts.forEach((u) => { u.hexbenchStop(); u.destroy(); }));
 
   // Spectrogram.
@@ -133,10 +149,11 @@ export async function runPage(page, id) {
   root.append(h('section', { 'aria-labelledby': 'sg-h' }, h('h2', { id: 'sg-h' }, 'Spectrogram'),
     h('div.toolbar', h('label', { for: 'sg-channel' }, 'Channel'), sgSel, sgStatus), h('div.chart', canvas)));
   let sgData = null;
-  async function loadSpectrogram() {
+  async function loadSpectrogram(first) {
     sgStatus.textContent = 'loading…';
     try {
-      sgData = await api(`/api/runs/${id}/spectrogram?channel=${encodeURIComponent(sgSel.value)}&max_hz=${Math.max(30, Math.ceil((ex.end_hz || 25) * 1.3))}`);
+      sgData = await (first || api(`/api/runs/${id}/spectrogram?channel=${encodeURIComponent(sgSel.value)}&max_hz=${sgMax(run)}`));
+      sgSel.value = sgData.channel;
       heatmap(canvas, sgData, findings);
       sgStatus.textContent = `${sgData.times_s.length} frames of ${sgData.frame_s} s, ${sgData.unit}`;
     } catch (e) {
@@ -144,8 +161,8 @@ export async function runPage(page, id) {
       canvas.replaceWith(errorBox(e, 'the spectrogram'));
     }
   }
-  sgSel.addEventListener('change', loadSpectrogram);
-  const sgDone = channels.length ? loadSpectrogram() : Promise.resolve();
+  sgSel.addEventListener('change', () => loadSpectrogram());
+  const sgDone = loadSpectrogram(sgFirst).then(() => mark('spectrogramMs'));
 
   // Time signals: min/max envelope overview; a zoom fetches that window (full resolution when short).
   const sigBox = h('div', { id: 'signals' });
@@ -197,6 +214,7 @@ export async function runPage(page, id) {
       sigCharts.set(g, u);
     }
     status(overview);
+    mark('signalsMs');
     // The spectrogram can show any recorded channel.
     const cur = sgSel.value;
     sgSel.replaceChildren(...overview.channels.map((c) => h('option', { value: c.name }, c.name)));
@@ -208,6 +226,6 @@ export async function runPage(page, id) {
   await new Promise((r) => requestAnimationFrame(() => r()));
   performance.mark('run-rendered');
   performance.measure('run-render', 'run-start', 'run-rendered');
-  window.hexbenchPerf = { runId: id, done: true, renderMs: performance.now() - t0 };
+  Object.assign(window.hexbenchPerf, { done: true, renderMs: performance.now() - t0 });
   root.append(h('p.muted', { id: 'render-time' }, `Rendered in ${Math.round(performance.now() - t0)} ms.`));
 }

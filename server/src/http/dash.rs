@@ -2,7 +2,9 @@
 //! min/max envelope of a run's signals (overview, or a full-resolution window on zoom) and a
 //! spectrogram.
 
+use std::collections::VecDeque;
 use std::convert::Infallible;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use axum::Json;
@@ -16,7 +18,46 @@ use tokio_stream::wrappers::ReceiverStream;
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, only_params, parse_id, query_map};
 use crate::scheduler::JobEvent;
-use crate::store;
+use crate::store::{self, RunRow};
+use hexbench_analysis::{Channel, Recording};
+use tokio::sync::OnceCell;
+
+/// Decoded recordings of the runs viewed last (stored runs never change): the overview, each
+/// zoom and the spectrogram of a run page decode the channels (and rebuild the pose by forward
+/// kinematics) once, not once per request. Concurrent requests for one run wait for one decode.
+#[derive(Debug, Default)]
+pub struct RecordingCache {
+    entries: Mutex<VecDeque<(i64, Arc<OnceCell<Arc<Recording>>>)>>,
+}
+
+/// Recordings kept decoded (a 90 s run of 24 channels is ~17 MB).
+const CACHED_RECORDINGS: usize = 2;
+
+impl RecordingCache {
+    async fn get(&self, pool: &sqlx::SqlitePool, run: &RunRow) -> ApiResult<Arc<Recording>> {
+        let cell = {
+            let mut e = self.entries.lock().unwrap_or_else(|e| e.into_inner());
+            let cell = match e.iter().position(|(id, _)| *id == run.id) {
+                Some(pos) => e.remove(pos).map(|(_, c)| c).unwrap_or_default(),
+                None => Arc::default(),
+            };
+            e.push_back((run.id, cell.clone()));
+            while e.len() > CACHED_RECORDINGS {
+                e.pop_front();
+            }
+            cell
+        };
+        let rec = cell.get_or_try_init(|| async { store::recording(pool, run.id, run.sample_rate_hz).await.map(Arc::new) }).await?;
+        Ok(rec.clone())
+    }
+}
+
+async fn load(s: &AppState, id: &str) -> ApiResult<(RunRow, Arc<Recording>)> {
+    let id = parse_id(id, "run")?;
+    let run = store::run(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "run" })?;
+    let rec = s.recordings.get(&s.pool, &run).await?;
+    Ok((run, rec))
+}
 
 pub(crate) fn router() -> Router<AppState> {
     Router::new()
@@ -123,19 +164,15 @@ async fn envelope(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap
             .ok_or_else(|| ApiError::bad("points", "must be an integer within 10..=20000"))?,
     };
     let (t0, t1) = (float_param(&q, "t0")?, float_param(&q, "t1")?);
-    let id = parse_id(&id, "run")?;
-    let run = store::run(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "run" })?;
-    let mut rec = store::recording(&s.pool, run.id, run.sample_rate_hz).await?;
-    if let Some(names) = q.get("channels") {
-        let want: Vec<&str> = names.split(',').map(str::trim).filter(|n| !n.is_empty()).collect();
-        if let Some(bad) = want.iter().find(|n| rec.channel(n).is_none() && rec.command(n).is_none()) {
-            return Err(ApiError::bad("channels", format!("no channel `{bad}`")));
-        }
-        rec.channels.retain(|c| want.contains(&c.name.as_str()));
-        rec.commands.retain(|c| want.contains(&c.name.as_str()));
+    let (run, rec) = load(&s, &id).await?;
+    let want: Option<Vec<String>> =
+        q.get("channels").map(|names| names.split(',').map(str::trim).filter(|n| !n.is_empty()).map(str::to_owned).collect());
+    if let Some(bad) = want.iter().flatten().find(|n| rec.channel(n).is_none() && rec.command(n).is_none()) {
+        return Err(ApiError::bad("channels", format!("no channel `{bad}`")));
     }
+    let chosen = move |c: &Channel| want.as_ref().is_none_or(|w| w.contains(&c.name));
     let fs = run.sample_rate_hz;
-    let n = rec.channels.iter().chain(&rec.commands).map(|c| c.samples.len()).max().unwrap_or(0);
+    let n = rec.channels.iter().chain(&rec.commands).filter(|c| chosen(c)).map(|c| c.samples.len()).max().unwrap_or(0);
     let end_s = n.saturating_sub(1) as f64 / fs;
     let (t0, t1) = (t0.unwrap_or(0.0).clamp(0.0, end_s), t1.unwrap_or(end_s).clamp(0.0, end_s));
     if t1 < t0 {
@@ -147,11 +184,12 @@ async fn envelope(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap
     let bucket = len.div_ceil(points).max(1);
     let env = tokio::task::spawn_blocking(move || {
         let time_s = (i0..i1).step_by(bucket).map(|i| i as f64 / fs).collect();
-        let kinds = rec.channels.into_iter().map(|c| (c, "measured")).chain(rec.commands.into_iter().map(|c| (c, "command")));
+        let kinds = rec.channels.iter().map(|c| (c, "measured")).chain(rec.commands.iter().map(|c| (c, "command")));
         let channels = kinds
+            .filter(|(c, _)| chosen(c))
             .map(|(c, kind)| {
                 let (min, max) = min_max(&c.samples[i0.min(c.samples.len())..i1.min(c.samples.len())], bucket);
-                EnvelopeChannel { name: c.name, unit: c.unit, kind, min, max }
+                EnvelopeChannel { name: c.name.clone(), unit: c.unit.clone(), kind, min, max }
             })
             .collect();
         Envelope {
@@ -207,21 +245,19 @@ async fn spectrogram(State(s): State<AppState>, Path(id): Path<String>, q: Query
     if max_hz <= 0.0 {
         return Err(ApiError::bad("max_hz", "must be positive"));
     }
-    let id = parse_id(&id, "run")?;
-    let run = store::run(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "run" })?;
-    let rec = store::recording(&s.pool, run.id, run.sample_rate_hz).await?;
-    let Some(c) = rec.channel(&name).or_else(|| rec.command(&name)).cloned() else {
-        return Err(ApiError::bad("channel", format!("no channel `{name}`")));
-    };
+    let (run, rec) = load(&s, &id).await?;
     let fs = run.sample_rate_hz;
     let frame_len = ((frame_s * fs).round() as usize).max(2);
     let hop = (frame_len / 4).max(1);
+    let key = name.clone();
     let sg = tokio::task::spawn_blocking(move || {
+        let c = rec.channel(&key).or_else(|| rec.command(&key))?;
         let mut an = hexbench_analysis::SpectrumAnalyzer::new();
-        hexbench_analysis::stft(&mut an, &c.samples, fs, frame_len, hop, hexbench_analysis::WindowKind::Hann).map(|sg| (sg, c.unit))
+        Some(hexbench_analysis::stft(&mut an, &c.samples, fs, frame_len, hop, hexbench_analysis::WindowKind::Hann).map(|sg| (sg, c.unit.clone())))
     })
     .await
     .map_err(|e| ApiError::Internal(e.into()))?
+    .ok_or_else(|| ApiError::bad("channel", format!("no channel `{name}`")))?
     .map_err(|e| ApiError::invalid("frame_s", format!("no spectrogram of `{name}`: {e}")))?;
     let (sg, unit) = sg;
     let bins = ((max_hz / sg.df_hz).floor() as usize + 1).min(sg.frame_len / 2 + 1);

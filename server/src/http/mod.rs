@@ -20,6 +20,7 @@ use sqlx::SqlitePool;
 
 use crate::config::Config;
 use crate::scheduler::Scheduler;
+pub use dash::RecordingCache;
 pub use error::{ApiError, ApiResult, ErrorBody};
 
 /// What every handler gets.
@@ -37,12 +38,14 @@ pub struct AppState {
     pub started: Instant,
     /// Rendered run summaries (runs never change once stored), by run id.
     pub summaries: Arc<std::sync::Mutex<std::collections::HashMap<i64, axum::body::Bytes>>>,
+    /// Decoded recordings of the runs the dashboard shows (envelope, spectrogram).
+    pub recordings: Arc<RecordingCache>,
 }
 
 impl AppState {
     /// Bundles the state.
     pub fn new(pool: SqlitePool, sched: Scheduler, config: Config, bench_id: i64) -> Self {
-        Self { pool, sched, config: Arc::new(config), bench_id, started: Instant::now(), summaries: Arc::default() }
+        Self { pool, sched, config: Arc::new(config), bench_id, started: Instant::now(), summaries: Arc::default(), recordings: Arc::default() }
     }
 }
 
