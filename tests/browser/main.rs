@@ -243,3 +243,104 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     s.wait("the server-down banner", 20, || (s.exec("return !document.getElementById('down').hidden", json!([])) == true).then_some(()));
     eprintln!("screenshots in {}", out.display());
 }
+
+/// Config 1 with a short sweep (for the endpoint checks, not the verdict).
+fn short_job(duration_s: f64) -> Value {
+    let mut j = config1();
+    j["excitation"]["start_hz"] = json!(4.0);
+    j["excitation"]["duration_s"] = json!(duration_s);
+    j["excitation"]["fade_in_s"] = json!(0.5);
+    j["excitation"]["fade_out_s"] = json!(0.5);
+    j
+}
+
+fn get(base: &str, p: &str) -> (u16, Value) {
+    let r = reqwest::blocking::get(format!("{base}{p}")).unwrap();
+    let status = r.status().as_u16();
+    (status, r.json().unwrap_or(Value::Null))
+}
+
+#[test]
+fn dashboard_endpoints_answer_and_validate() {
+    let server = start_server();
+    let base = server.base.clone();
+    // The global event stream: open it first, then submit; it reports the job to the end.
+    let events = reqwest::blocking::Client::builder().timeout(std::time::Duration::from_secs(120)).build().unwrap();
+    let stream = events.get(format!("{base}/api/events")).send().unwrap();
+    assert!(stream.headers()["content-type"].to_str().unwrap().starts_with("text/event-stream"));
+    let r = reqwest::blocking::Client::new().post(format!("{base}/api/jobs")).json(&json!({"job": short_job(10.0)})).send().unwrap();
+    assert_eq!(r.status(), 201);
+    let id = r.json::<Value>().unwrap()["id"].as_i64().unwrap();
+    let mut seen = Vec::new();
+    let mut name = String::new();
+    let mut run_id = None;
+    for line in BufReader::new(stream).lines() {
+        let line = line.unwrap();
+        if let Some(n) = line.strip_prefix("event: ") {
+            name = n.to_owned();
+        } else if let Some(d) = line.strip_prefix("data: ") {
+            let e: Value = serde_json::from_str(d).unwrap();
+            seen.push((name.clone(), e["state"].as_str().unwrap_or("").to_owned()));
+            if e["job_id"] == id && name == "state" && e["state"] == "succeeded" {
+                run_id = e["run_id"].as_i64();
+                break;
+            }
+        }
+    }
+    assert_eq!(seen[0].0, "resync", "{seen:?}");
+    assert!(seen.iter().any(|(n, s)| n == "state" && s == "running"), "{seen:?}");
+    assert!(seen.iter().any(|(n, _)| n == "progress"), "{seen:?}");
+    let run = run_id.expect("the succeeded event names the run");
+
+    // Static files: the dashboard at /, its files under /web/, nothing else.
+    let index = reqwest::blocking::get(format!("{base}/")).unwrap();
+    assert!(index.headers()["content-type"].to_str().unwrap().starts_with("text/html"));
+    assert!(index.text().unwrap().contains("/web/js/app.js"));
+    let uplot = reqwest::blocking::get(format!("{base}/web/vendor/uplot/uPlot.esm.js")).unwrap();
+    assert_eq!(uplot.status(), 200);
+    for p in ["/web/", "/web/nope.js", "/web/..%2FCargo.toml", "/web/%2e%2e/%2e%2e/Cargo.toml", "/nope"] {
+        let (status, body) = get(&base, p);
+        assert_eq!((status, body["error"].as_str()), (404, Some("not_found")), "{p}");
+    }
+
+    // The envelope: the overview keeps every extreme; a short window is the recorded samples.
+    let (_, full) = get(&base, &format!("/api/runs/{run}/signals?channels=z"));
+    let z: Vec<f64> = full["channels"][0]["samples"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let (status, env) = get(&base, &format!("/api/runs/{run}/envelope?channels=z&points=100"));
+    assert_eq!(status, 200, "{env}");
+    let c = &env["channels"][0];
+    let max = c["max"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).fold(f64::MIN, f64::max);
+    let true_max = z.iter().copied().fold(f64::MIN, f64::max);
+    assert!((max - true_max).abs() <= 1e-6 * true_max.abs().max(1e-3), "{max} vs {true_max}");
+    assert!(c["max"].as_array().unwrap().len() <= 100 && env["bucket"].as_u64().unwrap() > 1);
+    let (_, win) = get(&base, &format!("/api/runs/{run}/envelope?channels=z&t0=2&t1=2.05"));
+    assert_eq!(win["bucket"], 1, "{win}");
+    let mins = win["channels"][0]["min"].as_array().unwrap();
+    assert_eq!(mins.len(), 51);
+    for (k, v) in mins.iter().enumerate() {
+        assert!((v.as_f64().unwrap() - z[2000 + k]).abs() <= 1e-6 * z[2000 + k].abs().max(1e-6), "sample {k}");
+    }
+    for (q, field) in [("points=5", "points"), ("t0=3&t1=1", "t1"), ("t0=abc", "t0"), ("channels=nope", "channels"), ("bogus=1", "bogus")] {
+        let (status, body) = get(&base, &format!("/api/runs/{run}/envelope?{q}"));
+        assert_eq!((status, body["field"].as_str()), (400, Some(field)), "{q}: {body}");
+    }
+
+    // The spectrogram of z follows the sweep: 4 to 18 Hz over 10 s.
+    let (status, sg) = get(&base, &format!("/api/runs/{run}/spectrogram?channel=z&frame_s=1&max_hz=25"));
+    assert_eq!(status, 200, "{sg}");
+    let freqs: Vec<f64> = sg["freq_hz"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(*freqs.last().unwrap() <= 25.0 && *freqs.last().unwrap() > 24.0);
+    let times = sg["times_s"].as_array().unwrap();
+    let mid = times.len() / 2;
+    let t = times[mid].as_f64().unwrap();
+    let row: Vec<f64> = sg["magnitude"][mid].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let peak = freqs[(1..row.len()).max_by(|a, b| row[*a].total_cmp(&row[*b])).unwrap()];
+    let commanded = 4.0 + (18.0 - 4.0) * t / 10.0;
+    assert!((peak - commanded).abs() <= 2.0, "peak {peak} Hz at {t} s, commanded {commanded} Hz");
+    for (q, field) in [("", "channel"), ("channel=nope", "channel"), ("channel=z&frame_s=0.01", "frame_s"), ("channel=z&max_hz=-1", "max_hz")] {
+        let (status, body) = get(&base, &format!("/api/runs/{run}/spectrogram?{q}"));
+        assert_eq!((status, body["field"].as_str()), (400, Some(field)), "{q}: {body}");
+    }
+    let (status, _) = get(&base, "/api/runs/999/spectrogram?channel=z");
+    assert_eq!(status, 404);
+}

@@ -5,8 +5,17 @@ import { h } from './dom.js';
 
 export const COLORS = ['#1f5fbf', '#d1495b', '#2a9d8f', '#e9a000', '#7b2cbf', '#5c677d', '#0096c7', '#bc4749', '#6a994e', '#ff7f51', '#9d4edd', '#386641'];
 
+/** A tick label: plain for ordinary magnitudes, exponent form for very small or large ones. */
+function tick(v) {
+  if (v === null || v === undefined) return '';
+  const a = Math.abs(v);
+  if (a === 0) return '0';
+  if (a < 1e-3 || a >= 1e5) return v.toExponential(0);
+  return String(Number(v.toPrecision(3)));
+}
+
 /** A uPlot chart in `box`, resized with it. `markers`: [{x, label, color}] drawn as vertical lines. */
-export function lineChart(box, { series, data, xlog = false, ylog = false, height = 220, markers = [], xlabel = '', ylabel = '', bands, sync, onSelect, onReset }) {
+export function lineChart(box, { series, data, xtime = false, xlog = false, ylog = false, height = 220, markers = [], xlabel = '', ylabel = '', bands, sync, onSelect, onReset }) {
   const width = Math.max(280, Math.floor(box.clientWidth || 400) - 8);
   const drawMarkers = (u) => {
     const { ctx, bbox } = u;
@@ -33,8 +42,8 @@ export function lineChart(box, { series, data, xlog = false, ylog = false, heigh
   };
   const opts = {
     width, height,
-    scales: { x: { time: false, distr: xlog ? 3 : 1 }, y: { distr: ylog ? 3 : 1 } },
-    axes: [{ label: xlabel, size: 40 }, { label: ylabel, size: 64 }],
+    scales: { x: { time: xtime, distr: xlog ? 3 : 1 }, y: { distr: ylog ? 3 : 1 } },
+    axes: [{ label: xlabel, size: xtime ? 50 : 40 }, { label: ylabel, size: 64, values: (u, vals) => vals.map(tick) }],
     series: [{ label: xlabel }, ...series],
     bands,
     cursor: { sync: sync ? { key: sync } : undefined, drag: { x: true, y: false, setScale: !onSelect } },
@@ -78,7 +87,7 @@ export function heatmap(canvas, sg, findings) {
   ctx.scale(dpr, dpr);
   ctx.fillStyle = '#fff';
   ctx.fillRect(0, 0, cssW, cssH);
-  const L = 52, R = 70, T = 8, B = 34;
+  const L = 52, R = 86, T = 8, B = 34;
   const w = cssW - L - R, hgt = cssH - T - B;
   const frames = sg.magnitude.length, bins = sg.freq_hz.length;
   if (!frames || !bins || w < 10 || hgt < 10) return;
@@ -151,7 +160,7 @@ export function topView(platformRadiusM, jointAzimuthsDeg, findings) {
     const r = f.region === 'centre' && !f.offset_m ? 0 : Math.min(f.offset_m ?? platformRadiusM * 0.6, platformRadiusM * 1.05) * scale;
     const x = c + r * Math.cos(a), y = c - r * Math.sin(a);
     svg.append(s('circle', { cx: x, cy: y, r: 8, fill: COLORS[(k + 1) % COLORS.length], 'fill-opacity': 0.85, stroke: '#000' }));
-    svg.append(s('text', { x: x + 11, y: y + 4, 'font-size': 12, fill: '#000' }, `${k + 1}: ${f.frequency_hz.toFixed(1)} Hz`));
+    svg.append(s('text', { x: x + 11, y: y + 5, 'font-size': 16, 'font-weight': 600, fill: '#000' }, `${k + 1}: ${f.frequency_hz.toFixed(1)} Hz`));
   });
   return svg;
 }

@@ -88,14 +88,15 @@ export async function runPage(page, id) {
     table.append(empty(run.completed ? 'No findings: nothing rattles beyond the baseline.' : 'This run is incomplete (cancelled): it was not analysed.'));
   } else {
     table.append(h('table', { id: 'findings' },
-      h('thead', h('tr', ['#', 'Frequency (Hz)', 'Strength (dB)', 'Damping (%)', 'DOFs', 'Legs', 'Location', 'Onset (s)', 'Mass (kg)', 'Kind', 'Known fault']
+      h('thead', h('tr', ['#', 'Frequency (Hz)', 'Strength (dB)', 'Damping (%)', 'DOFs', 'Legs', 'Location', 'Onset (s)', 'Mass (kg)', 'Kind', 'Known fault', '']
         .map((c, i) => h('th', { scope: 'col', class: i > 0 && i < 4 ? 'num' : null }, c)))),
       h('tbody', findings.map((f, k) => h('tr', { 'data-freq': f.frequency_hz },
         h('td', String(k + 1)), h('td.num.freq', fmt.num(f.frequency_hz, 2)), h('td.num', fmt.num(f.strength_db, 1)), h('td.num', fmt.num(f.damping_ratio * 100, 2)),
         h('td', (f.dofs || []).join(', ') || '—'), h('td', (f.legs || []).join(', ') || '—'),
         h('td', `${f.region}${f.region !== 'centre' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
         h('td', f.onset_s != null ? fmt.num(f.onset_s, 1) : '—'), h('td', f.mass_kg != null ? fmt.num(f.mass_kg, 2) : '—'), h('td', f.kind),
-        h('td.known', knownFault(f)))))));
+        h('td.known', knownFault(f)),
+        h('td', h('button.small', { type: 'button', onclick: () => zoomSpectra(f.frequency_hz * 0.8, f.frequency_hz * 1.2) }, `Zoom spectra to ${fmt.num(f.frequency_hz, 1)} Hz`)))))));
   }
 
   // Top view.
@@ -109,15 +110,19 @@ export async function runPage(page, id) {
   const xlog = h('input', { type: 'checkbox', id: 'sp-xlog' }), ylog = h('input', { type: 'checkbox', id: 'sp-ylog', checked: true });
   const mode = h('select', { id: 'sp-mode' }, h('option', { value: 'both' }, 'run and baseline'), h('option', { value: 'ratio' }, 'ratio run / baseline'));
   const spGrid = h('div.grid-charts', { id: 'spectra' });
+  const spReset = h('button.small', { type: 'button', onclick: () => drawSpectra() }, 'Reset spectra zoom');
   root.append(h('section', { 'aria-labelledby': 'spectra-h' }, h('h2', { id: 'spectra-h' }, 'Spectra (FRF magnitude per DOF and per leg)'),
     h('div.toolbar', h('label', { for: 'sp-mode' }, 'Show'), mode, h('label', xlog, 'log frequency'), h('label', ylog, 'log magnitude'),
-      h('span.muted', 'Drag to zoom, double-click to reset.')), spGrid));
+      spReset, h('span.muted', 'Drag to zoom, double-click to reset.')), spGrid));
   const spCharts = [];
+  // Keyboard-reachable zoom (the charts also zoom by dragging).
+  function zoomSpectra(a, b) { for (const u of spCharts) u.setScale('x', { min: a, max: b }); }
   function drawSpectra() {
     spCharts.splice(0).forEach((u) => { u.hexbenchStop(); u.destroy(); });
     spGrid.replaceChildren();
     if (!spectra.length) { spGrid.append(empty('No spectra: the run was not analysed.')); return; }
-    const order = (c) => { const p = POSE.indexOf(c); return p >= 0 ? p : c.startsWith('leg_') ? 10 + Number(c.slice(4)) : c.startsWith('wrench_') ? 20 + POSE.indexOf(c.slice(7)) : 100; };
+    const first = new Set([...Object.entries(ex.dofs || {}).filter(([, w]) => w).map(([d]) => d), ...findings.flatMap((f) => f.dofs || [])]);
+    const order = (c) => { if (first.has(c)) return -10 + POSE.indexOf(c); const p = POSE.indexOf(c); return p >= 0 ? p : c.startsWith('leg_') ? 10 + Number(c.slice(4)) : c.startsWith('wrench_') ? 20 + POSE.indexOf(c.slice(7)) : 100; };
     for (const ch of [...spectra].sort((a, b) => order(a.channel) - order(b.channel))) {
       const pts = xlog.checked ? ch.points.filter((p) => p.freq_hz > 0) : ch.points;
       const pos = (v) => (ylog.checked && !(v > 0) ? null : v);

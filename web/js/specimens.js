@@ -94,7 +94,7 @@ export async function specimenPage(page, id) {
   const u = lineChart(box, {
     series: [{ label: 'peak (Hz)', stroke: COLORS[1], width: 0, points: { show: true, size: 8, fill: COLORS[1] } },
       { label: 'no peak', stroke: COLORS[2], width: 0, points: { show: true, size: 8, fill: COLORS[2] } }],
-    data: [order.map((i) => xs[i]), order.map((i) => ys[i]), order.map((i) => pass[i])], height: 220, xlabel: 'time', ylabel: 'Hz',
+    data: [order.map((i) => xs[i]), order.map((i) => ys[i]), order.map((i) => pass[i])], height: 220, xtime: true, xlabel: 'run finished', ylabel: 'Hz',
   });
   u.setScale('x', { min: Math.min(...xs) - 60, max: Math.max(...xs) + 60 });
   page.onLeave(() => { u.hexbenchStop(); u.destroy(); });
