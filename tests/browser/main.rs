@@ -170,8 +170,11 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
         json!([]),
     );
     eprintln!("run page rendered in {render_ms:.0} ms (90 s, 18 measured channels); marks: {perf}; requests: {}", nav["requests"]);
-    std::fs::write(out.join("timing.json"), serde_json::to_string_pretty(&json!({"run_render_ms": render_ms, "marks": perf, "detail": nav})).unwrap())
-        .unwrap();
+    std::fs::write(
+        out.join("timing.json"),
+        serde_json::to_string_pretty(&json!({"run_render_ms": render_ms, "marks": perf, "detail": nav})).unwrap(),
+    )
+    .unwrap();
 
     // 5a. The findings table shows a finding within 2 % of 11 Hz.
     let freqs: Vec<f64> = s.find_all("#findings td.freq").iter().map(|e| s.text(e).parse::<f64>().unwrap()).collect();
@@ -337,7 +340,9 @@ fn dashboard_endpoints_answer_and_validate() {
     let peak = freqs[(1..row.len()).max_by(|a, b| row[*a].total_cmp(&row[*b])).unwrap()];
     let commanded = 4.0 + (18.0 - 4.0) * t / 10.0;
     assert!((peak - commanded).abs() <= 2.0, "peak {peak} Hz at {t} s, commanded {commanded} Hz");
-    for (q, field) in [("", "channel"), ("channel=nope", "channel"), ("channel=z&frame_s=0.01", "frame_s"), ("channel=z&max_hz=-1", "max_hz")] {
+    for (q, field) in
+        [("", "channel"), ("channel=nope", "channel"), ("channel=z&frame_s=0.01", "frame_s"), ("channel=z&max_hz=-1", "max_hz")]
+    {
         let (status, body) = get(&base, &format!("/api/runs/{run}/spectrogram?{q}"));
         assert_eq!((status, body["field"].as_str()), (400, Some(field)), "{q}: {body}");
     }

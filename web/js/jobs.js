@@ -3,6 +3,8 @@ import { api } from './api.js';
 import { h, fmt, badge, empty, errorBox } from './dom.js';
 
 const FINAL = new Set(['succeeded', 'failed', 'cancelled']);
+/** Columns hidden at phone width (kind, bench, specimen, created). */
+const OPTIONAL = new Set([1, 5, 6, 8]);
 
 export async function jobsPage(page) {
   const root = page.root;
@@ -44,7 +46,7 @@ export async function jobsPage(page) {
     for (const j of items) { const tr = row(j); rows.set(j.id, { tr, j }); tbody.append(tr); }
     body.replaceChildren(h('div.table-wrap', h('table', { id: 'jobs-table' },
       h('caption.muted', { style: 'text-align:left' }, `${items.length} of ${total} jobs, newest first`),
-      h('thead', h('tr', ['Job', 'Kind', 'State', 'Progress', 'ETA', 'Bench', 'Specimen', 'Verdict', 'Created', ''].map((c) => h('th', { scope: 'col' }, c)))),
+      h('thead', h('tr', ['Job', 'Kind', 'State', 'Progress', 'ETA', 'Bench', 'Specimen', 'Verdict', 'Created', ''].map((c, i) => h('th', { scope: 'col', class: OPTIONAL.has(i) ? 'opt' : null }, c)))),
       tbody)));
   }
 
@@ -62,13 +64,13 @@ export async function jobsPage(page) {
     }
     const p = h('progress', { max: 1, value: j.progress || 0, 'aria-label': `progress of job ${j.id}` });
     return h('tr', { 'data-job': j.id, 'data-state': j.state },
-      h('td', `#${j.id}`), h('td', kind), h('td', { class: 'state' }, badge(j.state)),
+      h('td', `#${j.id}`), h('td.opt', kind), h('td', { class: 'state' }, badge(j.state)),
       h('td', p, h('span.muted', ` ${Math.round((j.progress || 0) * 100)} %`)),
       h('td', { class: 'eta' }, j.state === 'running' ? fmt.eta(j.eta_s) : '—'),
-      h('td', benches.get(j.bench_id) || (j.bench_id ? `bench ${j.bench_id}` : '—')),
-      h('td', j.specimen_id ? h('a', { href: `#/specimens/${j.specimen_id}` }, specimens.get(j.specimen_id) || `specimen ${j.specimen_id}`) : '—'),
+      h('td.opt', benches.get(j.bench_id) || (j.bench_id ? `bench ${j.bench_id}` : '—')),
+      h('td.opt', j.specimen_id ? h('a', { href: `#/specimens/${j.specimen_id}` }, specimens.get(j.specimen_id) || `specimen ${j.specimen_id}`) : '—'),
       h('td', { class: 'verdict' }, j.verdict ? badge(j.verdict) : j.error ? h('span', { title: j.error }, 'error') : '—'),
-      h('td', fmt.time(j.created_at_ms)), actions);
+      h('td.opt', fmt.time(j.created_at_ms)), actions);
   }
 
   function alertIn(el, e) { el.append(h('span.err', { role: 'alert' }, ` ${e.message}`)); }

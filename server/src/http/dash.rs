@@ -27,8 +27,11 @@ use tokio::sync::OnceCell;
 /// kinematics) once, not once per request. Concurrent requests for one run wait for one decode.
 #[derive(Debug, Default)]
 pub struct RecordingCache {
-    entries: Mutex<VecDeque<(i64, Arc<OnceCell<Arc<Recording>>>)>>,
+    entries: Mutex<VecDeque<(i64, Slot)>>,
 }
+
+/// One run's decoded recording, filled by the first request that needs it.
+type Slot = Arc<OnceCell<Arc<Recording>>>;
 
 /// Recordings kept decoded (a 90 s run of 24 channels is ~17 MB).
 const CACHED_RECORDINGS: usize = 2;
@@ -253,7 +256,10 @@ async fn spectrogram(State(s): State<AppState>, Path(id): Path<String>, q: Query
     let sg = tokio::task::spawn_blocking(move || {
         let c = rec.channel(&key).or_else(|| rec.command(&key))?;
         let mut an = hexbench_analysis::SpectrumAnalyzer::new();
-        Some(hexbench_analysis::stft(&mut an, &c.samples, fs, frame_len, hop, hexbench_analysis::WindowKind::Hann).map(|sg| (sg, c.unit.clone())))
+        Some(
+            hexbench_analysis::stft(&mut an, &c.samples, fs, frame_len, hop, hexbench_analysis::WindowKind::Hann)
+                .map(|sg| (sg, c.unit.clone())),
+        )
     })
     .await
     .map_err(|e| ApiError::Internal(e.into()))?

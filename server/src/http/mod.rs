@@ -45,7 +45,15 @@ pub struct AppState {
 impl AppState {
     /// Bundles the state.
     pub fn new(pool: SqlitePool, sched: Scheduler, config: Config, bench_id: i64) -> Self {
-        Self { pool, sched, config: Arc::new(config), bench_id, started: Instant::now(), summaries: Arc::default(), recordings: Arc::default() }
+        Self {
+            pool,
+            sched,
+            config: Arc::new(config),
+            bench_id,
+            started: Instant::now(),
+            summaries: Arc::default(),
+            recordings: Arc::default(),
+        }
     }
 }
 
