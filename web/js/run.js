@@ -216,6 +216,8 @@ export async function runPage(page, id) {
       });
       const u = lineChart(box, { series, data: groupData(overview, chans), bands, height: 180, xlabel: 's', ylabel: chans[0].unit, markers: onsets, sync: 'signals',
         onSelect: (a, b) => zoom(a, b), onReset: () => zoom(null) });
+      // Each channel is a band (max and min series): list it once in the legend.
+      u.root.querySelectorAll('.u-legend .u-series').forEach((row, i) => { if (i > 0 && i % 2 === 0) row.style.display = 'none'; });
       sigCharts.set(g, u);
     }
     status(overview);
