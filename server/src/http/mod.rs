@@ -1,11 +1,13 @@
 //! The HTTP API (axum): one file per route group, each with `pub(crate) fn router()`.
 
+mod dash;
 pub mod error;
 mod jobs;
 mod link;
 mod meta;
 mod runs;
 mod specimens;
+mod web;
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -19,6 +21,7 @@ use sqlx::SqlitePool;
 
 use crate::config::Config;
 use crate::scheduler::Scheduler;
+pub use dash::RecordingCache;
 pub use error::{ApiError, ApiResult, ErrorBody};
 
 /// What every handler gets.
@@ -36,12 +39,22 @@ pub struct AppState {
     pub started: Instant,
     /// Rendered run summaries (runs never change once stored), by run id.
     pub summaries: Arc<std::sync::Mutex<std::collections::HashMap<i64, axum::body::Bytes>>>,
+    /// Decoded recordings of the runs the dashboard shows (envelope, spectrogram).
+    pub recordings: Arc<RecordingCache>,
 }
 
 impl AppState {
     /// Bundles the state.
     pub fn new(pool: SqlitePool, sched: Scheduler, config: Config, bench_id: i64) -> Self {
-        Self { pool, sched, config: Arc::new(config), bench_id, started: Instant::now(), summaries: Arc::default() }
+        Self {
+            pool,
+            sched,
+            config: Arc::new(config),
+            bench_id,
+            started: Instant::now(),
+            summaries: Arc::default(),
+            recordings: Arc::default(),
+        }
     }
 }
 
@@ -80,6 +93,8 @@ pub fn app(state: AppState) -> Router {
         .merge(jobs::router())
         .merge(runs::router())
         .merge(link::router())
+        .merge(dash::router())
+        .merge(web::router())
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth_and_count))
         .layer(DefaultBodyLimit::max(limit))
