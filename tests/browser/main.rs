@@ -271,7 +271,9 @@ fn dashboard_endpoints_answer_and_validate() {
     let events = reqwest::blocking::Client::builder().timeout(std::time::Duration::from_secs(120)).build().unwrap();
     let stream = events.get(format!("{base}/api/events")).send().unwrap();
     assert!(stream.headers()["content-type"].to_str().unwrap().starts_with("text/event-stream"));
-    let r = reqwest::blocking::Client::new().post(format!("{base}/api/jobs")).json(&json!({"job": short_job(10.0)})).send().unwrap();
+    // Long enough (a 90 s sweep: several tenths of a second of simulation) that the scheduler's
+    // progress events (at most one per 100 ms) are certain to appear, however fast the machine.
+    let r = reqwest::blocking::Client::new().post(format!("{base}/api/jobs")).json(&json!({"job": short_job(90.0)})).send().unwrap();
     assert_eq!(r.status(), 201);
     let id = r.json::<Value>().unwrap()["id"].as_i64().unwrap();
     let mut seen = Vec::new();
@@ -328,7 +330,7 @@ fn dashboard_endpoints_answer_and_validate() {
         assert_eq!((status, body["field"].as_str()), (400, Some(field)), "{q}: {body}");
     }
 
-    // The spectrogram of z follows the sweep: 4 to 18 Hz over 10 s.
+    // The spectrogram of z follows the sweep: 4 to 18 Hz over 90 s.
     let (status, sg) = get(&base, &format!("/api/runs/{run}/spectrogram?channel=z&frame_s=1&max_hz=25"));
     assert_eq!(status, 200, "{sg}");
     let freqs: Vec<f64> = sg["freq_hz"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
@@ -338,7 +340,7 @@ fn dashboard_endpoints_answer_and_validate() {
     let t = times[mid].as_f64().unwrap();
     let row: Vec<f64> = sg["magnitude"][mid].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     let peak = freqs[(1..row.len()).max_by(|a, b| row[*a].total_cmp(&row[*b])).unwrap()];
-    let commanded = 4.0 + (18.0 - 4.0) * t / 10.0;
+    let commanded = 4.0 + (18.0 - 4.0) * t / 90.0;
     assert!((peak - commanded).abs() <= 2.0, "peak {peak} Hz at {t} s, commanded {commanded} Hz");
     for (q, field) in
         [("", "channel"), ("channel=nope", "channel"), ("channel=z&frame_s=0.01", "frame_s"), ("channel=z&max_hz=-1", "max_hz")]
