@@ -22,6 +22,9 @@ pub struct FileConfig {
     pub queue_capacity: Option<usize>,
     /// Largest request body in bytes (default: `1048576`).
     pub max_body_bytes: Option<usize>,
+    /// Folder of regression case files served and run instead of the embedded catalog
+    /// (default: none, the `tests/faults` catalog embedded at build time).
+    pub catalog_dir: Option<PathBuf>,
 }
 
 /// What the flags and environment gave (each `None` when not given).
@@ -39,6 +42,8 @@ pub struct Overrides {
     pub queue_capacity: Option<usize>,
     /// `--config` / `HEXBENCH_CONFIG`.
     pub config: Option<PathBuf>,
+    /// `--catalog-dir` / `HEXBENCH_CATALOG_DIR`.
+    pub catalog_dir: Option<PathBuf>,
 }
 
 /// The resolved configuration.
@@ -56,6 +61,8 @@ pub struct Config {
     pub queue_capacity: usize,
     /// Body size limit in bytes.
     pub max_body_bytes: usize,
+    /// Catalog folder read at start (`None`: the embedded catalog).
+    pub catalog_dir: Option<PathBuf>,
 }
 
 /// Default listen address.
@@ -102,6 +109,7 @@ impl Config {
             sim_benches,
             queue_capacity,
             max_body_bytes: file.max_body_bytes.unwrap_or(DEFAULT_MAX_BODY_BYTES),
+            catalog_dir: o.catalog_dir.or(file.catalog_dir),
         })
     }
 }
@@ -118,9 +126,13 @@ mod tests {
         assert_eq!(c.queue_capacity, DEFAULT_QUEUE_CAPACITY);
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("h.toml");
-        std::fs::write(&f, "addr = \"127.0.0.1:9000\"\nqueue_capacity = 7\nsim_benches = 3\n").unwrap();
+        std::fs::write(&f, "addr = \"127.0.0.1:9000\"\nqueue_capacity = 7\nsim_benches = 3\ncatalog_dir = \"cases\"\n").unwrap();
         let c = Config::resolve(Overrides { config: Some(f.clone()), queue_capacity: Some(9), ..Default::default() }).unwrap();
         assert_eq!((c.addr.port(), c.queue_capacity, c.sim_benches), (9000, 9, 3));
+        assert_eq!(c.catalog_dir, Some(PathBuf::from("cases")));
+        let c = Config::resolve(Overrides { config: Some(f.clone()), catalog_dir: Some("other".into()), ..Default::default() }).unwrap();
+        assert_eq!(c.catalog_dir, Some(PathBuf::from("other")));
+        assert_eq!(Config::resolve(Overrides::default()).unwrap().catalog_dir, None);
         std::fs::write(&f, "adr = 1\n").unwrap();
         assert!(Config::resolve(Overrides { config: Some(f), ..Default::default() }).is_err());
     }

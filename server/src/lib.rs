@@ -2,6 +2,7 @@
 //! and the REST service. `sim` and `analysis` stay pure; every side effect is here.
 
 pub mod bridge;
+pub mod catalog;
 pub mod cli;
 pub mod config;
 pub mod expect;
@@ -12,8 +13,10 @@ pub mod pipeline;
 pub mod regress;
 pub mod scheduler;
 pub mod serve;
+pub mod signatures;
 pub mod store;
 pub mod uff;
 
-/// The software version stored with every run.
-pub const SOFTWARE_VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The software version stored with every run and regression: the crate version and the git
+/// commit it was built from (`0.1.0+1a2b3c4`; `+unknown` when built outside a git checkout).
+pub const SOFTWARE_VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), "+", env!("HEXBENCH_GIT_COMMIT"));

@@ -39,7 +39,20 @@ pub struct OfflineResult {
 /// A simulation failure, an analysis refusal (for example a baseline of another
 /// excitation), or a cancellation.
 pub fn run_offline(job: &ValidJob, baseline: BaselineSource, progress: &mut dyn FnMut(&str, f64) -> bool) -> anyhow::Result<OfflineResult> {
-    let o = crate::pipeline::execute(job, baseline, &mut |f| progress("run", f))?;
+    run_offline_with(job, baseline, &hexbench_analysis::DetectConfig::default(), progress)
+}
+
+/// [`run_offline`] with a detector configuration other than the default.
+///
+/// # Errors
+/// As [`run_offline`].
+pub fn run_offline_with(
+    job: &ValidJob,
+    baseline: BaselineSource,
+    config: &hexbench_analysis::DetectConfig,
+    progress: &mut dyn FnMut(&str, f64) -> bool,
+) -> anyhow::Result<OfflineResult> {
+    let o = crate::pipeline::execute_with(job, baseline, config, &mut |f| progress("run", f))?;
     let analysis = o.analysis.context("cancelled")?;
     Ok(OfflineResult {
         output: o.output,

@@ -66,8 +66,22 @@ pub enum PipelineError {
 /// # Errors
 /// When the recordings cannot be compared.
 pub fn analyze(job: &ValidJob, run: &Recording, baselines: &[Recording]) -> Result<Analysis, hexbench_analysis::AnalysisError> {
+    analyze_with(job, run, baselines, &DetectConfig::default())
+}
+
+/// [`analyze`] with a detector configuration other than the default (the regression tests
+/// use a deliberately broken one to show the catalog catches it).
+///
+/// # Errors
+/// When the recordings cannot be compared.
+pub fn analyze_with(
+    job: &ValidJob,
+    run: &Recording,
+    baselines: &[Recording],
+    config: &DetectConfig,
+) -> Result<Analysis, hexbench_analysis::AnalysisError> {
     let model = crate::bridge::model_of(job.bench());
-    Detector::new(DetectConfig::default()).analyze(run, baselines, Some(model.as_ref()))
+    Detector::new(config.clone()).analyze(run, baselines, Some(model.as_ref()))
 }
 
 /// Runs a whole test. `progress` gets the overall fraction done and returns `false` to cancel:
@@ -79,6 +93,19 @@ pub fn analyze(job: &ValidJob, run: &Recording, baselines: &[Recording]) -> Resu
 /// # Errors
 /// When the simulation or the analysis fails.
 pub fn execute(job: &ValidJob, baseline: Baseline, progress: &mut dyn FnMut(f64) -> bool) -> Result<Outcome, PipelineError> {
+    execute_with(job, baseline, &DetectConfig::default(), progress)
+}
+
+/// [`execute`] with a detector configuration other than the default.
+///
+/// # Errors
+/// When the simulation or the analysis fails.
+pub fn execute_with(
+    job: &ValidJob,
+    baseline: Baseline,
+    config: &DetectConfig,
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> Result<Outcome, PipelineError> {
     let mut timing = Timing::default();
     let t0 = Instant::now();
     let done = |output, recording, twin_seed, timing| Outcome {
@@ -151,7 +178,7 @@ pub fn execute(job: &ValidJob, baseline: Baseline, progress: &mut dyn FnMut(f64)
         return Ok(done(output, recording, seed, timing));
     }
     let t2 = Instant::now();
-    let analysis = analyze(job, &recording, &baselines)?;
+    let analysis = analyze_with(job, &recording, &baselines, config)?;
     timing.analyze_s = t2.elapsed().as_secs_f64();
     Ok(Outcome { output, recording, baselines, analysis: Some(analysis), twin_seed: seed, cancelled: false, timing })
 }

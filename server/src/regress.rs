@@ -3,15 +3,15 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-use hexbench_analysis::{Verdict, VerdictKind};
+use hexbench_analysis::{DetectConfig, Verdict, VerdictKind};
 use serde::Serialize;
 
 use crate::expect::Expectation;
 use crate::jobfile::parse_and_validate;
-use crate::offline::{BaselineSource, is_positioning, run_offline, run_positioning};
+use crate::offline::{BaselineSource, is_positioning, run_offline_with, run_positioning};
 
 /// The outcome of one case.
 #[derive(Debug, Clone, Serialize)]
@@ -30,6 +30,9 @@ pub struct CaseResult {
     pub reasons: Vec<String>,
     /// Wall time, in s.
     pub time_s: f64,
+    /// Stopped by a cancellation: not a result.
+    #[serde(skip)]
+    pub cancelled: bool,
 }
 
 /// Catalog-level figures.
@@ -51,10 +54,47 @@ pub fn list_cases(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     Ok(v)
 }
 
+/// A case to run: its name and the text of its file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CaseText {
+    /// File stem of the case.
+    pub name: String,
+    /// The case document (`{"description", "job", "expect"}`).
+    pub text: String,
+}
+
+/// How cases are run: the detector configuration and an optional cancellation flag.
+#[derive(Debug, Clone, Copy)]
+pub struct RunOptions<'a> {
+    /// The detector configuration (the default one, except in tests of a broken detector).
+    pub detect: &'a DetectConfig,
+    /// When set, running cases stop within one control cycle and come back `cancelled`.
+    pub cancel: Option<&'a AtomicBool>,
+}
+
 /// Runs one case file.
 pub fn run_case(path: &Path) -> CaseResult {
-    let t0 = Instant::now();
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    match std::fs::read_to_string(path) {
+        Ok(text) => run_case_text(&CaseText { name, text }, RunOptions { detect: &DetectConfig::default(), cancel: None }),
+        Err(e) => CaseResult {
+            name,
+            description: String::new(),
+            expected: None,
+            found: None,
+            pass: false,
+            reasons: vec![format!("{}: {e}", path.display())],
+            time_s: 0.0,
+            cancelled: false,
+        },
+    }
+}
+
+/// Runs one case from its text.
+pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
+    let t0 = Instant::now();
+    let name = case.name.clone();
+    let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
     let fail = |description: String, expected, reason: String| CaseResult {
         name: name.clone(),
         description,
@@ -63,16 +103,14 @@ pub fn run_case(path: &Path) -> CaseResult {
         pass: false,
         reasons: vec![reason],
         time_s: t0.elapsed().as_secs_f64(),
+        cancelled: cancelled(),
     };
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) => return fail(String::new(), None, format!("{}: {e}", path.display())),
-    };
+    let text = &case.text;
     let description = serde_json::from_str::<serde_json::Value>(&text)
         .ok()
         .and_then(|v| v.get("description").and_then(|d| d.as_str()).map(str::to_owned))
         .unwrap_or_default();
-    let (doc, job) = match parse_and_validate(&text) {
+    let (doc, job) = match parse_and_validate(text) {
         Ok(x) => x,
         Err(e) => return fail(description, None, format!("invalid case: {e}")),
     };
@@ -105,11 +143,12 @@ pub fn run_case(path: &Path) -> CaseResult {
                     pass,
                     reasons,
                     time_s: t0.elapsed().as_secs_f64(),
+                    cancelled: false,
                 }
             }
         };
     }
-    match run_offline(&job, BaselineSource::RigidTwin, &mut |_, _| true) {
+    match run_offline_with(&job, BaselineSource::RigidTwin, opts.detect, &mut |_, _| !cancelled()) {
         Err(e) => fail(description, Some(expected), format!("{e:#}")),
         Ok(res) => {
             let verdict = res.analysis.verdict;
@@ -122,6 +161,7 @@ pub fn run_case(path: &Path) -> CaseResult {
                 expected: Some(expected),
                 found: Some(verdict),
                 time_s: t0.elapsed().as_secs_f64(),
+                cancelled: false,
             }
         }
     }
@@ -129,15 +169,43 @@ pub fn run_case(path: &Path) -> CaseResult {
 
 /// Runs cases on up to `threads` threads, keeping the order of `paths`.
 pub fn run_cases(paths: &[PathBuf], threads: usize) -> Vec<CaseResult> {
+    parallel(paths.len(), threads, None, &|i| run_case(&paths[i]), &|_, _| {})
+}
+
+/// Runs cases from their texts on up to `threads` threads, keeping their order; `done(i, r)`
+/// is called as each case finishes (from the worker thread). With `opts.cancel` set, no new
+/// case starts and the running ones stop; the cases not run are left out of the result.
+pub fn run_case_texts(
+    cases: &[CaseText],
+    threads: usize,
+    opts: RunOptions<'_>,
+    done: &(dyn Fn(usize, &CaseResult) + Sync),
+) -> Vec<CaseResult> {
+    parallel(cases.len(), threads, opts.cancel, &|i| run_case_text(&cases[i], opts), done)
+}
+
+fn parallel(
+    n: usize,
+    threads: usize,
+    cancel: Option<&AtomicBool>,
+    run: &(dyn Fn(usize) -> CaseResult + Sync),
+    done: &(dyn Fn(usize, &CaseResult) + Sync),
+) -> Vec<CaseResult> {
     let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<CaseResult>>> = Mutex::new(vec![None; paths.len()]);
+    let out: Mutex<Vec<Option<CaseResult>>> = Mutex::new(vec![None; n]);
     std::thread::scope(|s| {
-        for _ in 0..threads.max(1).min(paths.len().max(1)) {
+        for _ in 0..threads.max(1).min(n.max(1)) {
             s.spawn(|| {
                 loop {
+                    if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                        break;
+                    }
                     let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(p) = paths.get(i) else { break };
-                    let r = run_case(p);
+                    if i >= n {
+                        break;
+                    }
+                    let r = run(i);
+                    done(i, &r);
                     if let Ok(mut o) = out.lock() {
                         o[i] = Some(r);
                     }
@@ -146,6 +214,17 @@ pub fn run_cases(paths: &[PathBuf], threads: usize) -> Vec<CaseResult> {
         }
     });
     out.into_inner().unwrap_or_default().into_iter().flatten().collect()
+}
+
+/// Relative frequency error (a fraction: 0.01 = 1 %) of each expected finding against the
+/// nearest reported one; expected findings with nothing reported are left out.
+pub fn frequency_errors(expected: &Expectation, found: &Verdict) -> Vec<f64> {
+    expected
+        .findings
+        .iter()
+        .map(|ef| found.findings.iter().map(|f| (f.frequency_hz - ef.frequency_hz).abs() / ef.frequency_hz).fold(f64::INFINITY, f64::min))
+        .filter(|e| e.is_finite())
+        .collect()
 }
 
 /// Detection rate, false-alarm rate and median frequency error of a set of results.
@@ -164,12 +243,7 @@ pub fn rates(results: &[CaseResult]) -> Rates {
                 alarms += usize::from(v.verdict == VerdictKind::LoosePart);
             }
         }
-        for ef in &e.findings {
-            let best = v.findings.iter().map(|f| (f.frequency_hz - ef.frequency_hz).abs() / ef.frequency_hz).fold(f64::INFINITY, f64::min);
-            if best.is_finite() {
-                errors.push(best * 100.0);
-            }
-        }
+        errors.extend(frequency_errors(e, v).into_iter().map(|x| x * 100.0));
     }
     errors.sort_by(f64::total_cmp);
     let ratio = |a: usize, b: usize| if b == 0 { f64::NAN } else { a as f64 / b as f64 };
@@ -248,4 +322,70 @@ pub fn junit(results: &[CaseResult]) -> String {
     }
     s.push_str("</testsuite>\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::catalog::Catalog;
+
+    /// Detectors broken the way a change could break them; the catalog must catch each.
+    fn broken_detectors() -> Vec<(&'static str, DetectConfig)> {
+        vec![
+            // The 20 g mass threshold entered in grams: every real part is dropped.
+            ("min_part_mass_kg = 20 (grams for kg)", DetectConfig { min_part_mass_kg: 20.0, ..DetectConfig::default() }),
+            // The acceptance threshold raised far beyond its rationale: weak findings are lost.
+            ("min_snr x 8", DetectConfig { min_snr: DetectConfig::default().min_snr * 8.0, ..DetectConfig::default() }),
+        ]
+    }
+
+    fn cases(names: &[&str]) -> Vec<CaseText> {
+        let catalog = Catalog::embedded().unwrap();
+        names.iter().map(|n| Catalog::text_of(catalog.get(n).unwrap_or_else(|| panic!("no case {n}")))).collect()
+    }
+
+    fn run(cases: &[CaseText], detect: &DetectConfig) -> Vec<CaseResult> {
+        run_case_texts(cases, 2, RunOptions { detect, cancel: None }, &|_, _| {})
+    }
+
+    /// Issue 8 acceptance: a deliberately broken detector fails the catalog. A few cases go
+    /// through the same runner as `hexbench regress` and the service: with the default
+    /// detector they pass; with each broken one the loose-part cases fail.
+    #[test]
+    fn issue8_broken_detector_fails_the_catalog() {
+        let cases = cases(&["seed001-config0", "seed001-config1", "damping-10pct"]);
+        let good = run(&cases, &DetectConfig::default());
+        assert!(good.iter().all(|r| r.pass), "{}", table(&good));
+        for (what, detect) in broken_detectors() {
+            let bad = run(&cases, &detect);
+            let failed: Vec<&str> = bad.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
+            eprintln!("{what}: failed {failed:?}");
+            assert!(failed.contains(&"seed001-config1") && failed.contains(&"damping-10pct"), "{what}:\n{}", table(&bad));
+            assert!(rates(&bad).detection_rate < 1.0, "{what}");
+        }
+    }
+
+    /// The manual full-catalog check (`cargo test -p hexbench-server --release full_catalog
+    /// -- --ignored --nocapture`): the whole catalog with each broken detector.
+    #[test]
+    #[ignore = "the whole catalog, twice: minutes"]
+    fn broken_detector_full_catalog() {
+        let catalog = Catalog::embedded().unwrap();
+        let cases: Vec<CaseText> = catalog.cases.iter().map(Catalog::text_of).collect();
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        for (what, detect) in broken_detectors() {
+            let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None }, &|_, _| {});
+            let failed = results.iter().filter(|r| !r.pass).count();
+            println!("== broken detector: {what}\n{}", table(&results));
+            assert!(failed > 0, "{what}");
+        }
+    }
+
+    #[test]
+    fn a_cancelled_run_starts_no_case() {
+        let cases = cases(&["seed001-config0", "seed001-config1"]);
+        let stop = AtomicBool::new(true);
+        let r = run_case_texts(&cases, 2, RunOptions { detect: &DetectConfig::default(), cancel: Some(&stop) }, &|_, _| {});
+        assert!(r.is_empty());
+    }
 }

@@ -21,9 +21,13 @@ pub struct ServeArgs {
     /// Jobs that may wait in the queue before submissions get 429 [default: 256].
     #[arg(long, env = "HEXBENCH_QUEUE_CAPACITY")]
     pub queue_capacity: Option<usize>,
-    /// TOML configuration file (keys: addr, db, token, sim_benches, queue_capacity, max_body_bytes).
+    /// TOML configuration file (keys: addr, db, token, sim_benches, queue_capacity, max_body_bytes, catalog_dir).
     #[arg(long, env = "HEXBENCH_CONFIG")]
     pub config: Option<PathBuf>,
+    /// Folder of regression case files (`*.json`) to serve and run, read at start
+    /// [default: the tests/faults catalog embedded in the binary].
+    #[arg(long, env = "HEXBENCH_CATALOG_DIR")]
+    pub catalog_dir: Option<PathBuf>,
 }
 
 /// Runs the service until Ctrl-C / SIGTERM.
@@ -45,8 +49,14 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
         sim_benches: args.sim_benches,
         queue_capacity: args.queue_capacity,
         config: args.config,
+        catalog_dir: args.catalog_dir,
     })
     .map_err(|e| CliError::Input(e.to_string()))?;
+    let catalog = match &config.catalog_dir {
+        Some(dir) => crate::catalog::Catalog::from_dir(dir),
+        None => crate::catalog::Catalog::embedded(),
+    }
+    .map_err(|e| CliError::Input(format!("{e:#}")))?;
     if config.token.is_none() {
         tracing::warn!("HEXBENCH_TOKEN is not set: writes need no token; listening on loopback only");
     }
@@ -55,17 +65,19 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
         .max_blocking_threads(config.sim_benches + 8)
         .build()
         .map_err(|e| CliError::Other(e.into()))?;
-    rt.block_on(run(config)).map_err(CliError::Other)
+    rt.block_on(run(config, catalog)).map_err(CliError::Other)
 }
 
-async fn run(config: Config) -> anyhow::Result<()> {
+async fn run(config: Config, catalog: crate::catalog::Catalog) -> anyhow::Result<()> {
     let pool = crate::store::open(&config.db).await?;
     let bench_id = crate::store::ensure_sim_bench(&pool).await?;
     let sched = crate::scheduler::Scheduler::start(pool.clone(), config.sim_benches, config.queue_capacity).await?;
     let listener = tokio::net::TcpListener::bind(config.addr).await?;
     let addr = listener.local_addr()?;
     tracing::info!(%addr, db = %config.db.display(), sim_benches = config.sim_benches, "hexbench serve");
-    let state = crate::http::AppState::new(pool.clone(), sched, config, bench_id);
+    tracing::info!(cases = catalog.cases.len(), dir = ?config.catalog_dir, "fault catalog");
+    let mut state = crate::http::AppState::new(pool.clone(), sched, config, bench_id);
+    state.catalog = std::sync::Arc::new(catalog);
     let app = crate::http::app(state);
     {
         let mut out = std::io::stdout().lock();

@@ -12,6 +12,8 @@ use std::time::{Duration, Instant};
 use reqwest::blocking::{Client, Response};
 use serde_json::{Value, json};
 
+mod library;
+
 fn bin() -> PathBuf {
     if let Some(b) = std::env::var_os("HEXBENCH_BIN") {
         return PathBuf::from(b);

@@ -124,7 +124,16 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         .map_err(|e| ApiError::Internal(e.into()))?
         .map_err(|e| job_error(JobFileError::Invalid(e)))?;
     let spec_json = serde_json::to_string(valid.spec()).map_err(|e| ApiError::Internal(e.into()))?;
-    let new = NewJob { spec_json, priority, specimen_id: req.specimen_id, bench_id, baseline_kind, baseline_run_id };
+    let new = NewJob {
+        kind: store::JobKind::Simulation,
+        regression_cases: None,
+        spec_json,
+        priority,
+        specimen_id: req.specimen_id,
+        bench_id,
+        baseline_kind,
+        baseline_run_id,
+    };
     match s.sched.submit(new).await {
         Ok(row) => {
             let loc = format!("/api/jobs/{}", row.id);

@@ -49,6 +49,17 @@ pub(crate) fn router() -> Router<AppState> {
         super::specimens::remove_baseline,
         super::specimens::benches,
         super::specimens::bench,
+        super::regressions::catalog,
+        super::regressions::create,
+        super::regressions::list,
+        super::regressions::get_one,
+        super::regressions::history,
+        super::signatures::create,
+        super::signatures::list,
+        super::signatures::get_one,
+        super::signatures::put,
+        super::signatures::patch,
+        super::signatures::delete,
     ),
     components(schemas(super::ErrorBody, crate::scheduler::JobEvent))
 )]

@@ -3,7 +3,9 @@
 pub mod error;
 mod jobs;
 mod meta;
+mod regressions;
 mod runs;
+mod signatures;
 mod specimens;
 
 use std::sync::Arc;
@@ -35,12 +37,22 @@ pub struct AppState {
     pub started: Instant,
     /// Rendered run summaries (runs never change once stored), by run id.
     pub summaries: Arc<std::sync::Mutex<std::collections::HashMap<i64, axum::body::Bytes>>>,
+    /// The fault catalog regressions run (embedded, or `catalog_dir` read at start).
+    pub catalog: Arc<crate::catalog::Catalog>,
 }
 
 impl AppState {
     /// Bundles the state.
     pub fn new(pool: SqlitePool, sched: Scheduler, config: Config, bench_id: i64) -> Self {
-        Self { pool, sched, config: Arc::new(config), bench_id, started: Instant::now(), summaries: Arc::default() }
+        Self {
+            pool,
+            sched,
+            config: Arc::new(config),
+            bench_id,
+            started: Instant::now(),
+            summaries: Arc::default(),
+            catalog: Arc::default(),
+        }
     }
 }
 
@@ -78,6 +90,8 @@ pub fn app(state: AppState) -> Router {
         .merge(specimens::router())
         .merge(jobs::router())
         .merge(runs::router())
+        .merge(regressions::router())
+        .merge(signatures::router())
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth_and_count))
         .layer(DefaultBodyLimit::max(limit))

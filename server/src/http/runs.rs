@@ -38,7 +38,8 @@ async fn summary(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult
     let body = match hit {
         Some(b) => b,
         None => {
-            let run = load_run(&s, &id).await?;
+            let mut run = load_run(&s, &id).await?;
+            annotate_findings(&s, &mut run).await?;
             let b = axum::body::Bytes::from(serde_json::to_vec(&run).map_err(|e| ApiError::Internal(e.into()))?);
             let mut cache = s.summaries.lock().unwrap_or_else(|e| e.into_inner());
             if cache.len() >= CACHED_SUMMARIES {
@@ -49,6 +50,23 @@ async fn summary(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult
         }
     };
     Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+}
+
+/// Gives each finding of the summary's verdict its `finding_id`, `signature` and `novel`
+/// (the findings rows were stored in the verdict's order).
+async fn annotate_findings(s: &AppState, run: &mut RunRow) -> ApiResult<()> {
+    let mut rows = store::findings(&s.pool, run.id, false).await?;
+    rows.sort_by_key(|f| f.id);
+    if let Some(list) = run.summary.pointer_mut("/verdict/findings").and_then(|v| v.as_array_mut()) {
+        for (f, row) in list.iter_mut().zip(&rows) {
+            if let Some(o) = f.as_object_mut() {
+                o.insert("finding_id".into(), row.id.into());
+                o.insert("signature".into(), serde_json::to_value(&row.signature).unwrap_or_default());
+                o.insert("novel".into(), row.novel.into());
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One channel of signals.
@@ -154,12 +172,21 @@ async fn spectra(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
     Ok(Json(rows.into_iter().map(|(channel, points)| ChannelSpectrum { channel, points }).collect()))
 }
 
-/// Findings of a run, by frequency.
-#[utoipa::path(get, path = "/api/runs/{id}/findings", tag = "runs", params(("id" = i64, Path)),
-    responses((status = 200, body = Vec<FindingRow>), (status = 404, body = ErrorBody)))]
-async fn findings(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Json<Vec<FindingRow>>> {
+/// Findings of a run, by frequency, each with the known fault it matches (`signature`,
+/// `novel`): the match stored with the run, or with `rematch=true` the library as it is now.
+#[utoipa::path(get, path = "/api/runs/{id}/findings", tag = "runs",
+    params(("id" = i64, Path), ("rematch" = Option<bool>, Query, description = "match against the current library (default false)")),
+    responses((status = 200, body = Vec<FindingRow>), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+async fn findings(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Json<Vec<FindingRow>>> {
+    let q = query_map(q)?;
+    only_params(&q, &["rematch"])?;
+    let rematch = match q.get("rematch").map(String::as_str) {
+        None | Some("false") | Some("0") => false,
+        Some("true") | Some("1") => true,
+        Some(_) => return Err(ApiError::bad("rematch", "must be true or false")),
+    };
     let run = load_run(&s, &id).await?;
-    Ok(Json(store::findings(&s.pool, run.id).await?))
+    Ok(Json(store::findings(&s.pool, run.id, rematch).await?))
 }
 
 fn bench_model(run: &RunRow) -> ApiResult<PneumaticModel> {
@@ -202,7 +229,7 @@ async fn export(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) 
     let disposition = |ext: &str| format!("attachment; filename=\"run-{}.{ext}\"", run.id);
     match q.get("format").map_or("json", String::as_str) {
         "json" => {
-            let findings = store::findings(&s.pool, run.id).await?;
+            let findings = store::findings(&s.pool, run.id, false).await?;
             let spectra: Vec<ChannelSpectrum> = store::spectra(&s.pool, run.id, None)
                 .await?
                 .into_iter()

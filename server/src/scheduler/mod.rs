@@ -96,6 +96,8 @@ struct Inner {
     live: Mutex<HashMap<i64, Live>>,
     events: broadcast::Sender<JobEvent>,
     metrics: Metrics,
+    /// Simulated bench slots: also the number of cases a regression job runs in parallel.
+    slots: usize,
 }
 
 /// A handle on the scheduler (cheap to clone).
@@ -142,6 +144,7 @@ impl Scheduler {
             live: Mutex::new(HashMap::new()),
             events,
             metrics: Metrics::default(),
+            slots: slots.max(1),
         });
         let (requeued, failed) = store::recover_interrupted(&inner.pool).await?;
         if requeued + failed > 0 {
@@ -309,7 +312,10 @@ impl Scheduler {
         }
         let job = store::job(pool, id).await?.ok_or_else(|| anyhow::anyhow!("job {id} vanished"))?;
         self.state_event(&job);
-        let result = self.execute(&job, cancel, progress, started).await;
+        let result = match job.kind {
+            store::JobKind::Simulation => self.execute(&job, cancel, progress, started).await,
+            store::JobKind::Regression => self.execute_regression(&job, cancel, progress, started).await,
+        };
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
         let ms = started.elapsed().as_millis() as u64;
         self.inner.metrics.job_ms_sum.fetch_add(ms, Ordering::Relaxed);
@@ -446,6 +452,79 @@ impl Scheduler {
         let run_id = store::store_run(pool, &rec, blobs).await?;
         tracing::info!(job = job.id, run = run_id, state = final_state, store_ms = t.elapsed().as_millis() as u64, "job done");
         Ok(final_state)
+    }
+}
+
+/// One case of a regression's snapshot.
+#[derive(Debug, serde::Deserialize)]
+struct CaseSnapshot {
+    name: String,
+    text: String,
+}
+
+impl Scheduler {
+    /// Runs a regression job: the cases of its snapshot not yet stored (all of them, unless a
+    /// restart interrupted it), up to `slots` in parallel with the same runner as
+    /// `hexbench regress`, each result stored as it finishes; progress = cases done / total.
+    async fn execute_regression(
+        &self,
+        job: &store::JobRow,
+        cancel: Arc<AtomicBool>,
+        progress: Arc<AtomicU64>,
+        started: Instant,
+    ) -> anyhow::Result<&'static str> {
+        use crate::regress::{CaseResult, CaseText, RunOptions, run_case_texts};
+        use store::library;
+        let pool = &self.inner.pool;
+        let reg = library::regression_of_job(pool, job.id)
+            .await?
+            .ok_or_else(|| anyhow::anyhow!("regression job {} has no regression", job.id))?;
+        let snapshot: Vec<CaseSnapshot> = serde_json::from_str(&library::regression_cases_json(pool, reg.id).await?)?;
+        let total = snapshot.len().max(1);
+        let stored: std::collections::HashSet<usize> = library::cases(pool, reg.id).await?.into_iter().map(|(i, _)| i).collect();
+        let todo: Vec<(usize, CaseText)> = snapshot
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| !stored.contains(i))
+            .map(|(i, c)| (i, CaseText { name: c.name, text: c.text }))
+            .collect();
+        let mut done = stored.len();
+        progress.store((done as f64 / total as f64).to_bits(), Ordering::Relaxed);
+        let threads = self.inner.slots.min(todo.len()).max(1);
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(usize, CaseResult)>();
+        let stop = cancel.clone();
+        let runner = tokio::task::spawn_blocking(move || {
+            let texts: Vec<CaseText> = todo.iter().map(|(_, c)| c.clone()).collect();
+            let detect = hexbench_analysis::DetectConfig::default();
+            let opts = RunOptions { detect: &detect, cancel: Some(stop.as_ref()) };
+            run_case_texts(&texts, threads, opts, &|i, r| {
+                let _ = tx.send((todo[i].0, r.clone()));
+            });
+        });
+        while let Some((idx, r)) = rx.recv().await {
+            if r.cancelled {
+                continue;
+            }
+            library::insert_case(pool, reg.id, idx, &library::case_row(&r)).await?;
+            done += 1;
+            let f = done as f64 / total as f64;
+            progress.store(f.to_bits(), Ordering::Relaxed);
+            self.emit(JobEvent {
+                job_id: job.id,
+                kind: "progress",
+                state: "running".into(),
+                progress: f,
+                eta_s: eta(f, started),
+                verdict: None,
+                run_id: None,
+                error: None,
+            });
+        }
+        runner.await?;
+        let state = if cancel.load(Ordering::Relaxed) && done < total { "cancelled" } else { "succeeded" };
+        library::finish_regression_job(pool, job.id, state, done as f64 / total as f64).await?;
+        tracing::info!(job = job.id, regression = reg.id, cases = done, state, "regression done");
+        Ok(state)
     }
 }
 

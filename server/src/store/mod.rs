@@ -2,6 +2,7 @@
 //! spectra, findings and baselines. SQL only through bound parameters.
 
 pub mod codec;
+pub mod library;
 
 use std::path::Path;
 use std::str::FromStr;
@@ -171,11 +172,33 @@ pub async fn bench(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<Bench>> {
     sqlx::query("SELECT * FROM benches WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(bench_of).transpose()
 }
 
+/// What a job does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKind {
+    /// One test: simulate the job spec, get its baseline, analyse.
+    Simulation,
+    /// A regression run: cases of the fault catalog, each judged against its expectation.
+    Regression,
+}
+
+impl JobKind {
+    /// The name stored in `jobs.kind`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobKind::Simulation => "simulation",
+            JobKind::Regression => "regression",
+        }
+    }
+}
+
 /// A job row.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct JobRow {
     /// Id.
     pub id: i64,
+    /// `simulation` or `regression`.
+    pub kind: JobKind,
     /// `queued`, `running`, `succeeded`, `failed`, `cancelled` or `interrupted`.
     pub state: String,
     /// Higher runs first; FIFO within a priority.
@@ -215,8 +238,10 @@ pub struct JobRow {
 
 fn job_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<JobRow> {
     let spec: String = r.try_get("spec_json")?;
+    let kind: String = r.try_get("kind")?;
     Ok(JobRow {
         id: r.try_get("id")?,
+        kind: if kind == "regression" { JobKind::Regression } else { JobKind::Simulation },
         state: r.try_get("state")?,
         priority: r.try_get("priority")?,
         spec: serde_json::from_str(&spec).unwrap_or_default(),
@@ -240,6 +265,11 @@ fn job_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<JobRow> {
 /// A new job's fields.
 #[derive(Debug, Clone)]
 pub struct NewJob {
+    /// What it does.
+    pub kind: JobKind,
+    /// For a regression: the cases it runs, a JSON array `[{name, text}]` (stored with its
+    /// `regressions` row, created in the same transaction as the job).
+    pub regression_cases: Option<(usize, String)>,
     /// Canonical spec JSON.
     pub spec_json: String,
     /// Priority.
@@ -254,22 +284,37 @@ pub struct NewJob {
     pub baseline_run_id: Option<i64>,
 }
 
-/// Inserts a queued job.
+/// Inserts a queued job (and, for a regression, its `regressions` row in the same transaction).
 pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
+    let mut tx = pool.begin().await?;
+    let now = now_ms();
     let row = sqlx::query(
-        "INSERT INTO jobs (state, priority, spec_json, specimen_id, bench_id, baseline_kind, baseline_run_id, created_at_ms) \
-         VALUES ('queued', ?, ?, ?, ?, ?, ?, ?) RETURNING *",
+        "INSERT INTO jobs (kind, state, priority, spec_json, specimen_id, bench_id, baseline_kind, baseline_run_id, created_at_ms) \
+         VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?) RETURNING *",
     )
+    .bind(j.kind.as_str())
     .bind(j.priority)
     .bind(&j.spec_json)
     .bind(j.specimen_id)
     .bind(j.bench_id)
     .bind(j.baseline_kind)
     .bind(j.baseline_run_id)
-    .bind(now_ms())
-    .fetch_one(pool)
+    .bind(now)
+    .fetch_one(&mut *tx)
     .await?;
-    job_of(&row)
+    let job = job_of(&row)?;
+    if let Some((total, cases)) = &j.regression_cases {
+        sqlx::query("INSERT INTO regressions (job_id, software_version, cases_json, cases_total, created_at_ms) VALUES (?, ?, ?, ?, ?)")
+            .bind(job.id)
+            .bind(crate::SOFTWARE_VERSION)
+            .bind(cases)
+            .bind(*total as i64)
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+    }
+    tx.commit().await?;
+    Ok(job)
 }
 
 /// A job by id.
@@ -508,12 +553,14 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<(&'stati
             .execute(&mut *tx)
             .await?;
         }
+        let library = library::signature_keys(&mut *tx).await?;
+        let now = now_ms();
         for f in &a.verdict.findings {
             let kind = serde_json::to_value(f.kind).ok().and_then(|v| v.get("type").and_then(|t| t.as_str()).map(str::to_owned));
             let region = serde_json::to_value(f.location.region).ok().and_then(|v| v.as_str().map(str::to_owned));
-            sqlx::query(
+            let finding_id: i64 = sqlx::query(
                 "INSERT INTO findings (run_id, frequency_hz, strength_db, damping_ratio, dofs, legs, region, azimuth_deg, offset_m, \
-                 onset_s, mass_kg, kind, confidence, detail_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                 onset_s, mass_kg, kind, confidence, detail_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
             )
             .bind(run_id)
             .bind(f.frequency_hz)
@@ -521,7 +568,7 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<(&'stati
             .bind(f.damping_ratio)
             .bind(serde_json::to_string(&f.dofs).unwrap_or_default())
             .bind(serde_json::to_string(&f.legs).unwrap_or_default())
-            .bind(region.unwrap_or_default())
+            .bind(region.clone().unwrap_or_default())
             .bind(f.location.azimuth_deg)
             .bind(f.location.offset_m)
             .bind(f.onset_s)
@@ -529,8 +576,21 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<(&'stati
             .bind(kind.unwrap_or_default())
             .bind(f.confidence)
             .bind(serde_json::to_string(f).unwrap_or_default())
-            .execute(&mut *tx)
-            .await?;
+            .fetch_one(&mut *tx)
+            .await?
+            .try_get("id")?;
+            // Matched against the library as it is now; the match is kept as history.
+            let region = region.unwrap_or_default();
+            let key = crate::signatures::FindingKey {
+                frequency_hz: f.frequency_hz,
+                damping_ratio: f.damping_ratio,
+                dofs: &f.dofs,
+                region: &region,
+                azimuth_deg: f.location.azimuth_deg,
+                specimen_id: r.specimen_id,
+            };
+            let m = crate::signatures::best_match(&library, &key);
+            library::insert_match(&mut *tx, finding_id, run_id, m.as_ref(), now).await?;
         }
     }
     sqlx::query("UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ? WHERE id = ?")
@@ -740,33 +800,85 @@ pub struct FindingRow {
     pub kind: String,
     /// Confidence in [0, 1].
     pub confidence: f64,
+    /// The known fault it matches (`null`: none; see `novel`).
+    pub signature: Option<crate::signatures::SignatureMatch>,
+    /// Whether it matches no signature of the library.
+    pub novel: bool,
 }
 
-/// Findings of a run, by frequency.
-pub async fn findings(pool: &SqlitePool, run_id: i64) -> sqlx::Result<Vec<FindingRow>> {
-    let rows = sqlx::query("SELECT * FROM findings WHERE run_id = ? ORDER BY frequency_hz").bind(run_id).fetch_all(pool).await?;
-    rows.iter()
-        .map(|r| {
-            let dofs: String = r.try_get("dofs")?;
-            let legs: String = r.try_get("legs")?;
-            Ok(FindingRow {
-                id: r.try_get("id")?,
-                run_id: r.try_get("run_id")?,
-                frequency_hz: r.try_get("frequency_hz")?,
-                strength_db: r.try_get("strength_db")?,
-                damping_ratio: r.try_get("damping_ratio")?,
-                dofs: serde_json::from_str(&dofs).unwrap_or_default(),
-                legs: serde_json::from_str(&legs).unwrap_or_default(),
-                region: r.try_get("region")?,
-                azimuth_deg: r.try_get("azimuth_deg")?,
-                offset_m: r.try_get("offset_m")?,
-                onset_s: r.try_get("onset_s")?,
-                mass_kg: r.try_get("mass_kg")?,
-                kind: r.try_get("kind")?,
-                confidence: r.try_get("confidence")?,
-            })
-        })
-        .collect()
+/// Findings of a run, by frequency, each with its signature match: the one stored when the
+/// run was stored or, for runs stored before the library existed or with `rematch`, the
+/// best match in the library as it is now.
+pub async fn findings(pool: &SqlitePool, run_id: i64, rematch: bool) -> sqlx::Result<Vec<FindingRow>> {
+    let rows = sqlx::query(
+        "SELECT f.*, m.finding_id AS m_finding, m.signature_id AS m_sig, m.signature_name AS m_name, m.confidence AS m_conf, \
+         r.specimen_id AS run_specimen FROM findings f JOIN runs r ON r.id = f.run_id \
+         LEFT JOIN finding_matches m ON m.finding_id = f.id WHERE f.run_id = ? ORDER BY f.frequency_hz, f.id",
+    )
+    .bind(run_id)
+    .fetch_all(pool)
+    .await?;
+    let mut library = None;
+    let mut out = Vec::with_capacity(rows.len());
+    for r in &rows {
+        let mut row = finding_of(r)?;
+        let stored: Option<i64> = r.try_get("m_finding")?;
+        if stored.is_some() && !rematch {
+            let name: Option<String> = r.try_get("m_name")?;
+            row.signature = match name {
+                Some(name) => Some(crate::signatures::SignatureMatch {
+                    id: r.try_get("m_sig")?,
+                    name,
+                    confidence: r.try_get::<Option<f64>, _>("m_conf")?.unwrap_or(0.0),
+                }),
+                None => None,
+            };
+        } else {
+            if library.is_none() {
+                library = Some(library::signature_keys(pool).await?);
+            }
+            let key = crate::signatures::FindingKey {
+                frequency_hz: row.frequency_hz,
+                damping_ratio: row.damping_ratio,
+                dofs: &row.dofs,
+                region: &row.region,
+                azimuth_deg: row.azimuth_deg,
+                specimen_id: r.try_get("run_specimen")?,
+            };
+            row.signature = crate::signatures::best_match(library.as_deref().unwrap_or_default(), &key);
+        }
+        row.novel = row.signature.is_none();
+        out.push(row);
+    }
+    Ok(out)
+}
+
+/// One finding by id (without its match).
+pub async fn finding(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<FindingRow>> {
+    sqlx::query("SELECT * FROM findings WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(finding_of).transpose()
+}
+
+fn finding_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<FindingRow> {
+    let dofs: String = r.try_get("dofs")?;
+    let legs: String = r.try_get("legs")?;
+    Ok(FindingRow {
+        id: r.try_get("id")?,
+        run_id: r.try_get("run_id")?,
+        frequency_hz: r.try_get("frequency_hz")?,
+        strength_db: r.try_get("strength_db")?,
+        damping_ratio: r.try_get("damping_ratio")?,
+        dofs: serde_json::from_str(&dofs).unwrap_or_default(),
+        legs: serde_json::from_str(&legs).unwrap_or_default(),
+        region: r.try_get("region")?,
+        azimuth_deg: r.try_get("azimuth_deg")?,
+        offset_m: r.try_get("offset_m")?,
+        onset_s: r.try_get("onset_s")?,
+        mass_kg: r.try_get("mass_kg")?,
+        kind: r.try_get("kind")?,
+        confidence: r.try_get("confidence")?,
+        signature: None,
+        novel: true,
+    })
 }
 
 /// Marks a run as a specimen's baseline (idempotent).

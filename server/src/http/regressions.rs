@@ -1,0 +1,241 @@
+//! `/api/catalog` and `/api/regressions`: the fault catalog, regression runs as jobs, their
+//! results per case and each case's history across software versions.
+
+use axum::Router;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{Path, State};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Json, body::Bytes};
+use serde::{Deserialize, Serialize};
+
+use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, from_value, json_body, only_params, page, parse_id, query_map};
+use crate::catalog::CatalogCase;
+use crate::scheduler::SubmitError;
+use crate::store::library::{self, CaseHistoryItem, CaseRow, RegressionRow};
+use crate::store::{JobKind, NewJob};
+
+pub(crate) fn router() -> Router<AppState> {
+    Router::new()
+        .route("/api/catalog", get(catalog))
+        .route("/api/regressions", get(list).post(create))
+        .route("/api/regressions/{id}", get(get_one))
+        .route("/api/regressions/cases/{case}/history", get(history))
+}
+
+/// The catalog.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct CatalogList {
+    /// The cases, by name.
+    pub items: Vec<CatalogCase>,
+}
+
+/// The fault catalog the service runs: embedded at build time, or `catalog_dir` read at start.
+#[utoipa::path(get, path = "/api/catalog", tag = "regressions", responses((status = 200, body = CatalogList)))]
+async fn catalog(State(s): State<AppState>) -> Json<CatalogList> {
+    Json(CatalogList { items: s.catalog.cases.clone() })
+}
+
+/// The body of `POST /api/regressions` (an empty body runs the whole catalog).
+#[derive(Debug, Default, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CreateRegression {
+    /// Case names of the catalog, run in this order (default: every case).
+    #[serde(default)]
+    pub cases: Option<Vec<String>>,
+    /// Higher first; FIFO within a priority (default 0, within -100..=100).
+    #[serde(default)]
+    pub priority: Option<i64>,
+}
+
+/// A submitted regression.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct Created {
+    /// The regression.
+    pub id: i64,
+    /// Its job (kind `regression`), in `/api/jobs`.
+    pub job_id: i64,
+}
+
+/// Submit a regression run: a job of kind `regression`, queued and scheduled like every job.
+#[utoipa::path(post, path = "/api/regressions", tag = "regressions", request_body = CreateRegression,
+    responses((status = 201, body = Created), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
+              (status = 422, body = ErrorBody), (status = 429, body = ErrorBody)))]
+async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) -> ApiResult<Response> {
+    let bytes = body?;
+    let req: CreateRegression = if bytes.iter().all(u8::is_ascii_whitespace) {
+        CreateRegression::default()
+    } else {
+        let v = json_body(Ok(bytes))?;
+        if !v.is_object() {
+            return Err(ApiError::bad("(body)", "expected a JSON object {cases, priority}"));
+        }
+        from_value(v, "")?
+    };
+    let priority = req.priority.unwrap_or(0);
+    if !(-100..=100).contains(&priority) {
+        return Err(ApiError::invalid("priority", "must be within -100..=100"));
+    }
+    if s.catalog.cases.is_empty() {
+        return Err(ApiError::invalid("cases", "the catalog is empty"));
+    }
+    let chosen: Vec<&CatalogCase> = match &req.cases {
+        None => s.catalog.cases.iter().collect(),
+        Some(names) if names.is_empty() => return Err(ApiError::invalid("cases", "name at least one case, or leave `cases` out for all")),
+        Some(names) => {
+            let mut v = Vec::with_capacity(names.len());
+            for (i, n) in names.iter().enumerate() {
+                let c =
+                    s.catalog.get(n).ok_or_else(|| ApiError::invalid(format!("cases[{i}]"), format!("no case `{n}` in the catalog")))?;
+                if names[..i].contains(n) {
+                    return Err(ApiError::invalid(format!("cases[{i}]"), format!("`{n}` is listed twice")));
+                }
+                v.push(c);
+            }
+            v
+        }
+    };
+    let names: Vec<&str> = chosen.iter().map(|c| c.name.as_str()).collect();
+    let snapshot: Vec<serde_json::Value> = chosen.iter().map(|c| serde_json::json!({"name": c.name, "text": c.text})).collect();
+    let new = NewJob {
+        kind: JobKind::Regression,
+        regression_cases: Some((chosen.len(), serde_json::Value::Array(snapshot).to_string())),
+        spec_json: serde_json::json!({ "cases": names }).to_string(),
+        priority,
+        specimen_id: None,
+        bench_id: s.bench_id,
+        baseline_kind: "rigid_twin",
+        baseline_run_id: None,
+    };
+    let job = match s.sched.submit(new).await {
+        Ok(job) => job,
+        Err(SubmitError::Full) => return Err(ApiError::QueueFull { retry_after_s: 5 }),
+        Err(SubmitError::Db(e)) => return Err(e.into()),
+    };
+    let reg = library::regression_of_job(&s.pool, job.id).await?.ok_or_else(|| anyhow::anyhow!("regression of job {} missing", job.id))?;
+    let loc = format!("/api/regressions/{}", reg.id);
+    Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(Created { id: reg.id, job_id: job.id })).into_response())
+}
+
+/// A regression run and its figures.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct RegressionSummary {
+    /// Id.
+    pub id: i64,
+    /// Its job.
+    pub job_id: i64,
+    /// The job's state (`queued`, `running`, `succeeded`, `cancelled`, ...).
+    pub state: String,
+    /// Software version that ran it (crate version + git commit).
+    pub software_version: String,
+    /// Submission time, ms since the epoch.
+    pub created_at_ms: i64,
+    /// Cases in the run.
+    pub cases_total: i64,
+    /// Cases stored so far that passed.
+    pub cases_passed: i64,
+    /// Cases stored so far.
+    pub cases_done: i64,
+    /// Cases expecting a loose part that got one, over those cases (`null`: none yet).
+    pub detection_rate: Option<f64>,
+    /// Cases expecting a pass that got a loose part, over those cases (`null`: none yet).
+    pub false_alarm_rate: Option<f64>,
+    /// Median relative frequency error of the expected findings (0.01 = 1 %; `null`: none).
+    pub median_freq_error: Option<f64>,
+}
+
+/// A regression run with its case results.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct RegressionDetail {
+    /// The run and its figures.
+    #[serde(flatten)]
+    pub summary: RegressionSummary,
+    /// The stored case results, in run order.
+    pub cases: Vec<CaseRow>,
+}
+
+fn summarise(r: RegressionRow, cases: &[CaseRow]) -> RegressionSummary {
+    let ratio = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+    let count = |want: &str, found: Option<&str>| {
+        cases
+            .iter()
+            .filter(|c| c.expected_verdict.as_deref() == Some(want) && c.found_verdict.is_some())
+            .filter(|c| found.is_none() || c.found_verdict.as_deref() == found)
+            .count()
+    };
+    let loose = count("loose_part", None);
+    let detected = count("loose_part", Some("loose_part"));
+    let passes = count("pass", None);
+    let alarms = count("pass", Some("loose_part"));
+    let mut errors: Vec<f64> = cases.iter().flat_map(|c| c.freq_errors.iter().copied()).collect();
+    errors.sort_by(f64::total_cmp);
+    RegressionSummary {
+        id: r.id,
+        job_id: r.job_id,
+        state: r.state,
+        software_version: r.software_version,
+        created_at_ms: r.created_at_ms,
+        cases_total: r.cases_total,
+        cases_passed: cases.iter().filter(|c| c.pass).count() as i64,
+        cases_done: cases.len() as i64,
+        detection_rate: ratio(detected, loose),
+        false_alarm_rate: ratio(alarms, passes),
+        median_freq_error: errors.get(errors.len() / 2).copied(),
+    }
+}
+
+/// The regressions.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct RegressionList {
+    /// Newest first.
+    pub items: Vec<RegressionSummary>,
+}
+
+/// Regression runs, newest first, with their figures.
+#[utoipa::path(get, path = "/api/regressions", tag = "regressions",
+    params(("limit" = Option<i64>, Query, description = "1..=500, default 50"), ("offset" = Option<i64>, Query)),
+    responses((status = 200, body = RegressionList), (status = 400, body = ErrorBody)))]
+async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<RegressionList>> {
+    let q = query_map(q)?;
+    only_params(&q, &["limit", "offset"])?;
+    let (limit, offset) = page(&q)?;
+    let mut items = Vec::new();
+    for r in library::regressions(&s.pool, limit, offset).await? {
+        let cases: Vec<CaseRow> = library::cases(&s.pool, r.id).await?.into_iter().map(|(_, c)| c).collect();
+        items.push(summarise(r, &cases));
+    }
+    Ok(Json(RegressionList { items }))
+}
+
+/// A regression run with every stored case result.
+#[utoipa::path(get, path = "/api/regressions/{id}", tag = "regressions", params(("id" = i64, Path)),
+    responses((status = 200, body = RegressionDetail), (status = 404, body = ErrorBody)))]
+async fn get_one(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Json<RegressionDetail>> {
+    let id = parse_id(&id, "regression")?;
+    let r = library::regression(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "regression" })?;
+    let cases: Vec<CaseRow> = library::cases(&s.pool, r.id).await?.into_iter().map(|(_, c)| c).collect();
+    Ok(Json(RegressionDetail { summary: summarise(r, &cases), cases }))
+}
+
+/// A case's history.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct CaseHistory {
+    /// Newest first.
+    pub items: Vec<CaseHistoryItem>,
+}
+
+/// One case's results across regression runs and software versions, newest first.
+#[utoipa::path(get, path = "/api/regressions/cases/{case}/history", tag = "regressions",
+    params(("case" = String, Path), ("limit" = Option<i64>, Query, description = "1..=500, default 50")),
+    responses((status = 200, body = CaseHistory), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+async fn history(State(s): State<AppState>, Path(case): Path<String>, q: QueryMap) -> ApiResult<Json<CaseHistory>> {
+    let q = query_map(q)?;
+    only_params(&q, &["limit"])?;
+    let (limit, _) = page(&q)?;
+    let items = library::case_history(&s.pool, &case, limit).await?;
+    if items.is_empty() && s.catalog.get(&case).is_none() {
+        return Err(ApiError::NotFound { what: "case" });
+    }
+    Ok(Json(CaseHistory { items }))
+}
