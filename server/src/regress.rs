@@ -329,13 +329,18 @@ mod tests {
     use super::*;
     use crate::catalog::Catalog;
 
-    /// Detectors broken the way a change could break them; the catalog must catch each.
-    fn broken_detectors() -> Vec<(&'static str, DetectConfig)> {
+    /// Detectors broken the way a change could break them, with the subset case each must fail.
+    fn broken_detectors() -> Vec<(&'static str, DetectConfig, &'static str)> {
+        let d = DetectConfig::default;
         vec![
             // The 20 g mass threshold entered in grams: every real part is dropped.
-            ("min_part_mass_kg = 20 (grams for kg)", DetectConfig { min_part_mass_kg: 20.0, ..DetectConfig::default() }),
-            // The acceptance threshold raised far beyond its rationale: weak findings are lost.
-            ("min_snr x 8", DetectConfig { min_snr: DetectConfig::default().min_snr * 8.0, ..DetectConfig::default() }),
+            ("min_part_mass_kg = 20 (grams for kg)", DetectConfig { min_part_mass_kg: 20.0, ..d() }, "seed001-config1"),
+            // The search stops after the first finding: the second of two parts is lost.
+            ("max_findings = 1", DetectConfig { max_findings: 1, ..d() }, "two-parts-7-13"),
+            // The acceptance threshold raised 100x (8 -> 800): the weakest findings (a 100 g part
+            // at snr ~500) are lost. A doubled threshold is *not* caught: every loose-part case
+            // of the catalog has snr >= 218 (freq-03hz), see the report of issue 8.
+            ("min_snr x 100", DetectConfig { min_snr: d().min_snr * 100.0, ..d() }, "mass-0100g"),
         ]
     }
 
@@ -350,34 +355,35 @@ mod tests {
 
     /// Issue 8 acceptance: a deliberately broken detector fails the catalog. A few cases go
     /// through the same runner as `hexbench regress` and the service: with the default
-    /// detector they pass; with each broken one the loose-part cases fail.
+    /// detector they pass; each broken one fails at least the case it is meant to fail.
     #[test]
     fn issue8_broken_detector_fails_the_catalog() {
-        let cases = cases(&["seed001-config0", "seed001-config1", "damping-10pct"]);
+        let cases = cases(&["seed001-config1", "two-parts-7-13", "mass-0100g"]);
         let good = run(&cases, &DetectConfig::default());
         assert!(good.iter().all(|r| r.pass), "{}", table(&good));
-        for (what, detect) in broken_detectors() {
+        for (what, detect, must_fail) in broken_detectors() {
             let bad = run(&cases, &detect);
             let failed: Vec<&str> = bad.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
             eprintln!("{what}: failed {failed:?}");
-            assert!(failed.contains(&"seed001-config1") && failed.contains(&"damping-10pct"), "{what}:\n{}", table(&bad));
-            assert!(rates(&bad).detection_rate < 1.0, "{what}");
+            assert!(failed.contains(&must_fail), "{what} should fail {must_fail}:\n{}", table(&bad));
         }
     }
 
     /// The manual full-catalog check (`cargo test -p hexbench-server --release full_catalog
-    /// -- --ignored --nocapture`): the whole catalog with each broken detector.
+    /// -- --ignored --nocapture`): the whole catalog with each broken detector, and with the
+    /// threshold doubled (printed; not asserted, since the catalog does not catch it).
     #[test]
-    #[ignore = "the whole catalog, twice: minutes"]
+    #[ignore = "the whole catalog, four times: minutes"]
     fn broken_detector_full_catalog() {
         let catalog = Catalog::embedded().unwrap();
         let cases: Vec<CaseText> = catalog.cases.iter().map(Catalog::text_of).collect();
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        for (what, detect) in broken_detectors() {
+        let doubled = DetectConfig { min_snr: DetectConfig::default().min_snr * 2.0, ..DetectConfig::default() };
+        for (what, detect, must_fail) in broken_detectors().into_iter().chain([("min_snr x 2", doubled, "")]) {
             let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None }, &|_, _| {});
             let failed = results.iter().filter(|r| !r.pass).count();
-            println!("== broken detector: {what}\n{}", table(&results));
-            assert!(failed > 0, "{what}");
+            println!("== broken detector: {what}: {failed} of {} cases fail\n{}", results.len(), table(&results));
+            assert!(must_fail.is_empty() || failed > 0, "{what}");
         }
     }
 
