@@ -215,3 +215,30 @@ fn catalog_dir_overrides_the_embedded_catalog() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// A regression interrupted by SIGKILL resumes after the restart with the cases not yet stored.
+#[test]
+fn an_interrupted_regression_resumes_after_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("hexbench.db");
+    let (child, base) = spawn(&db, &["--sim-benches", "1"], &[]);
+    let mut s = Server { child, base, db: db.clone(), _dir: None };
+    let names = ["seed001-config0", "seed001-config3", "seed001-config1"];
+    let r: Value = s.post("/api/regressions", &json!({ "cases": names })).json().unwrap();
+    let (id, job_id) = (r["id"].as_i64().unwrap(), r["job_id"].as_i64().unwrap());
+    let t = Instant::now();
+    while s.get_json(&format!("/api/regressions/{id}"))["cases"].as_array().unwrap().is_empty() {
+        assert!(t.elapsed().as_secs() < 120, "no case finished");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    s.child.kill().unwrap(); // SIGKILL, with cases left to run
+    s.child.wait().unwrap();
+    let (child, base) = spawn(&db, &["--sim-benches", "1"], &[]);
+    let s = Server { child, base, db, _dir: Some(dir) };
+    let j = s.wait(job_id, 300);
+    assert_eq!((j["state"].as_str(), j["attempts"].as_i64(), j["interruptions"].as_i64()), (Some("succeeded"), Some(2), Some(1)), "{j}");
+    let reg = s.get_json(&format!("/api/regressions/{id}"));
+    let got: Vec<&str> = reg["cases"].as_array().unwrap().iter().map(|c| c["case"].as_str().unwrap()).collect();
+    assert_eq!(got, names, "each case once, in order");
+    assert_eq!(reg["cases_passed"], 3);
+}
