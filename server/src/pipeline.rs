@@ -81,7 +81,7 @@ pub fn analyze_with(
     config: &DetectConfig,
 ) -> Result<Analysis, hexbench_analysis::AnalysisError> {
     let model = crate::bridge::model_of(job.bench());
-    Detector::new(config.clone()).analyze(run, baselines, Some(model.as_ref()))
+    Detector::new(*config).analyze(run, baselines, Some(model.as_ref()))
 }
 
 /// Runs a whole test. `progress` gets the overall fraction done and returns `false` to cancel:

@@ -106,7 +106,7 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         cancelled: cancelled(),
     };
     let text = &case.text;
-    let description = serde_json::from_str::<serde_json::Value>(&text)
+    let description = serde_json::from_str::<serde_json::Value>(text)
         .ok()
         .and_then(|v| v.get("description").and_then(|d| d.as_str()).map(str::to_owned))
         .unwrap_or_default();
