@@ -22,6 +22,9 @@ pub struct FileConfig {
     pub queue_capacity: Option<usize>,
     /// Largest request body in bytes (default: `1048576`).
     pub max_body_bytes: Option<usize>,
+    /// Folder of regression case files served and run instead of the embedded catalog
+    /// (default: none, the `tests/faults` catalog embedded at build time).
+    pub catalog_dir: Option<PathBuf>,
     /// Networked benches (`[[benches]]` tables).
     pub benches: Option<Vec<BenchConfig>>,
 }
@@ -60,6 +63,8 @@ pub struct Overrides {
     pub config: Option<PathBuf>,
     /// `--bench NAME=ADDR` (networked pneumatic benches, added to the file's).
     pub benches: Vec<String>,
+    /// `--catalog-dir` / `HEXBENCH_CATALOG_DIR`.
+    pub catalog_dir: Option<PathBuf>,
 }
 
 /// The resolved configuration.
@@ -79,6 +84,8 @@ pub struct Config {
     pub max_body_bytes: usize,
     /// Networked benches.
     pub benches: Vec<BenchConfig>,
+    /// Catalog folder read at start (`None`: the embedded catalog).
+    pub catalog_dir: Option<PathBuf>,
 }
 
 /// Default listen address.
@@ -134,6 +141,7 @@ impl Config {
             queue_capacity,
             max_body_bytes: file.max_body_bytes.unwrap_or(DEFAULT_MAX_BODY_BYTES),
             benches,
+            catalog_dir: o.catalog_dir.or(file.catalog_dir),
         })
     }
 }
@@ -150,9 +158,13 @@ mod tests {
         assert_eq!(c.queue_capacity, DEFAULT_QUEUE_CAPACITY);
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("h.toml");
-        std::fs::write(&f, "addr = \"127.0.0.1:9000\"\nqueue_capacity = 7\nsim_benches = 3\n").unwrap();
+        std::fs::write(&f, "addr = \"127.0.0.1:9000\"\nqueue_capacity = 7\nsim_benches = 3\ncatalog_dir = \"cases\"\n").unwrap();
         let c = Config::resolve(Overrides { config: Some(f.clone()), queue_capacity: Some(9), ..Default::default() }).unwrap();
         assert_eq!((c.addr.port(), c.queue_capacity, c.sim_benches), (9000, 9, 3));
+        assert_eq!(c.catalog_dir, Some(PathBuf::from("cases")));
+        let c = Config::resolve(Overrides { config: Some(f.clone()), catalog_dir: Some("other".into()), ..Default::default() }).unwrap();
+        assert_eq!(c.catalog_dir, Some(PathBuf::from("other")));
+        assert_eq!(Config::resolve(Overrides::default()).unwrap().catalog_dir, None);
         std::fs::write(&f, "[[benches]]\nname = \"rig\"\ndriver = \"network\"\naddr = \"127.0.0.1:7000\"\n").unwrap();
         let c = Config::resolve(Overrides { config: Some(f.clone()), benches: vec!["b2=localhost:7001".into()], ..Default::default() })
             .unwrap();

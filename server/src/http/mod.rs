@@ -5,7 +5,9 @@ pub mod error;
 mod jobs;
 mod link;
 mod meta;
+mod regressions;
 mod runs;
+mod signatures;
 mod specimens;
 mod web;
 
@@ -41,6 +43,8 @@ pub struct AppState {
     pub summaries: Arc<std::sync::Mutex<std::collections::HashMap<i64, axum::body::Bytes>>>,
     /// Decoded recordings of the runs the dashboard shows (envelope, spectrogram).
     pub recordings: Arc<RecordingCache>,
+    /// The fault catalog regressions run (embedded, or `catalog_dir` read at start).
+    pub catalog: Arc<crate::catalog::Catalog>,
 }
 
 impl AppState {
@@ -54,6 +58,7 @@ impl AppState {
             started: Instant::now(),
             summaries: Arc::default(),
             recordings: Arc::default(),
+            catalog: Arc::default(),
         }
     }
 }
@@ -95,6 +100,8 @@ pub fn app(state: AppState) -> Router {
         .merge(link::router())
         .merge(dash::router())
         .merge(web::router())
+        .merge(regressions::router())
+        .merge(signatures::router())
         .fallback(not_found)
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth_and_count))
         .layer(DefaultBodyLimit::max(limit))
