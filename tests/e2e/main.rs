@@ -199,6 +199,32 @@ fn config1_over_http_is_a_loose_part_at_11_hz() {
     assert!(s.get("/api/docs").text().unwrap().contains("openapi.json"));
 }
 
+/// An electric-bench run through the service: its signals (pose stored as residuals against the
+/// electric bench's own kinematics) and the drive's I_q telemetry read back.
+#[test]
+fn an_electric_run_reads_back_its_signals() {
+    let s = start(&[], &[]);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/seed000-electric-rigid-3000kg.json");
+    let mut job = serde_json::from_str::<Value>(&std::fs::read_to_string(p).unwrap()).unwrap()["job"].clone();
+    job["excitation"]["duration_s"] = json!(10.0);
+    job["excitation"]["start_hz"] = json!(4.0);
+    job["excitation"]["fade_in_s"] = json!(0.5);
+    job["excitation"]["fade_out_s"] = json!(0.5);
+    let id = s.submit(&job)["id"].as_i64().unwrap();
+    let j = s.wait(id, 300);
+    assert_eq!(j["state"], "succeeded", "{j}");
+    let run_id = j["run_id"].as_i64().unwrap();
+    let sig = s.get_json(&format!("/api/runs/{run_id}/signals?decimate=10&channels=z,leg_1,current_q_1"));
+    let chans = sig["channels"].as_array().unwrap();
+    assert_eq!(chans.len(), 3, "{sig}");
+    let z: Vec<f64> = chans[0]["samples"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert_eq!(z.len(), 1000);
+    assert!(z.iter().all(|v| (v - 0.4).abs() < 1e-4), "measured z stays near the neutral 0.4 m");
+    let csv = s.get(&format!("/api/runs/{run_id}/signals?format=csv&decimate=100"));
+    assert_eq!(csv.status(), 200);
+    assert!(csv.text().unwrap().lines().next().unwrap().contains("current_q_6"));
+}
+
 #[test]
 fn config0_passes_and_listing_filters_and_paginates() {
     let s = start(&[], &[]);

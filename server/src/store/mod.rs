@@ -741,8 +741,9 @@ pub async fn run_channels(pool: &SqlitePool, id: i64) -> anyhow::Result<Vec<(Str
         out.push((r.try_get("kind")?, r.try_get("name")?, r.try_get("unit")?, samples));
     }
     if !residuals.is_empty() {
-        let params: String = sqlx::query("SELECT bench_params_json FROM runs WHERE id = ?").bind(id).fetch_one(pool).await?.try_get(0)?;
-        let bench = hexbench_sim::pneumatic::PneumaticBench::new(serde_json::from_str(&params)?)?;
+        // The stored spec holds every bench parameter: the kinematics of whichever bench ran it.
+        let spec: String = sqlx::query("SELECT spec_json FROM runs WHERE id = ?").bind(id).fetch_one(pool).await?.try_get(0)?;
+        let bench = serde_json::from_str::<hexbench_sim::JobSpec>(&spec)?.bench.build()?;
         let find = |name: &str| out.iter().position(|c: &(String, String, String, Vec<f64>)| c.1 == name);
         let mut legs_idx = [0usize; 6];
         let mut blob_of: [Option<usize>; 6] = [None; 6];
