@@ -217,9 +217,10 @@ fn an_electric_run_reads_back_its_signals() {
     let sig = s.get_json(&format!("/api/runs/{run_id}/signals?decimate=10&channels=z,leg_1,current_q_1"));
     let chans = sig["channels"].as_array().unwrap();
     assert_eq!(chans.len(), 3, "{sig}");
-    let z: Vec<f64> = chans[0]["samples"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let z = chans.iter().find(|c| c["name"] == "z").unwrap_or_else(|| panic!("{sig}"));
+    let z: Vec<f64> = z["samples"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert_eq!(z.len(), 1000);
-    assert!(z.iter().all(|v| (v - 0.4).abs() < 1e-4), "measured z stays near the neutral 0.4 m");
+    assert!(z.iter().all(|v| (v - 0.4).abs() < 1e-4), "measured z stays near the neutral 0.4 m: {:?}", &z[..5]);
     let csv = s.get(&format!("/api/runs/{run_id}/signals?format=csv&decimate=100"));
     assert_eq!(csv.status(), 200);
     assert!(csv.text().unwrap().lines().next().unwrap().contains("current_q_6"));
