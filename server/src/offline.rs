@@ -99,8 +99,17 @@ pub fn is_positioning(job: &ValidJob) -> bool {
 /// # Errors
 /// A simulation failure, or a run without the channels the report needs.
 pub fn run_positioning(job: &ValidJob) -> anyhow::Result<(RunOutput, PositioningSummary)> {
-    use hexbench_sim::electric::{ARCSEC_RAD, PositioningSource, PositioningTolerance, final_command_pose, positioning_report};
     let output = job.run(&mut |_| true).context("simulating the job")?;
+    let summary = positioning_summary(job, &output)?;
+    Ok((output, summary))
+}
+
+/// The positioning report of a positioning job's output (from the measured channels).
+///
+/// # Errors
+/// A run without the channels the report needs.
+pub fn positioning_summary(job: &ValidJob, output: &RunOutput) -> anyhow::Result<PositioningSummary> {
+    use hexbench_sim::electric::{ARCSEC_RAD, PositioningSource, PositioningTolerance, final_command_pose, positioning_report};
     let hex = job.bench().hexapod();
     let target = final_command_pose(&output, &hex.neutral_pose()).context("the run has no command channels")?;
     let tol = PositioningTolerance::default();
@@ -116,5 +125,5 @@ pub fn run_positioning(job: &ValidJob) -> anyhow::Result<(RunOutput, Positioning
         tolerance_angular_arcsec: tol.angular_rad / ARCSEC_RAD,
         within_tolerance: r.within_tolerance,
     };
-    Ok((output, summary))
+    Ok(summary)
 }

@@ -168,6 +168,15 @@ pub fn execute_on_with(
     config: &DetectConfig,
     progress: &mut dyn FnMut(f64) -> bool,
 ) -> Result<Outcome, PipelineError> {
+    if crate::offline::is_positioning(job) {
+        // A move to a set pose: no baseline, no spectra; the caller reports the positioning errors.
+        let t0 = Instant::now();
+        let DriverRun { output, failure } = driver.run(job, progress)?;
+        let timing = Timing { simulate_s: t0.elapsed().as_secs_f64(), ..Timing::default() };
+        let recording = recording_of(&output);
+        let cancelled = failure.is_none() && !output.completed;
+        return Ok(Outcome { output, recording, baselines: Vec::new(), analysis: None, twin_seed: None, cancelled, failure, timing });
+    }
     let failure;
     let mut timing = Timing::default();
     let t0 = Instant::now();

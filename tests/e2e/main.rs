@@ -226,6 +226,25 @@ fn an_electric_run_reads_back_its_signals() {
     assert!(csv.text().unwrap().lines().next().unwrap().contains("current_q_6"));
 }
 
+/// Seed 000's positioning job through the service: no analysis, the positioning report against
+/// +-0.01 mm and +-30 arcsec, verdict `pass`.
+#[test]
+fn a_positioning_job_reports_its_errors() {
+    let s = start(&[], &[]);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/seed000-positioning.json");
+    let job = serde_json::from_str::<Value>(&std::fs::read_to_string(p).unwrap()).unwrap()["job"].clone();
+    let id = s.submit(&job)["id"].as_i64().unwrap();
+    let j = s.wait(id, 300);
+    assert_eq!(j["state"], "succeeded", "{j}");
+    assert_eq!(j["verdict"], "pass", "{j}");
+    let run = s.get_json(&format!("/api/runs/{}", j["run_id"]));
+    let pos = &run["summary"]["positioning"];
+    assert_eq!(pos["within_tolerance"], true, "{run}");
+    assert!(pos["steady_linear_error_m"].as_f64().unwrap() < 1e-5, "{pos}");
+    assert!(pos["steady_angular_error_arcsec"].as_f64().unwrap() < 30.0, "{pos}");
+    assert!(pos["settling_time_s"].as_f64().is_some_and(|t| t < 1.5), "{pos}");
+}
+
 #[test]
 fn config0_passes_and_listing_filters_and_paginates() {
     let s = start(&[], &[]);

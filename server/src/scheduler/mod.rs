@@ -532,6 +532,13 @@ impl Scheduler {
         })
         .await?;
         let (valid, o, blobs) = outcome?;
+        // A positioning job (a move to a set pose) is judged by its errors against the
+        // tolerance, not by an analysis.
+        let positioning = if crate::offline::is_positioning(&valid) && o.failure.is_none() && o.output.completed {
+            Some(crate::offline::positioning_summary(&valid, &o.output)?)
+        } else {
+            None
+        };
         let summary = serde_json::json!({
             "software_version": crate::SOFTWARE_VERSION,
             "completed": o.output.completed,
@@ -548,6 +555,7 @@ impl Scheduler {
             "driver": bench.driver,
             "bench": bench.name,
             "failure": o.failure,
+            "positioning": positioning,
         });
         let mut baseline_json = baseline_json;
         if let Some(seed) = o.twin_seed {
@@ -576,6 +584,7 @@ impl Scheduler {
             summary,
             final_state,
             error: o.failure.clone(),
+            verdict: positioning.as_ref().map(|p| if p.within_tolerance { "pass" } else { "out_of_tolerance" }.to_owned()),
         };
         let t = Instant::now();
         let run_id = store::store_run(pool, &rec, blobs).await?;

@@ -500,6 +500,9 @@ pub struct RunRecord<'a> {
     pub final_state: &'static str,
     /// Why it failed (with `final_state == "failed"`).
     pub error: Option<String>,
+    /// The verdict of a run that has no analysis (a positioning job: `pass` or
+    /// `out_of_tolerance`); ignored when `analysis` is set.
+    pub verdict: Option<String>,
 }
 
 /// Encodes the channels (CPU work: call from a blocking thread), returns (kind, name, unit, blob).
@@ -542,7 +545,7 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<(&'stati
     let mut tx: Transaction<'_, Sqlite> = pool.begin().await?;
     let bytes: usize = blobs.iter().map(|b| b.3.len()).sum();
     let verdict = r.analysis.map(|a| serde_json::to_value(a.verdict.verdict).ok().and_then(|v| v.as_str().map(str::to_owned)));
-    let verdict = verdict.flatten();
+    let verdict = verdict.flatten().or_else(|| r.verdict.clone());
     let run_id: i64 = sqlx::query(
         "INSERT INTO runs (job_id, specimen_id, software_version, seed, spec_json, bench_params_json, baseline_json, sample_rate_hz, \
          samples, completed, verdict, confidence, summary_json, stored_bytes, created_at_ms) \
