@@ -5,7 +5,10 @@
 //! `chromium-driver`; `scripts/test.sh` installs them) and the binary: `cargo build --bin hexbench`.
 //! Screenshots and the measured render time go to `<target>/browser/`.
 
+#[path = "../common/mod.rs"]
+mod common;
 mod webdriver;
+use common::{bin, wait_listening};
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -19,16 +22,6 @@ fn target_dir() -> PathBuf {
     // <target>/debug/deps/browser-HASH
     let exe = std::env::current_exe().unwrap();
     exe.ancestors().nth(3).unwrap().to_path_buf()
-}
-
-fn bin() -> PathBuf {
-    if let Some(b) = std::env::var_os("HEXBENCH_BIN") {
-        return PathBuf::from(b);
-    }
-    let exe = std::env::current_exe().unwrap();
-    let bin = exe.parent().and_then(Path::parent).unwrap().join(format!("hexbench{}", std::env::consts::EXE_SUFFIX));
-    assert!(bin.exists(), "{} is missing: run `cargo build --bin hexbench` before the browser test", bin.display());
-    bin
 }
 
 /// The real server on an ephemeral port with a fresh database; killed on drop.
@@ -51,18 +44,7 @@ fn start_server() -> Server {
     cmd.arg("serve").arg("--addr").arg("127.0.0.1:0").arg("--db").arg(dir.path().join("hexbench.db"));
     cmd.env_remove("HEXBENCH_TOKEN").env_remove("HEXBENCH_CONFIG").env_remove("HEXBENCH_ADDR");
     let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::null()).spawn().unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let base = loop {
-        match lines.next() {
-            Some(Ok(l)) => {
-                if let Some(a) = l.strip_prefix("listening on ") {
-                    break a.trim().to_owned();
-                }
-            }
-            _ => panic!("server exited before listening: {:?}", child.wait()),
-        }
-    };
-    std::thread::spawn(move || for _ in lines {});
+    let Some(base) = wait_listening(&mut child) else { panic!("server exited before listening: {:?}", child.wait()) };
     Server { child, base, _dir: dir }
 }
 

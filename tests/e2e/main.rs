@@ -12,18 +12,10 @@ use std::time::{Duration, Instant};
 use reqwest::blocking::{Client, Response};
 use serde_json::{Value, json};
 
+#[path = "../common/mod.rs"]
+mod common;
 mod library;
-
-fn bin() -> PathBuf {
-    if let Some(b) = std::env::var_os("HEXBENCH_BIN") {
-        return PathBuf::from(b);
-    }
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().and_then(Path::parent).unwrap();
-    let bin = dir.join(format!("hexbench{}", std::env::consts::EXE_SUFFIX));
-    assert!(bin.exists(), "{} is missing: run `cargo build --bin hexbench` before the e2e tests", bin.display());
-    bin
-}
+use common::{bin, wait_listening};
 
 struct Server {
     child: Child,
@@ -47,18 +39,7 @@ fn spawn(db: &Path, args: &[&str], env: &[(&str, &str)]) -> (Child, String) {
         cmd.env(k, v);
     }
     let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::null()).spawn().unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let base = loop {
-        match lines.next() {
-            Some(Ok(l)) => {
-                if let Some(a) = l.strip_prefix("listening on ") {
-                    break a.trim().to_owned();
-                }
-            }
-            _ => panic!("server exited before listening: {:?}", child.wait()),
-        }
-    };
-    std::thread::spawn(move || for _ in lines {});
+    let Some(base) = wait_listening(&mut child) else { panic!("server exited before listening: {:?}", child.wait()) };
     (child, base)
 }
 

@@ -5,7 +5,7 @@
 //! (or name another build with `HEXBENCH_BIN`). Sweeps are short and the controller runs faster
 //! than real time (`--speed`), so each test takes seconds.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -14,16 +14,9 @@ use std::time::{Duration, Instant};
 use reqwest::blocking::Client;
 use serde_json::{Value, json};
 
-fn bin() -> PathBuf {
-    if let Some(b) = std::env::var_os("HEXBENCH_BIN") {
-        return PathBuf::from(b);
-    }
-    let exe = std::env::current_exe().unwrap();
-    let dir = exe.parent().and_then(Path::parent).unwrap();
-    let bin = dir.join(format!("hexbench{}", std::env::consts::EXE_SUFFIX));
-    assert!(bin.exists(), "{} is missing: run `cargo build --bin hexbench` before the link tests", bin.display());
-    bin
-}
+#[path = "../common/mod.rs"]
+mod common;
+use common::{bin, wait_listening};
 
 /// A child process killed on drop; its first `listening on ADDR` line gives the address.
 struct Proc {
@@ -45,18 +38,9 @@ impl Proc {
         let mut cmd = Command::new(bin());
         cmd.args(args).env_remove("HEXBENCH_TOKEN").env_remove("HEXBENCH_CONFIG").env_remove("HEXBENCH_ADDR");
         let mut child = cmd.stdout(Stdio::piped()).stderr(err).spawn().unwrap();
-        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-        let addr = loop {
-            match lines.next() {
-                Some(Ok(l)) => {
-                    if let Some(a) = l.strip_prefix("listening on ") {
-                        break a.trim().to_owned();
-                    }
-                }
-                _ => panic!("{args:?} exited before listening: {:?}\n{}", child.wait(), std::fs::read_to_string(&log).unwrap_or_default()),
-            }
+        let Some(addr) = wait_listening(&mut child) else {
+            panic!("{args:?} exited before listening: {:?}\n{}", child.wait(), std::fs::read_to_string(&log).unwrap_or_default())
         };
-        std::thread::spawn(move || for _ in lines {});
         Proc { child, addr, log }
     }
 
