@@ -111,9 +111,9 @@ pub fn run_positioning(job: &ValidJob) -> anyhow::Result<(RunOutput, Positioning
 pub fn positioning_summary(job: &ValidJob, output: &RunOutput) -> anyhow::Result<PositioningSummary> {
     use hexbench_sim::electric::{ARCSEC_RAD, PositioningSource, PositioningTolerance, final_command_pose, positioning_report};
     let hex = job.bench().hexapod();
-    let target = final_command_pose(&output, &hex.neutral_pose()).context("the run has no command channels")?;
+    let target = final_command_pose(output, &hex.neutral_pose()).context("the run has no command channels")?;
     let tol = PositioningTolerance::default();
-    let r = positioning_report(&output, hex, &target, &tol, PositioningSource::Measured).context("the run lacks leg or pose channels")?;
+    let r = positioning_report(output, hex, &target, &tol, PositioningSource::Measured).context("the run lacks leg or pose channels")?;
     let summary = PositioningSummary {
         settling_time_s: r.settling_time_s,
         steady_leg_error_m: r.steady_leg_error_m,
