@@ -40,6 +40,22 @@ pub struct JobEvent {
     pub error: Option<String>,
 }
 
+impl JobEvent {
+    /// A progress report of a running job: `fraction` done, ETA from its start.
+    fn progress(job_id: i64, fraction: f64, started: Instant) -> Self {
+        Self {
+            job_id,
+            kind: "progress",
+            state: "running".into(),
+            progress: fraction,
+            eta_s: eta(fraction, started),
+            verdict: None,
+            run_id: None,
+            error: None,
+        }
+    }
+}
+
 /// Whether a state is final.
 pub fn is_terminal(state: &str) -> bool {
     matches!(state, "succeeded" | "failed" | "cancelled")
@@ -501,16 +517,7 @@ impl Scheduler {
                 if f - last_sent >= 0.01 && last_t.elapsed().as_millis() >= 100 {
                     last_sent = f;
                     last_t = Instant::now();
-                    me.emit(JobEvent {
-                        job_id,
-                        kind: "progress",
-                        state: "running".into(),
-                        progress: f,
-                        eta_s: eta(f, started),
-                        verdict: None,
-                        run_id: None,
-                        error: None,
-                    });
+                    me.emit(JobEvent::progress(job_id, f, started));
                 }
                 !cancel.load(Ordering::Relaxed)
             });
@@ -647,16 +654,7 @@ impl Scheduler {
             done += 1;
             let f = done as f64 / total as f64;
             progress.store(f.to_bits(), Ordering::Relaxed);
-            self.emit(JobEvent {
-                job_id: job.id,
-                kind: "progress",
-                state: "running".into(),
-                progress: f,
-                eta_s: eta(f, started),
-                verdict: None,
-                run_id: None,
-                error: None,
-            });
+            self.emit(JobEvent::progress(job.id, f, started));
         }
         runner.await?;
         let state = if cancel.load(Ordering::Relaxed) && done < total { "cancelled" } else { "succeeded" };
