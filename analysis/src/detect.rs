@@ -21,7 +21,7 @@ use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
-use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance};
+use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, shape_significance};
 use crate::spectrum::SpectrumAnalyzer;
 use crate::stft::stft;
 use crate::tracking::track_harmonic;
@@ -94,6 +94,26 @@ pub struct DetectConfig {
     /// A channel is "coupled" when its median baseline FRF magnitude exceeds this many noise
     /// sigmas (default 10).
     pub coupled_snr: f64,
+    /// Share of a fit's GLRT that the driven DOF must hold, in the reduced model `b0 + c0 D`
+    /// ([`crate::shape_significance`]: GLRT `2 s^2` for significance `s`), for the fit to
+    /// count as moving the driven DOF when its full-model coefficient is below
+    /// `coefficient_sigma` (default 0.15; the reduced-model coefficient must also exceed
+    /// `coefficient_sigma`). Why: the full model's slope term makes `c0` ill-determined for a
+    /// light damping (a 6 Hz part at 10x noise: full-model 1.9 sigma, reduced model 13.8). The
+    /// share separates a part (the driven wrench holds 0.24-0.98 of the statistic on the
+    /// catalog) from servo-mode mismatch seen mostly in the other DOFs (at most 0.08).
+    pub min_driven_share: f64,
+    /// A fit whose weighted residual in its window exceeds this multiple of its noise-only
+    /// expectation ([`crate::ResonanceFit::residual_ratio`]) is model mismatch (the run and
+    /// baseline differ there by more than a resonance plus noise): subtracted, not reported
+    /// (default 1.5; true parts of the catalog have at most 0.95, mismatch fits 1.6-4.5).
+    pub max_residual_ratio: f64,
+    /// Use the pressure channels when a bench model is given (default true): the
+    /// pressure-derived wrench and its apparent-mass difference join the scan, and findings
+    /// get a mass and a location in m. `false` analyses the pose and leg channels only, as
+    /// without a bench model (for a bench whose pressure sensors are suspect; also the
+    /// "pressure channels dropped" broken detector of the catalog test).
+    pub use_pressure: bool,
     /// Resonance search settings.
     pub fit: ResonanceFitConfig,
     /// Compute the Welch coherence of the driven DOF for the report (default true).
@@ -125,6 +145,9 @@ impl Default for DetectConfig {
             onset_power_ratio: 30.0,
             shift_tolerance_rel: 0.2,
             coupled_snr: 10.0,
+            min_driven_share: 0.15,
+            max_residual_ratio: 1.5,
+            use_pressure: true,
             fit: ResonanceFitConfig::default(),
             coherence: true,
         }
@@ -386,6 +409,37 @@ fn max_sweep_freq(x: &[f64], fs: f64) -> Option<f64> {
     Some(rates[(rates.len() * 99) / 100])
 }
 
+/// The warning of a finding whose fit window (`fn (1 +- hw)`, see
+/// [`ResonanceFitConfig::half_width_rel`]) is cut by an end of the analysed band `[lo, hi]`:
+/// the part's resonance is only partly inside what the sweep characterises, so its frequency
+/// and damping are biased (a 17 Hz part on a 0-18 Hz sweep is fitted at 16.76 Hz).
+fn band_edge_warning(fn_hz: f64, zeta: f64, band_hz: [f64; 2], fit: &ResonanceFitConfig) -> Option<String> {
+    let hw = fit.half_width_rel(zeta);
+    if fn_hz * (1.0 + hw) > band_hz[1] {
+        Some(format!(
+            "near the top of the analysed band ({:.2} Hz): frequency and damping unreliable; sweep past {:.1} Hz",
+            band_hz[1],
+            fn_hz * (1.0 + hw)
+        ))
+    } else if fn_hz * (1.0 - hw) < band_hz[0] {
+        Some(format!(
+            "near the bottom of the analysed band ({:.2} Hz): frequency and damping unreliable; start the sweep below {:.1} Hz",
+            band_hz[0],
+            fn_hz * (1.0 - hw)
+        ))
+    } else {
+        None
+    }
+}
+
+/// Whether a fit moves the driven DOF (see [`DetectConfig::min_driven_share`]): its full-model
+/// coefficient there is significant, or its reduced-model one is and holds a fair share of
+/// the fit's GLRT.
+fn moves_driven_dof(full_sigma: f64, shape_sigma: f64, glrt: f64, cfg: &DetectConfig) -> bool {
+    full_sigma > cfg.coefficient_sigma
+        || (shape_sigma > cfg.coefficient_sigma && 2.0 * shape_sigma * shape_sigma >= cfg.min_driven_share * glrt)
+}
+
 fn logistic(snr: f64, thr: f64) -> f64 {
     1.0 / (1.0 + (-(snr - thr) / 2.0).exp())
 }
@@ -474,6 +528,7 @@ impl Detector {
     /// the same excitation; `model` enables the wrench / apparent-mass channels.
     pub fn analyze(&mut self, run: &Recording, baselines: &[Recording], model: Option<&dyn BenchModel>) -> Result<Analysis> {
         let cfg = self.config;
+        let model = model.filter(|_| cfg.use_pressure);
         // Validation as `Recording::validate`, but the samples of the channels `prepare`
         // decimates are checked there (one pass over memory instead of two).
         let actuators = model.map(|m| m.actuator_channels()).unwrap_or_default();
@@ -676,6 +731,7 @@ impl Detector {
                 best_snr = best_snr.max(fit.snr);
                 break;
             }
+            let work_before = work.clone();
             for (c, y) in work.iter_mut().enumerate() {
                 for (j, v) in y.iter_mut().enumerate() {
                     *v -= fit.resonance_part(c, freq[j], &freq);
@@ -683,14 +739,22 @@ impl Detector {
             }
             // A loose part always moves the driven DOF: a signature absent there (e.g. a
             // cross-axis servo mode seen only in roll/pitch) is subtracted but not reported.
-            let driven_ok = driven_scan.is_none_or(|d| fit.channels[d].significance() > cfg.coefficient_sigma);
+            let driven_ok = match driven_scan {
+                None => true,
+                Some(d) => {
+                    let ch = FitChannel { y: &work_before[d], weight: &devs[scan[d]].weight };
+                    let shape = shape_significance(&freq, &ch, fit.frequency_hz, fit.damping_ratio, fit.window.clone())?.unwrap_or(0.0);
+                    moves_driven_dof(fit.channels[d].significance(), shape, fit.glrt, &cfg)
+                }
+            };
             // What is left of a much stronger resonance close by after subtracting its fit is
             // model mismatch, not a second part: subtracted but not reported.
             let shadowed = fits.iter().any(|f: &ResonanceFit| {
                 (fit.frequency_hz - f.frequency_hz).abs() < cfg.shadow_distance_rel * f.frequency_hz
                     && fit.snr < cfg.shadow_snr_ratio * f.snr
             });
-            if driven_ok && !shadowed {
+            let fits_well = fit.residual_ratio <= cfg.max_residual_ratio;
+            if driven_ok && !shadowed && fits_well {
                 best_snr = best_snr.max(fit.snr);
                 fits.push(fit);
             }
@@ -787,6 +851,7 @@ impl Detector {
                 })
                 .fold(0.0f64, f64::max);
             let mut warnings = Vec::new();
+            warnings.extend(band_edge_warning(fn_hz, zeta, [freq[0], freq[freq.len() - 1]], &cfg.fit));
             // Half-power cross-check on |y - b0| of the strongest channel.
             let cf = full.channels[strongest];
             let ys = pick(sd);
@@ -1025,6 +1090,30 @@ mod tests {
             Err(e) => panic!("unexpected error {e}"),
             Ok(_) => None,
         }
+    }
+
+    #[test]
+    fn band_edge_warning_when_the_fit_window_is_cut() {
+        let fit = ResonanceFitConfig::default();
+        // zeta 0.02: window +-10 %.
+        let top = band_edge_warning(16.76, 0.02, [1.7, 17.1], &fit).unwrap();
+        assert!(top.starts_with("near the top of the analysed band (17.10 Hz)"), "{top}");
+        assert!(band_edge_warning(17.0, 0.02, [2.0, 19.0], &fit).is_none());
+        let bottom = band_edge_warning(2.0, 0.02, [1.9, 17.1], &fit).unwrap();
+        assert!(bottom.starts_with("near the bottom"), "{bottom}");
+    }
+
+    #[test]
+    fn driven_dof_gate() {
+        let cfg = DetectConfig::default();
+        // Full-model coefficient significant: accepted whatever the reduced model says.
+        assert!(moves_driven_dof(3.5, 0.0, 1e4, &cfg));
+        // A 6 Hz part at 10x noise: full 1.86 sigma, reduced 13.84, GLRT 452 (share 0.85).
+        assert!(moves_driven_dof(1.86, 13.84, 452.5, &cfg));
+        // Servo-mode mismatch seen mostly in the lateral DOFs: reduced 3.82, GLRT 421 (share 0.07).
+        assert!(!moves_driven_dof(1.16, 3.82, 421.4, &cfg));
+        // A large share but an insignificant coefficient.
+        assert!(!moves_driven_dof(1.0, 2.5, 10.0, &cfg));
     }
 
     #[test]

@@ -38,7 +38,10 @@ pub use error::{AnalysisError, CsvError, Result};
 pub use hilbert::{Instantaneous, analytic_signal, instantaneous};
 pub use peaks::{HalfPowerBand, Peak, find_peaks, half_power_band};
 pub use recording::{Channel, Recording};
-pub use resonance::{ChannelFit, FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, resonance_shape, window_range};
+pub use resonance::{
+    ChannelFit, FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, resonance_shape, shape_coefficient,
+    shape_significance, window_range,
+};
 pub use rustfft::num_complex::Complex64;
 pub use spectrum::{AmplitudeSpectrum, SpectrumAnalyzer, interpolate_peak};
 pub use stft::{Spectrogram, stft};

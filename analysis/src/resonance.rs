@@ -386,6 +386,46 @@ pub fn fit_at(freq_hz: &[f64], channels: &[FitChannel], fn_hz: f64, zeta: f64, r
     }))
 }
 
+/// Significance `|c0| / std_err(c0)` of the resonance term alone, in the reduced model
+/// `y = b0 + c0 D(f)` at fixed `(fn, zeta)` over `range` (no slope term `c1 t D`).
+///
+/// Why not [`ChannelFit::significance`]: near `fn` the slope basis is almost a combination of
+/// the other two, `t D = -1/2 + i zeta D` (exactly so for `r^2 ~ 1`), so in the full model `c0`
+/// trades against `c1` and its standard error grows like `1 / zeta`; a strong, lightly damped
+/// resonance can then have a full-model `c0` below 2 sigma while the channel's GLRT is in the
+/// hundreds. The reduced model asks the plain question "is this resonance shape in the
+/// channel". Returns `None` if the window has fewer than 5 bins or no positive weight.
+pub fn shape_significance(freq_hz: &[f64], channel: &FitChannel, fn_hz: f64, zeta: f64, range: Range<usize>) -> Result<Option<f64>> {
+    Ok(shape_coefficient(freq_hz, channel, fn_hz, zeta, range)?.map(|(c, se)| c.norm() / se))
+}
+
+/// The resonance coefficient `c0` of the reduced model `y = b0 + c0 D(f)` at fixed
+/// `(fn, zeta)` over `range` and its standard error (see [`shape_significance`]).
+pub fn shape_coefficient(
+    freq_hz: &[f64],
+    channel: &FitChannel,
+    fn_hz: f64,
+    zeta: f64,
+    range: Range<usize>,
+) -> Result<Option<(Complex64, f64)>> {
+    check(freq_hz, std::slice::from_ref(channel))?;
+    if range.end > freq_hz.len() || range.len() < 5 {
+        return Ok(None);
+    }
+    let mut shape = Shape::default();
+    shape.fill(&freq_hz[range.clone()], fn_hz, zeta, true);
+    let p = Prepared::new(&window_of(channel, range));
+    let s = full_sums(&p, &shape, 0);
+    if s.g00 <= 0.0 {
+        return Ok(None);
+    }
+    let schur = s.g11 - s.g01.norm_sqr() / s.g00;
+    if schur <= 1e-12 * s.g11 {
+        return Ok(None);
+    }
+    Ok(Some(((s.b1 - s.g01.conj() * s.b0 / s.g00) / schur, 1.0 / schur.sqrt())))
+}
+
 /// The part of a channel inside `range`.
 fn window_of<'a>(ch: &FitChannel<'a>, range: Range<usize>) -> FitChannel<'a> {
     FitChannel { y: &ch.y[range.clone()], weight: &ch.weight[range] }
@@ -629,6 +669,34 @@ mod tests {
         assert!((fit.channels[1].c0 - c[1]).norm() < 0.05 * c[1].norm(), "{fit:?}");
         assert!(fit.snr > 50.0);
         assert!(fit.residual_ratio < 1.5 && fit.residual_ratio > 0.6, "{}", fit.residual_ratio);
+    }
+
+    /// A lightly damped resonance in noise: the full model's `c0` trades against the slope
+    /// term (`t D = -1/2 + i zeta D` near `fn`) and comes out barely significant, while the
+    /// reduced model sees it clearly; on noise only both stay small.
+    #[test]
+    fn shape_significance_of_a_lightly_damped_resonance() {
+        let f = grid();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let nd = Normal::new(0.0, 1.0).unwrap();
+        let (fn_hz, zeta, c0) = (6.0, 0.02, Complex64::new(0.5, 0.0));
+        let y: Vec<Complex64> = f
+            .iter()
+            .map(|&fi| c0 * resonance_shape(fi, fn_hz, zeta) + 0.5 * Complex64::new(nd.sample(&mut rng), nd.sample(&mut rng)))
+            .collect();
+        let w = vec![1.0 / 0.5; f.len()];
+        let ch = FitChannel { y: &y, weight: &w };
+        let range = window_range(&f, fn_hz, ResonanceFitConfig::default().half_width_rel(zeta));
+        let full = fit_at(&f, &[ch], fn_hz, zeta, range.clone()).unwrap().unwrap();
+        let shape = shape_significance(&f, &ch, fn_hz, zeta, range.clone()).unwrap().unwrap();
+        let (c, se) = shape_coefficient(&f, &ch, fn_hz, zeta, range.clone()).unwrap().unwrap();
+        assert!(shape > 3.0 * full.channels[0].significance(), "shape {shape}, full {}", full.channels[0].significance());
+        assert!(shape > 10.0, "{shape}");
+        assert!((c - c0).norm() < 4.0 * se, "{c} +- {se}");
+        let noise: Vec<Complex64> = f.iter().map(|_| 0.5 * Complex64::new(nd.sample(&mut rng), nd.sample(&mut rng))).collect();
+        let s0 = shape_significance(&f, &FitChannel { y: &noise, weight: &w }, fn_hz, zeta, range).unwrap().unwrap();
+        assert!(s0 < 4.0, "{s0}");
+        assert!(shape_significance(&f, &ch, fn_hz, zeta, 0..3).unwrap().is_none());
     }
 
     #[test]
