@@ -96,12 +96,13 @@ pub struct DetectConfig {
     pub coupled_snr: f64,
     /// Share of a fit's GLRT that the driven DOF must hold, in the reduced model `b0 + c0 D`
     /// ([`crate::shape_significance`]: GLRT `2 s^2` for significance `s`), for the fit to
-    /// count as moving the driven DOF when its full-model coefficient is below
-    /// `coefficient_sigma` (default 0.15; the reduced-model coefficient must also exceed
-    /// `coefficient_sigma`). Why: the full model's slope term makes `c0` ill-determined for a
-    /// light damping (a 6 Hz part at 10x noise: full-model 1.9 sigma, reduced model 13.8). The
-    /// share separates a part (the driven wrench holds 0.24-0.98 of the statistic on the
-    /// catalog) from servo-mode mismatch seen mostly in the other DOFs (at most 0.08).
+    /// count as moving the driven DOF (default 0.15); its coefficient must also exceed
+    /// `coefficient_sigma` in the full or the reduced model. Why both: the full model's slope
+    /// term makes `c0` ill-determined for a light damping (a 6 Hz part at 10x noise:
+    /// full-model 1.9 sigma, reduced model 13.8), and a broad servo-mode mismatch seen mostly
+    /// in the other DOFs can still reach 3-4.5 sigma in the driven one at raised noise. The
+    /// share separates them: the driven DOF holds 0.24-0.98 of a part's statistic on the
+    /// catalog and at most 0.08 of a mismatch fit's.
     pub min_driven_share: f64,
     /// A fit whose weighted residual in its window exceeds this multiple of its noise-only
     /// expectation ([`crate::ResonanceFit::residual_ratio`]) is model mismatch (the run and
@@ -432,12 +433,11 @@ fn band_edge_warning(fn_hz: f64, zeta: f64, band_hz: [f64; 2], fit: &ResonanceFi
     }
 }
 
-/// Whether a fit moves the driven DOF (see [`DetectConfig::min_driven_share`]): its full-model
-/// coefficient there is significant, or its reduced-model one is and holds a fair share of
-/// the fit's GLRT.
+/// Whether a fit moves the driven DOF (see [`DetectConfig::min_driven_share`]): its
+/// coefficient there is significant in the full or the reduced model, and the reduced model
+/// holds a fair share of the fit's GLRT.
 fn moves_driven_dof(full_sigma: f64, shape_sigma: f64, glrt: f64, cfg: &DetectConfig) -> bool {
-    full_sigma > cfg.coefficient_sigma
-        || (shape_sigma > cfg.coefficient_sigma && 2.0 * shape_sigma * shape_sigma >= cfg.min_driven_share * glrt)
+    full_sigma.max(shape_sigma) > cfg.coefficient_sigma && 2.0 * shape_sigma * shape_sigma >= cfg.min_driven_share * glrt
 }
 
 fn logistic(snr: f64, thr: f64) -> f64 {
@@ -744,6 +744,17 @@ impl Detector {
                 Some(d) => {
                     let ch = FitChannel { y: &work_before[d], weight: &devs[scan[d]].weight };
                     let shape = shape_significance(&freq, &ch, fit.frequency_hz, fit.damping_ratio, fit.window.clone())?.unwrap_or(0.0);
+                        eprintln!(
+                            "DBG fn={:.3} z={:.4} snr={:.1} rr={:.2} full={:.2} shape={:.2} share={:.3}",
+                            fit.frequency_hz,
+                            fit.damping_ratio,
+                            fit.snr,
+                            fit.residual_ratio,
+                            fit.channels[d].significance(),
+                            shape,
+                            2.0 * shape * shape / fit.glrt
+                        );
+                    }
                     moves_driven_dof(fit.channels[d].significance(), shape, fit.glrt, &cfg)
                 }
             };
@@ -1106,8 +1117,10 @@ mod tests {
     #[test]
     fn driven_dof_gate() {
         let cfg = DetectConfig::default();
-        // Full-model coefficient significant: accepted whatever the reduced model says.
-        assert!(moves_driven_dof(3.5, 0.0, 1e4, &cfg));
+        // A strong part: both significant, share 0.53.
+        assert!(moves_driven_dof(11.5, 75.4, 21576.0, &cfg));
+        // Full-model coefficient significant but a tiny share (a broad mismatch at 5x noise).
+        assert!(!moves_driven_dof(4.17, 4.25, 1236.0, &cfg));
         // A 6 Hz part at 10x noise: full 1.86 sigma, reduced 13.84, GLRT 452 (share 0.85).
         assert!(moves_driven_dof(1.86, 13.84, 452.5, &cfg));
         // Servo-mode mismatch seen mostly in the lateral DOFs: reduced 3.82, GLRT 421 (share 0.07).

@@ -338,9 +338,13 @@ mod tests {
             // The search stops after the first finding: the second of two parts is lost.
             ("max_findings = 1", DetectConfig { max_findings: 1, ..d() }, "two-parts-7-13"),
             // The acceptance threshold raised 100x (8 -> 800): the weakest findings (a 100 g part
-            // at snr ~500) are lost. A doubled threshold is *not* caught: every loose-part case
-            // of the catalog has snr >= 218 (freq-03hz), see the report of issue 8.
+            // at snr ~500) are lost.
             ("min_snr x 100", DetectConfig { min_snr: d().min_snr * 100.0, ..d() }, "mass-0100g"),
+            // The acceptance threshold doubled (8 -> 16): the case that guards the threshold (a
+            // 30 g part at snr 10-13 across seeds) is lost.
+            ("min_snr x 2", DetectConfig { min_snr: d().min_snr * 2.0, ..d() }, "threshold-30g"),
+            // The pressure channels ignored (pose and legs only): a small part is lost.
+            ("pressure channels dropped (use_pressure = false)", DetectConfig { use_pressure: false, ..d() }, "threshold-30g"),
         ]
     }
 
@@ -355,35 +359,33 @@ mod tests {
 
     /// Issue 8 acceptance: a deliberately broken detector fails the catalog. A few cases go
     /// through the same runner as `hexbench regress` and the service: with the default
-    /// detector they pass; each broken one fails at least the case it is meant to fail.
+    /// detector they pass; each broken one fails the case it is meant to fail.
     #[test]
     fn issue8_broken_detector_fails_the_catalog() {
-        let cases = cases(&["seed001-config1", "two-parts-7-13", "mass-0100g"]);
-        let good = run(&cases, &DetectConfig::default());
+        let names = ["seed001-config1", "two-parts-7-13", "mass-0100g", "threshold-30g"];
+        let good = run(&cases(&names), &DetectConfig::default());
         assert!(good.iter().all(|r| r.pass), "{}", table(&good));
         for (what, detect, must_fail) in broken_detectors() {
-            let bad = run(&cases, &detect);
-            let failed: Vec<&str> = bad.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
-            eprintln!("{what}: failed {failed:?}");
-            assert!(failed.contains(&must_fail), "{what} should fail {must_fail}:\n{}", table(&bad));
+            assert!(names.contains(&must_fail), "{must_fail} is not in the subset");
+            let bad = run(&cases(&[must_fail]), &detect);
+            assert!(bad.iter().all(|r| !r.pass), "{what} should fail {must_fail}:\n{}", table(&bad));
         }
     }
 
     /// The manual full-catalog check (`cargo test -p hexbench-server --release full_catalog
-    /// -- --ignored --nocapture`): the whole catalog with each broken detector, and with the
-    /// threshold doubled (printed; not asserted, since the catalog does not catch it).
+    /// -- --ignored --nocapture`): the whole catalog with each broken detector (the table of
+    /// issue 8 in the README).
     #[test]
-    #[ignore = "the whole catalog, four times: minutes"]
+    #[ignore = "the whole catalog, five times: minutes"]
     fn broken_detector_full_catalog() {
         let catalog = Catalog::embedded().unwrap();
         let cases: Vec<CaseText> = catalog.cases.iter().map(Catalog::text_of).collect();
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let doubled = DetectConfig { min_snr: DetectConfig::default().min_snr * 2.0, ..DetectConfig::default() };
-        for (what, detect, must_fail) in broken_detectors().into_iter().chain([("min_snr x 2", doubled, "")]) {
+        for (what, detect, must_fail) in broken_detectors() {
             let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None }, &|_, _| {});
-            let failed = results.iter().filter(|r| !r.pass).count();
-            println!("== broken detector: {what}: {failed} of {} cases fail\n{}", results.len(), table(&results));
-            assert!(must_fail.is_empty() || failed > 0, "{what}");
+            let failed: Vec<&str> = results.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
+            println!("== broken detector: {what}: {} of {} cases fail: {failed:?}\n{}", failed.len(), results.len(), table(&results));
+            assert!(failed.contains(&must_fail), "{what}");
         }
     }
 
