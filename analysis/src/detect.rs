@@ -731,39 +731,29 @@ impl Detector {
                 best_snr = best_snr.max(fit.snr);
                 break;
             }
-            let work_before = work.clone();
-            for (c, y) in work.iter_mut().enumerate() {
-                for (j, v) in y.iter_mut().enumerate() {
-                    *v -= fit.resonance_part(c, freq[j], &freq);
-                }
-            }
             // A loose part always moves the driven DOF: a signature absent there (e.g. a
             // cross-axis servo mode seen only in roll/pitch) is subtracted but not reported.
             let driven_ok = match driven_scan {
                 None => true,
                 Some(d) => {
-                    let ch = FitChannel { y: &work_before[d], weight: &devs[scan[d]].weight };
+                    let ch = FitChannel { y: &work[d], weight: &devs[scan[d]].weight };
                     let shape = shape_significance(&freq, &ch, fit.frequency_hz, fit.damping_ratio, fit.window.clone())?.unwrap_or(0.0);
-                        eprintln!(
-                            "DBG fn={:.3} z={:.4} snr={:.1} rr={:.2} full={:.2} shape={:.2} share={:.3}",
-                            fit.frequency_hz,
-                            fit.damping_ratio,
-                            fit.snr,
-                            fit.residual_ratio,
-                            fit.channels[d].significance(),
-                            shape,
-                            2.0 * shape * shape / fit.glrt
-                        );
-                    }
                     moves_driven_dof(fit.channels[d].significance(), shape, fit.glrt, &cfg)
                 }
             };
+            for (c, y) in work.iter_mut().enumerate() {
+                for (j, v) in y.iter_mut().enumerate() {
+                    *v -= fit.resonance_part(c, freq[j], &freq);
+                }
+            }
             // What is left of a much stronger resonance close by after subtracting its fit is
             // model mismatch, not a second part: subtracted but not reported.
             let shadowed = fits.iter().any(|f: &ResonanceFit| {
                 (fit.frequency_hz - f.frequency_hz).abs() < cfg.shadow_distance_rel * f.frequency_hz
                     && fit.snr < cfg.shadow_snr_ratio * f.snr
             });
+            // Run and baseline differing there by far more than a resonance plus noise: model
+            // mismatch (see `max_residual_ratio`), subtracted but not reported.
             let fits_well = fit.residual_ratio <= cfg.max_residual_ratio;
             if driven_ok && !shadowed && fits_well {
                 best_snr = best_snr.max(fit.snr);
