@@ -19,6 +19,7 @@ use crate::compare::{FrequencyGrid, complex_mean_variance, magnitude_band, robus
 use crate::decimate::{choose_decimation_factor, decimate_boxcar};
 use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
+use crate::onset::{ChangePointConfig, OnsetSignals, PartSignature, ResidualBlocks, residual_blocks};
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
 use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance};
@@ -94,6 +95,10 @@ pub struct DetectConfig {
     /// A channel is "coupled" when its median baseline FRF magnitude exceeds this many noise
     /// sigmas (default 10).
     pub coupled_snr: f64,
+    /// Change-point onset detector on the driven-wrench residual ([`crate::onset`]; default
+    /// [`ChangePointConfig::default`], also when absent from a stored configuration).
+    #[serde(default)]
+    pub onset_change: ChangePointConfig,
     /// Resonance search settings.
     pub fit: ResonanceFitConfig,
     /// Compute the Welch coherence of the driven DOF for the report (default true).
@@ -125,6 +130,7 @@ impl Default for DetectConfig {
             onset_power_ratio: 30.0,
             shift_tolerance_rel: 0.2,
             coupled_snr: 10.0,
+            onset_change: ChangePointConfig::default(),
             fit: ResonanceFitConfig::default(),
             coherence: true,
         }
@@ -348,6 +354,9 @@ struct Prepared {
     driven_spec: Vec<Complex64>,
     driven_time: Vec<f64>,
     wrench: Option<Vec<Vec<Complex64>>>,
+    /// The driven wrench DOF as a time series (after [`remove_axial_inertia`]), for the
+    /// change-point onset.
+    driven_wrench_time: Option<Vec<f64>>,
 }
 
 /// A channel block-averaged by `factor`, with [`Channel::check_finite`]'s verdict at the cost
@@ -467,7 +476,11 @@ impl Detector {
             }
             None => None,
         };
-        Ok(Prepared { ref_dec, ref_spec, chans, driven_spec, driven_time, wrench })
+        let driven_wrench_time = match (&wrench, POSE_CHANNELS.iter().position(|p| *p == driven_pose)) {
+            (Some(ws), Some(d)) => Some(an.irfft(&ws[d], driven_time.len())?),
+            _ => None,
+        };
+        Ok(Prepared { ref_dec, ref_spec, chans, driven_spec, driven_time, wrench, driven_wrench_time })
     }
 
     /// Full analysis: verdict plus curves. `baselines` must hold at least one recording made with
@@ -700,6 +713,7 @@ impl Detector {
         let driven_wrench = idx(&format!("wrench_{driven_pose}"));
         let driven_idx = idx(&driven_pose);
         let mut findings = Vec::new();
+        let mut signatures: Vec<Option<PartSignature>> = Vec::new();
         let residual: Vec<f64> = {
             let mut e = runp.driven_time.clone();
             for b in &basep {
@@ -709,6 +723,21 @@ impl Detector {
             }
             e
         };
+        // Inputs of the change-point onset: the run's driven wrench, the baselines' mean driven
+        // wrench and pose, and which samples are inside the sweep.
+        let onset_inputs = runp.driven_wrench_time.as_deref().map(|w| {
+            let mean = |get: &dyn Fn(&Prepared) -> Option<&[f64]>| -> Vec<f64> {
+                let mut m = vec![0.0; n];
+                for b in &basep {
+                    if let Some(x) = get(b) {
+                        m.iter_mut().zip(x).for_each(|(a, v)| *a += v / nb);
+                    }
+                }
+                m
+            };
+            let in_sweep: Vec<bool> = inst.envelope.iter().map(|e| *e >= cfg.envelope_threshold * env_max).collect();
+            (w, mean(&|b| b.driven_wrench_time.as_deref()), mean(&|b| Some(b.driven_time.as_slice())), in_sweep)
+        });
         for fit0 in &fits {
             // Direction from the physical sign of the driven channel's coefficient.
             // Both the apparent mass (c = m) and the driven pose deviation (c = w^2 m / Z_servo)
@@ -819,7 +848,7 @@ impl Detector {
                 }
             }
             let harmonic_ratio = harmonic_ratio(&runp.driven_time, &basep[0].driven_time, &inst, fs, fn_hz, zeta)?;
-            let onset_s = onset(&mut self.analyzer, &residual, fs, &inst, fn_hz, zeta, cfg.onset_power_ratio)?;
+            let free_decay_onset = onset(&mut self.analyzer, &residual, fs, &inst, fn_hz, zeta, cfg.onset_power_ratio)?;
             // The driven wrench's coefficient is the part's mass for a translational sweep (an
             // apparent inertia, kg m^2, for a rotational one: not reported as a mass).
             let translational = ["x", "y", "z"].contains(&driven_pose.as_str());
@@ -830,6 +859,7 @@ impl Detector {
             if zeta >= cfg.fit.zeta_max * 0.95 || mass_kg.is_some_and(|m| m < cfg.min_part_mass_kg) {
                 continue;
             }
+            signatures.push(driven_wrench.filter(|_| !vanished).map(|dw| PartSignature { fn_hz, zeta, c0: full.channels[dw].c0 }));
             findings.push(Finding {
                 frequency_hz: fn_hz,
                 strength_db: 20.0 * strength.max(tiny).log10(),
@@ -839,7 +869,7 @@ impl Detector {
                 dofs,
                 legs,
                 location,
-                onset_s,
+                onset_s: free_decay_onset,
                 harmonic_ratio,
                 nonlinear: harmonic_ratio > cfg.nonlinear_threshold,
                 kind: if vanished { FindingKind::Vanished } else { FindingKind::New },
@@ -848,6 +878,26 @@ impl Detector {
                 strongest_channel: sd.name.clone(),
                 warnings,
             });
+        }
+        // Onsets: the change point of each part's driven-wrench residual, the other parts held
+        // loose from the start (see `combine_onsets`).
+        if let Some(inp) = &onset_inputs {
+            for k in 0..findings.len() {
+                let Some(part) = signatures[k] else { continue };
+                let others: Vec<PartSignature> = (0..signatures.len()).filter(|&j| j != k).filter_map(|j| signatures[j]).collect();
+                let s = OnsetSignals {
+                    sample_rate_hz: fs,
+                    wrench_run: inp.0,
+                    wrench_base: &inp.1,
+                    pose_run: &runp.driven_time,
+                    pose_base: &inp.2,
+                    phase_rad: &inst.phase_rad,
+                    freq_hz: &inst.freq_hz,
+                    in_sweep: &inp.3,
+                };
+                let blocks = residual_blocks(&s, &part, &others, [lo, hi], &cfg.onset_change)?;
+                findings[k].onset_s = combine_onsets(&blocks, findings[k].onset_s, cfg.onset_change.min_llr);
+            }
         }
         // Pair new and vanished findings into shifts.
         let mut merged: Vec<Finding> = Vec::new();
@@ -951,6 +1001,20 @@ fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs: f64, fn_h
         Ok(if f > 0.0 { h / f } else { 0.0 })
     };
     Ok(ratio(run)? - ratio(base)?)
+}
+
+/// The reported onset: the change point of the driven-wrench residual ([`crate::onset`]) when
+/// both its log-likelihood ratios reach `min_llr` (rigid before it against loose from the start,
+/// and loose after it against never loose); otherwise the free-decay onset ([`onset`]), unless
+/// the residual before it already shows the part loose (`LLR(t) < -min_llr`).
+fn combine_onsets(blocks: &ResidualBlocks, free_decay: Option<f64>, min_llr: f64) -> Option<f64> {
+    if let Some(cp) = blocks.change_point()
+        && cp.llr >= min_llr
+        && cp.presence_llr >= min_llr
+    {
+        return Some(cp.onset_s);
+    }
+    free_decay.filter(|&t| blocks.llr_at(t) >= -min_llr)
 }
 
 /// Onset of a part that came loose mid-test. The loose-from-start (time-invariant) hypothesis

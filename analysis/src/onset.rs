@@ -1,0 +1,332 @@
+//! Onset of a part that works loose mid-test, as a change point of the driven-wrench residual.
+//!
+//! Once a part is found (`fn`, `zeta` and the apparent-mass coefficient `c0` of the driven
+//! wrench from the resonance fit), the time-invariant model predicts the residual of the driven
+//! wrench over the *whole* swept-sine record, not only near `fn`: the part adds the apparent mass
+//! `Delta M(f) = c0 D(f)` ([`crate::resonance_shape`]) at the instantaneous sweep frequency `f`,
+//! e.g. `+1 kg` at 9 Hz for 0.5 kg at 11 Hz. A part held rigid until `t0` produces that residual
+//! only after `t0`.
+//!
+//! Per block `b` (a tracking-filter sample, blocks independent), with the run's driven pose
+//! amplitude `Z_b` and the baseline's dynamic stiffness `S_b = W_base / Z_base` at the sweep
+//! frequency, the measured force residual is `e_b = W_run,b - S_b Z_b` (N) and the prediction of
+//! the loose-from-start model is `p_b = -w_b^2 c0 D(f_b) Z_b`. With complex Gaussian noise of
+//! variance `v_b` per block, the log-likelihood ratio of "loose from `t0`" against "loose from
+//! the start" is
+//!
+//! ```text
+//! LLR(t0) = sum_{b : t_b < t0} (|e_b - p_b|^2 - |e_b|^2) / v_b
+//! ```
+//!
+//! maximised over the block boundaries `t0` (`LLR = 0` at the record start). Under "loose from
+//! the start" the partial sums are a random walk with drift `-|p_b|^2 / v_b` and variance
+//! `2 |p_b|^2 / v_b` per step, so `P(max LLR > lambda) ~ exp(-lambda)`: a threshold `lambda`
+//! is a false-onset probability of about `exp(-lambda)` (see [`ChangePointConfig::min_llr`]).
+//! `v_b = s^2 + rho^2 (|p_b|^2 + sum_k |p_k,b|^2)`: the noise `s^2` from the blocks' second
+//! differences (robust, free of the smooth sweep response) plus a model floor `rho` for the
+//! fit's error, on this part's prediction and on those of the other parts found in the run
+//! (whose predictions are subtracted, held loose from the start). The search stops where the
+//! sweep reaches `fn` (the fit saw the part there), and an onset also needs the part present
+//! after it: `sum_{t_b >= t0} (|e_b|^2 - |e_b - p_b|^2) / v_b >= lambda` ("loose from `t0`"
+//! against "never loose").
+
+use crate::error::{AnalysisError, Result};
+use crate::resonance::resonance_shape;
+use crate::tracking::track_harmonic;
+use rustfft::num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{LN_2, PI};
+
+/// Settings of the change-point onset detector (all with documented defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ChangePointConfig {
+    /// Length of one tracking-filter block in s (default 1.0): the triangular kernel spans
+    /// the block, consecutive blocks do not overlap (independent noise).
+    pub block_s: f64,
+    /// Log-likelihood ratio (natural log) of "loose from `t0`" over "loose from the start" above
+    /// which an onset is reported (default 20: a false onset on a part loose from the start has
+    /// a probability of about `exp(-20) = 2e-9` under the Gaussian model, leaving margin for
+    /// correlated model errors). A free-decay onset ([`crate::DetectConfig::onset_power_ratio`])
+    /// is dropped when the log-likelihood ratio at its time is below `-min_llr` (the residual
+    /// before it shows the part already loose).
+    pub min_llr: f64,
+    /// Relative model error floor `rho` of the predicted residual (default 0.25): the fit's
+    /// `c0`, `fn` and `zeta` and the quasi-static reading of a sweep are good to a few tens of
+    /// percent, so one block never counts for more than `1 / rho^2 = 16`.
+    pub model_floor_rel: f64,
+}
+
+impl Default for ChangePointConfig {
+    fn default() -> Self {
+        Self { block_s: 1.0, min_llr: 20.0, model_floor_rel: 0.25 }
+    }
+}
+
+/// Measured and predicted residual per block.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ResidualBlocks {
+    /// Block centre times in s, increasing.
+    pub time_s: Vec<f64>,
+    /// Measured residual `e_b`.
+    pub measured: Vec<Complex64>,
+    /// Predicted residual `p_b` of the loose-from-start model.
+    pub predicted: Vec<Complex64>,
+    /// Noise variance `v_b = E|noise|^2` per block.
+    pub variance: Vec<f64>,
+    /// First block at which the sweep reaches the part's frequency (within its half-power
+    /// band, or crossing it), if it does. The resonance fit saw the part there, so it was
+    /// loose by then: change points are searched up to this block only.
+    pub crossing: Option<usize>,
+}
+
+/// The best change point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChangePoint {
+    /// Estimated onset time in s (a block boundary).
+    pub onset_s: f64,
+    /// Maximum log-likelihood ratio (>= 0) over "loose from the start".
+    pub llr: f64,
+    /// Log-likelihood ratio of "loose from the onset" over "never loose".
+    pub presence_llr: f64,
+    /// Number of blocks before the onset.
+    pub blocks_before: usize,
+}
+
+impl ResidualBlocks {
+    /// `LLR(t0)` (module docs): the blocks with `t_b < t0` counted as rigid.
+    pub fn llr_at(&self, t0_s: f64) -> f64 {
+        (0..self.time_s.len()).take_while(|&b| self.time_s[b] < t0_s).map(|b| self.term(b)).sum()
+    }
+
+    fn term(&self, b: usize) -> f64 {
+        ((self.measured[b] - self.predicted[b]).norm_sqr() - self.measured[b].norm_sqr()) / self.variance[b]
+    }
+
+    /// The change point maximising `LLR` over the block boundaries up to [`Self::crossing`];
+    /// `None` without blocks, or when the best boundary is after the last block (no sign of
+    /// the part anywhere on the sweep line: no onset can be read from it).
+    pub fn change_point(&self) -> Option<ChangePoint> {
+        let nb = self.time_s.len();
+        if nb == 0 {
+            return None;
+        }
+        let (mut acc, mut best, mut k_best) = (0.0, 0.0, 0usize);
+        for b in 0..self.crossing.unwrap_or(nb).min(nb) {
+            acc += self.term(b);
+            if acc > best {
+                best = acc;
+                k_best = b + 1;
+            }
+        }
+        if k_best == nb {
+            return None;
+        }
+        let onset_s = if k_best == 0 { self.time_s[0] } else { 0.5 * (self.time_s[k_best - 1] + self.time_s[k_best]) };
+        let presence_llr = (k_best..nb).map(|b| -self.term(b)).sum();
+        Some(ChangePoint { onset_s, llr: best, presence_llr, blocks_before: k_best })
+    }
+
+    /// Noise variance from the second differences of the measured blocks: for white noise of
+    /// variance `s^2`, `e_{b+1} - 2 e_b + e_{b-1}` has variance `6 s^2`, and a smooth response
+    /// cancels; `|d|^2` is exponential for complex Gaussian noise, so `s^2 = median |d|^2 / (6 ln 2)`.
+    fn noise_variance(measured: &[Complex64]) -> f64 {
+        let mut d: Vec<f64> = measured.windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]).norm_sqr()).collect();
+        if d.is_empty() {
+            return 0.0;
+        }
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2] / (6.0 * LN_2)
+    }
+}
+
+/// The series a change point is read from, all at one sample rate and of one length.
+#[derive(Debug, Clone, Copy)]
+pub struct OnsetSignals<'a> {
+    /// Sample rate in Hz.
+    pub sample_rate_hz: f64,
+    /// Driven wrench DOF of the run (N, or N m).
+    pub wrench_run: &'a [f64],
+    /// Driven wrench DOF of the (mean) baseline.
+    pub wrench_base: &'a [f64],
+    /// Driven pose DOF of the run (m, or rad).
+    pub pose_run: &'a [f64],
+    /// Driven pose DOF of the (mean) baseline.
+    pub pose_base: &'a [f64],
+    /// Unwrapped reference phase in rad ([`crate::Instantaneous::phase_rad`]).
+    pub phase_rad: &'a [f64],
+    /// Instantaneous reference frequency in Hz.
+    pub freq_hz: &'a [f64],
+    /// Whether each sample is inside the sweep (e.g. reference envelope above a threshold).
+    pub in_sweep: &'a [bool],
+}
+
+/// A found part as the time-invariant model sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PartSignature {
+    /// Natural frequency in Hz.
+    pub fn_hz: f64,
+    /// Damping ratio.
+    pub zeta: f64,
+    /// Apparent-mass coefficient of the driven wrench (kg, or kg m^2): `Delta M = c0 D(f)`.
+    pub c0: Complex64,
+}
+
+impl PartSignature {
+    fn apparent_mass(&self, f_hz: f64) -> Complex64 {
+        self.c0 * resonance_shape(f_hz, self.fn_hz, self.zeta)
+    }
+}
+
+/// Builds the residual blocks (module docs) for `part`, using blocks whose frequency lies within
+/// `band_hz`. The `others` (the other parts found in the same run) are held loose from the start:
+/// their predicted residual is subtracted from the measured one.
+pub fn residual_blocks(
+    s: &OnsetSignals<'_>,
+    part: &PartSignature,
+    others: &[PartSignature],
+    band_hz: [f64; 2],
+    cfg: &ChangePointConfig,
+) -> Result<ResidualBlocks> {
+    let n = s.wrench_run.len();
+    for len in [s.wrench_base.len(), s.pose_run.len(), s.pose_base.len(), s.phase_rad.len(), s.freq_hz.len(), s.in_sweep.len()] {
+        if len != n {
+            return Err(AnalysisError::SliceLengthMismatch { left: len, right: n });
+        }
+    }
+    if !(cfg.block_s > 0.0 && cfg.model_floor_rel >= 0.0) {
+        return Err(AnalysisError::InvalidParameter { name: "onset_change", reason: "block_s must be > 0, model_floor_rel >= 0".into() });
+    }
+    let half = ((0.5 * cfg.block_s * s.sample_rate_hz).round() as usize).max(1);
+    if n < 4 * half {
+        return Ok(ResidualBlocks::default());
+    }
+    let wr = track_harmonic(s.wrench_run, s.phase_rad, 1, half)?;
+    let wb = track_harmonic(s.wrench_base, s.phase_rad, 1, half)?;
+    let zr = track_harmonic(s.pose_run, s.phase_rad, 1, half)?;
+    let zb = track_harmonic(s.pose_base, s.phase_rad, 1, half)?;
+    let mut out = ResidualBlocks::default();
+    let (mut others_pred, mut freqs) = (Vec::new(), Vec::new());
+    // Kernel support 2 half - 1: centres 2 half apart do not share samples.
+    let mut i = half;
+    while i + half <= n {
+        let f = s.freq_hz[i];
+        let inside = s.in_sweep[i - half + 1..i + half].iter().all(|&v| v);
+        if inside && f >= band_hz[0] && f <= band_hz[1] && zb[i].norm() > 0.0 {
+            let w2 = (2.0 * PI * f).powi(2);
+            let stiffness = wb[i] / zb[i];
+            out.time_s.push(i as f64 / s.sample_rate_hz);
+            let others_r: Vec<Complex64> = others.iter().map(|o| -w2 * o.apparent_mass(f) * zr[i]).collect();
+            out.measured.push(wr[i] - stiffness * zr[i] - others_r.iter().sum::<Complex64>());
+            others_pred.push(others_r.iter().map(|r| r.norm_sqr()).sum::<f64>());
+            freqs.push(f);
+            out.predicted.push(-w2 * part.apparent_mass(f) * zr[i]);
+        }
+        i += 2 * half;
+    }
+    let s2 = ResidualBlocks::noise_variance(&out.measured);
+    let tiny = 1e-300;
+    // The model floor applies to every predicted term: this part's and the others'.
+    out.variance =
+        out.predicted.iter().zip(&others_pred).map(|(p, o)| (s2 + cfg.model_floor_rel.powi(2) * (p.norm_sqr() + o)).max(tiny)).collect();
+    let side = |f: f64| (f - part.fn_hz).signum();
+    out.crossing =
+        freqs.first().and_then(|&f0| freqs.iter().position(|&f| (f - part.fn_hz).abs() <= part.zeta * part.fn_hz || side(f) != side(f0)));
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Hand-checkable blocks: prediction 1 per block, noise-free measurement 0 before `t0` and
+    /// 1 after, variance 0.25. Each rigid block adds `(1 - 0) / 0.25 = 4`, each loose one
+    /// `(0 - 1) / 0.25 = -4`.
+    fn blocks(t0: f64, loose_value: f64) -> ResidualBlocks {
+        let time_s: Vec<f64> = (0..20).map(|b| b as f64 + 0.5).collect();
+        let measured = time_s.iter().map(|&t| Complex64::new(if t < t0 { 0.0 } else { loose_value }, 0.0)).collect();
+        ResidualBlocks { measured, predicted: vec![Complex64::new(1.0, 0.0); 20], variance: vec![0.25; 20], time_s, crossing: None }
+    }
+
+    #[test]
+    fn change_point_at_a_known_onset() {
+        let b = blocks(7.0, 1.0);
+        let cp = b.change_point().unwrap();
+        assert_eq!(cp.blocks_before, 7);
+        assert_eq!(cp.onset_s, 7.0);
+        assert_eq!(cp.llr, 28.0);
+        assert_eq!(cp.presence_llr, 13.0 * 4.0);
+        assert_eq!(b.llr_at(7.0), 28.0);
+        assert_eq!(b.llr_at(10.0), 28.0 - 12.0);
+    }
+
+    #[test]
+    fn loose_from_the_start_has_no_positive_llr() {
+        let b = blocks(0.0, 1.0);
+        let cp = b.change_point().unwrap();
+        assert_eq!((cp.blocks_before, cp.llr), (0, 0.0));
+        assert_eq!(b.llr_at(5.0), -20.0);
+        // No residual anywhere on the sweep line: no onset can be read.
+        assert!(blocks(100.0, 1.0).change_point().is_none());
+    }
+
+    /// Synthetic recording: a 0..18 Hz sweep over 90 s at 100 Hz; the baseline is a 20 kg mass
+    /// (`W = -w^2 20 z`, i.e. `W = 20 z''`), the run adds a 0.5 kg, 11 Hz, 2 % part from
+    /// `t0 = 45 s` on in its quasi-static form, plus noise. The change point lands on `t0`, and
+    /// with the part loose from the start no onset is reported.
+    fn synthetic(t0: f64, seed: u64) -> ResidualBlocks {
+        let fs = 100.0;
+        let n = 9000;
+        let (fn_hz, zeta, m) = (11.0, 0.02, 0.5);
+        let mut rng = seed;
+        let mut noise = || {
+            // xorshift64*, two uniforms summed (triangular, zero mean).
+            let mut u = || {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                (rng >> 11) as f64 / (1u64 << 53) as f64
+            };
+            u() + u() - 1.0
+        };
+        let (mut phase, mut freq, mut wr, mut wb, mut z) = (vec![], vec![], vec![], vec![], vec![]);
+        for i in 0..n {
+            let t = i as f64 / fs;
+            let f = 0.2 * t;
+            let ph = 2.0 * PI * 0.1 * t * t;
+            let w2 = (2.0 * PI * f).powi(2);
+            let zc = Complex64::from_polar(1e-3, ph);
+            let dm = if t >= t0 { m * resonance_shape(f.max(1e-9), fn_hz, zeta) } else { Complex64::new(0.0, 0.0) };
+            phase.push(ph);
+            freq.push(f);
+            z.push(zc.re);
+            wb.push((-w2 * 20.0 * zc).re + 0.05 * noise());
+            wr.push((-w2 * (20.0 + dm) * zc).re + 0.05 * noise());
+        }
+        let in_sweep = vec![true; n];
+        let s = OnsetSignals {
+            sample_rate_hz: fs,
+            wrench_run: &wr,
+            wrench_base: &wb,
+            pose_run: &z,
+            pose_base: &z,
+            phase_rad: &phase,
+            freq_hz: &freq,
+            in_sweep: &in_sweep,
+        };
+        let part = PartSignature { fn_hz, zeta, c0: Complex64::new(m, 0.0) };
+        residual_blocks(&s, &part, &[], [1.5, 10.5], &ChangePointConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn synthetic_sweep_residual_switching_on_at_45_s() {
+        let cfg = ChangePointConfig::default();
+        for seed in [1, 2, 3] {
+            let cp = synthetic(45.0, seed).change_point().unwrap();
+            assert!((cp.onset_s - 45.0).abs() <= 1.0, "{cp:?}");
+            assert!(cp.llr > cfg.min_llr, "{cp:?}");
+            let start = synthetic(0.0, seed).change_point().unwrap();
+            assert!(start.llr < cfg.min_llr, "{start:?}");
+        }
+    }
+}
