@@ -203,7 +203,8 @@ pub struct Finding {
     pub legs: Vec<u8>,
     /// Location on the platform.
     pub location: Location,
-    /// Time in s at which the part came loose, when significant.
+    /// Time in s at which the part came loose, when significant: the change point of the
+    /// driven-wrench residual ([`crate::onset`]), else a free-decay burst it does not contradict.
     pub onset_s: Option<f64>,
     /// Harmonic (2+3) over fundamental ratio, run minus baseline, near the finding.
     pub harmonic_ratio: f64,
@@ -1089,6 +1090,25 @@ mod tests {
             Err(e) => panic!("unexpected error {e}"),
             Ok(_) => None,
         }
+    }
+
+    /// Blocks 0.5 s, 1.5 s, ...: prediction 1, variance 0.25, measured 0 before `t0` and 1 after
+    /// (each rigid block is worth +4 for "loose from t0", each loose one -4).
+    fn blocks(t0: f64) -> ResidualBlocks {
+        let time_s: Vec<f64> = (0..20).map(|b| b as f64 + 0.5).collect();
+        let measured = time_s.iter().map(|&t| Complex64::new(if t < t0 { 0.0 } else { 1.0 }, 0.0)).collect();
+        ResidualBlocks { measured, predicted: vec![Complex64::new(1.0, 0.0); 20], variance: vec![0.25; 20], time_s, crossing: None }
+    }
+
+    #[test]
+    fn issue3_onset_from_the_change_point_or_an_uncontradicted_free_decay() {
+        // Change point at 7 s: LLR 28 >= 20, presence 13 x 4 = 52: reported, the free decay ignored.
+        assert_eq!(combine_onsets(&blocks(7.0), Some(30.0), 20.0), Some(7.0));
+        // At 3 s the change point is too weak (LLR 12): the free decay at 3.2 s stands (LLR 12 there).
+        assert_eq!(combine_onsets(&blocks(3.0), Some(3.2), 20.0), Some(3.2));
+        // Loose from the start: a free-decay "onset" at 10 s is contradicted (LLR -40): none.
+        assert_eq!(combine_onsets(&blocks(0.0), Some(10.0), 20.0), None);
+        assert_eq!(combine_onsets(&blocks(0.0), None, 20.0), None);
     }
 
     #[test]

@@ -44,10 +44,12 @@ pub struct ChangePointConfig {
     /// Length of one tracking-filter block in s (default 1.0): the triangular kernel spans
     /// the block, consecutive blocks do not overlap (independent noise).
     pub block_s: f64,
-    /// Log-likelihood ratio (natural log) of "loose from `t0`" over "loose from the start" above
-    /// which an onset is reported (default 20: a false onset on a part loose from the start has
-    /// a probability of about `exp(-20) = 2e-9` under the Gaussian model, leaving margin for
-    /// correlated model errors). A free-decay onset ([`crate::DetectConfig::onset_power_ratio`])
+    /// Log-likelihood ratio (natural log) of "loose from `t0`" over "loose from the start" (and
+    /// of "loose from `t0`" over "never loose") above which an onset is reported (default 20: a
+    /// false onset on a part loose from the start has a probability of about `exp(-20) = 2e-9`
+    /// under the Gaussian model, leaving margin for correlated model errors; on the catalog's
+    /// parts loose from the start the largest ratio is 4.0, seed001-config2, against 147 for
+    /// onset-45s). A free-decay onset ([`crate::DetectConfig::onset_power_ratio`])
     /// is dropped when the log-likelihood ratio at its time is below `-min_llr` (the residual
     /// before it shows the part already loose).
     pub min_llr: f64,

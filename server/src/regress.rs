@@ -152,12 +152,13 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         Err(e) => fail(description, Some(expected), format!("{e:#}")),
         Ok(res) => {
             let verdict = res.analysis.verdict;
-            let check = expected.check(&verdict);
+            let mut reasons = expected.check(&verdict).err().unwrap_or_default();
+            reasons.extend(spurious_onsets(&job, &verdict));
             CaseResult {
                 name,
                 description,
-                pass: check.is_ok(),
-                reasons: check.err().unwrap_or_default(),
+                pass: reasons.is_empty(),
+                reasons,
                 expected: Some(expected),
                 found: Some(verdict),
                 time_s: t0.elapsed().as_secs_f64(),
@@ -165,6 +166,20 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
             }
         }
     }
+}
+
+/// Issue 3: an onset is a statement that a part was rigid before it. When no part of the job
+/// works loose mid-run (none has `onset_s`), every reported onset is false, whether or not the
+/// case's `expect` mentions onsets.
+fn spurious_onsets(job: &hexbench_sim::ValidJob, verdict: &Verdict) -> Vec<String> {
+    if job.spec().payload.loose_parts.iter().any(|p| p.onset_s.is_some()) {
+        return Vec::new();
+    }
+    verdict
+        .findings
+        .iter()
+        .filter_map(|f| f.onset_s.map(|t| format!("onset {t:.1} s reported at {:.3} Hz, but no part works loose mid-run", f.frequency_hz)))
+        .collect()
 }
 
 /// Runs cases on up to `threads` threads, keeping the order of `paths`.
