@@ -1112,6 +1112,16 @@ mod tests {
     }
 
     #[test]
+    fn a_stored_config_without_the_change_point_settings_still_decodes() {
+        let mut v = serde_json::to_value(DetectConfig::default()).unwrap();
+        v.as_object_mut().unwrap().remove("onset_change");
+        let back: DetectConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(back, DetectConfig::default());
+        let partial: ChangePointConfig = serde_json::from_str(r#"{"min_llr": 30.0}"#).unwrap();
+        assert_eq!(partial, ChangePointConfig { min_llr: 30.0, ..ChangePointConfig::default() });
+    }
+
+    #[test]
     fn decimated_check_names_the_first_non_finite_sample() {
         let mut x = vec![1.0; 20];
         assert_eq!(bad_index(x.clone(), 3), None);

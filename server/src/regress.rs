@@ -402,6 +402,38 @@ mod tests {
         }
     }
 
+    /// Issue 3: an onset reported on a part loose from the start is a false statement.
+    #[test]
+    fn issue3_an_onset_without_a_part_working_loose_fails() {
+        use hexbench_analysis::{Finding, FindingKind, Location};
+        let finding = |onset_s| Finding {
+            frequency_hz: 11.0,
+            strength_db: 3.0,
+            damping_ratio: 0.02,
+            half_power_damping_ratio: None,
+            mass_kg: Some(0.5),
+            dofs: vec!["z".into()],
+            legs: vec![],
+            location: Location { region: hexbench_analysis::Region::Centre, azimuth_deg: 0.0, offset_m: Some(0.0) },
+            onset_s,
+            harmonic_ratio: 0.0,
+            nonlinear: false,
+            kind: FindingKind::New,
+            confidence: 1.0,
+            snr: 100.0,
+            strongest_channel: "wrench_z".into(),
+            warnings: vec![],
+        };
+        let verdict =
+            |onset_s| Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![finding(onset_s)], warnings: vec![] };
+        let c = cases(&["seed001-config1", "onset-45s"]);
+        let (_, from_start) = parse_and_validate(&c[0].text).unwrap();
+        let (_, mid_run) = parse_and_validate(&c[1].text).unwrap();
+        assert_eq!(spurious_onsets(&from_start, &verdict(Some(30.0))).len(), 1);
+        assert!(spurious_onsets(&from_start, &verdict(None)).is_empty());
+        assert!(spurious_onsets(&mid_run, &verdict(Some(45.0))).is_empty());
+    }
+
     #[test]
     fn a_cancelled_run_starts_no_case() {
         let cases = cases(&["seed001-config0", "seed001-config1"]);
