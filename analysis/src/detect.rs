@@ -19,6 +19,7 @@ use crate::compare::{FrequencyGrid, complex_mean_variance, magnitude_band, robus
 use crate::decimate::{choose_decimation_factor, decimate_boxcar};
 use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
+use crate::onset::{ChangePointConfig, OnsetSignals, PartSignature, ResidualBlocks, residual_blocks};
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
 use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, shape_significance};
@@ -102,7 +103,10 @@ pub struct DetectConfig {
     /// full-model 1.9 sigma, reduced model 13.8), and a broad servo-mode mismatch seen mostly
     /// in the other DOFs can still reach 3-4.5 sigma in the driven one at raised noise. The
     /// share separates them: the driven DOF holds 0.24-0.98 of a part's statistic on the
-    /// catalog and at most 0.08 of a mismatch fit's.
+    /// catalog and at most 0.08 of a mismatch fit's. The share applies when the driven channel
+    /// is the pressure-derived wrench; pose-only analysis (no bench model, or `use_pressure`
+    /// false) needs the coefficient only, because there an offset part shows mostly in roll
+    /// or pitch (0.12 m off-centre on +y: the driven z holds under 0.15 of the 11 Hz fit).
     pub min_driven_share: f64,
     /// A fit whose weighted residual in its window exceeds this multiple of its noise-only
     /// expectation ([`crate::ResonanceFit::residual_ratio`]) is model mismatch (the run and
@@ -115,6 +119,10 @@ pub struct DetectConfig {
     /// without a bench model (for a bench whose pressure sensors are suspect; also the
     /// "pressure channels dropped" broken detector of the catalog test).
     pub use_pressure: bool,
+    /// Change-point onset detector on the driven-wrench residual ([`crate::onset`]; default
+    /// [`ChangePointConfig::default`], also when absent from a stored configuration).
+    #[serde(default)]
+    pub onset_change: ChangePointConfig,
     /// Resonance search settings.
     pub fit: ResonanceFitConfig,
     /// Compute the Welch coherence of the driven DOF for the report (default true).
@@ -149,6 +157,7 @@ impl Default for DetectConfig {
             min_driven_share: 0.15,
             max_residual_ratio: 1.5,
             use_pressure: true,
+            onset_change: ChangePointConfig::default(),
             fit: ResonanceFitConfig::default(),
             coherence: true,
         }
@@ -221,7 +230,8 @@ pub struct Finding {
     pub legs: Vec<u8>,
     /// Location on the platform.
     pub location: Location,
-    /// Time in s at which the part came loose, when significant.
+    /// Time in s at which the part came loose, when significant: the change point of the
+    /// driven-wrench residual ([`crate::onset`]), else a free-decay burst it does not contradict.
     pub onset_s: Option<f64>,
     /// Harmonic (2+3) over fundamental ratio, run minus baseline, near the finding.
     pub harmonic_ratio: f64,
@@ -372,6 +382,9 @@ struct Prepared {
     driven_spec: Vec<Complex64>,
     driven_time: Vec<f64>,
     wrench: Option<Vec<Vec<Complex64>>>,
+    /// The driven wrench DOF as a time series (after [`remove_axial_inertia`]), for the
+    /// change-point onset.
+    driven_wrench_time: Option<Vec<f64>>,
 }
 
 /// A channel block-averaged by `factor`, with [`Channel::check_finite`]'s verdict at the cost
@@ -436,8 +449,11 @@ fn band_edge_warning(fn_hz: f64, zeta: f64, band_hz: [f64; 2], fit: &ResonanceFi
 /// Whether a fit moves the driven DOF (see [`DetectConfig::min_driven_share`]): its
 /// coefficient there is significant in the full or the reduced model, and the reduced model
 /// holds a fair share of the fit's GLRT.
-fn moves_driven_dof(full_sigma: f64, shape_sigma: f64, glrt: f64, cfg: &DetectConfig) -> bool {
-    full_sigma.max(shape_sigma) > cfg.coefficient_sigma && 2.0 * shape_sigma * shape_sigma >= cfg.min_driven_share * glrt
+/// The share applies to the driven wrench only (`min_share` is then
+/// `min_driven_share`, else 0): the apparent mass of the driven DOF carries the whole part,
+/// whereas pose-only analysis of an offset part sees most of it in roll or pitch.
+fn moves_driven_dof(full_sigma: f64, shape_sigma: f64, glrt: f64, min_share: f64, coefficient_sigma: f64) -> bool {
+    full_sigma.max(shape_sigma) > coefficient_sigma && 2.0 * shape_sigma * shape_sigma >= min_share * glrt
 }
 
 fn logistic(snr: f64, thr: f64) -> f64 {
@@ -521,7 +537,11 @@ impl Detector {
             }
             None => None,
         };
-        Ok(Prepared { ref_dec, ref_spec, chans, driven_spec, driven_time, wrench })
+        let driven_wrench_time = match (&wrench, POSE_CHANNELS.iter().position(|p| *p == driven_pose)) {
+            (Some(ws), Some(d)) => Some(an.irfft(&ws[d], driven_time.len())?),
+            _ => None,
+        };
+        Ok(Prepared { ref_dec, ref_spec, chans, driven_spec, driven_time, wrench, driven_wrench_time })
     }
 
     /// Full analysis: verdict plus curves. `baselines` must hold at least one recording made with
@@ -738,7 +758,8 @@ impl Detector {
                 Some(d) => {
                     let ch = FitChannel { y: &work[d], weight: &devs[scan[d]].weight };
                     let shape = shape_significance(&freq, &ch, fit.frequency_hz, fit.damping_ratio, fit.window.clone())?.unwrap_or(0.0);
-                    moves_driven_dof(fit.channels[d].significance(), shape, fit.glrt, &cfg)
+                    let min_share = if devs[scan[d]].wrench { cfg.min_driven_share } else { 0.0 };
+                    moves_driven_dof(fit.channels[d].significance(), shape, fit.glrt, min_share, cfg.coefficient_sigma)
                 }
             };
             for (c, y) in work.iter_mut().enumerate() {
@@ -765,6 +786,7 @@ impl Detector {
         let driven_wrench = idx(&format!("wrench_{driven_pose}"));
         let driven_idx = idx(&driven_pose);
         let mut findings = Vec::new();
+        let mut signatures: Vec<Option<PartSignature>> = Vec::new();
         let residual: Vec<f64> = {
             let mut e = runp.driven_time.clone();
             for b in &basep {
@@ -774,6 +796,21 @@ impl Detector {
             }
             e
         };
+        // Inputs of the change-point onset: the run's driven wrench, the baselines' mean driven
+        // wrench and pose, and which samples are inside the sweep.
+        let onset_inputs = runp.driven_wrench_time.as_deref().map(|w| {
+            let mean = |get: &dyn Fn(&Prepared) -> Option<&[f64]>| -> Vec<f64> {
+                let mut m = vec![0.0; n];
+                for b in &basep {
+                    if let Some(x) = get(b) {
+                        m.iter_mut().zip(x).for_each(|(a, v)| *a += v / nb);
+                    }
+                }
+                m
+            };
+            let in_sweep: Vec<bool> = inst.envelope.iter().map(|e| *e >= cfg.envelope_threshold * env_max).collect();
+            (w, mean(&|b| b.driven_wrench_time.as_deref()), mean(&|b| Some(b.driven_time.as_slice())), in_sweep)
+        });
         for fit0 in &fits {
             // Direction from the physical sign of the driven channel's coefficient.
             // Both the apparent mass (c = m) and the driven pose deviation (c = w^2 m / Z_servo)
@@ -885,7 +922,7 @@ impl Detector {
                 }
             }
             let harmonic_ratio = harmonic_ratio(&runp.driven_time, &basep[0].driven_time, &inst, fs, fn_hz, zeta)?;
-            let onset_s = onset(&mut self.analyzer, &residual, fs, &inst, fn_hz, zeta, cfg.onset_power_ratio)?;
+            let free_decay_onset = onset(&mut self.analyzer, &residual, fs, &inst, fn_hz, zeta, cfg.onset_power_ratio)?;
             // The driven wrench's coefficient is the part's mass for a translational sweep (an
             // apparent inertia, kg m^2, for a rotational one: not reported as a mass).
             let translational = ["x", "y", "z"].contains(&driven_pose.as_str());
@@ -896,6 +933,7 @@ impl Detector {
             if zeta >= cfg.fit.zeta_max * 0.95 || mass_kg.is_some_and(|m| m < cfg.min_part_mass_kg) {
                 continue;
             }
+            signatures.push(driven_wrench.filter(|_| !vanished).map(|dw| PartSignature { fn_hz, zeta, c0: full.channels[dw].c0 }));
             findings.push(Finding {
                 frequency_hz: fn_hz,
                 strength_db: 20.0 * strength.max(tiny).log10(),
@@ -905,7 +943,7 @@ impl Detector {
                 dofs,
                 legs,
                 location,
-                onset_s,
+                onset_s: free_decay_onset,
                 harmonic_ratio,
                 nonlinear: harmonic_ratio > cfg.nonlinear_threshold,
                 kind: if vanished { FindingKind::Vanished } else { FindingKind::New },
@@ -914,6 +952,26 @@ impl Detector {
                 strongest_channel: sd.name.clone(),
                 warnings,
             });
+        }
+        // Onsets: the change point of each part's driven-wrench residual, the other parts held
+        // loose from the start (see `combine_onsets`).
+        if let Some(inp) = &onset_inputs {
+            for k in 0..findings.len() {
+                let Some(part) = signatures[k] else { continue };
+                let others: Vec<PartSignature> = (0..signatures.len()).filter(|&j| j != k).filter_map(|j| signatures[j]).collect();
+                let s = OnsetSignals {
+                    sample_rate_hz: fs,
+                    wrench_run: inp.0,
+                    wrench_base: &inp.1,
+                    pose_run: &runp.driven_time,
+                    pose_base: &inp.2,
+                    phase_rad: &inst.phase_rad,
+                    freq_hz: &inst.freq_hz,
+                    in_sweep: &inp.3,
+                };
+                let blocks = residual_blocks(&s, &part, &others, [lo, hi], &cfg.onset_change)?;
+                findings[k].onset_s = combine_onsets(&blocks, findings[k].onset_s, cfg.onset_change.min_llr);
+            }
         }
         // Pair new and vanished findings into shifts.
         let mut merged: Vec<Finding> = Vec::new();
@@ -1019,6 +1077,20 @@ fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs: f64, fn_h
     Ok(ratio(run)? - ratio(base)?)
 }
 
+/// The reported onset: the change point of the driven-wrench residual ([`crate::onset`]) when
+/// both its log-likelihood ratios reach `min_llr` (rigid before it against loose from the start,
+/// and loose after it against never loose); otherwise the free-decay onset ([`onset`]), unless
+/// the residual before it already shows the part loose (`LLR(t) < -min_llr`).
+fn combine_onsets(blocks: &ResidualBlocks, free_decay: Option<f64>, min_llr: f64) -> Option<f64> {
+    if let Some(cp) = blocks.change_point()
+        && cp.llr >= min_llr
+        && cp.presence_llr >= min_llr
+    {
+        return Some(cp.onset_s);
+    }
+    free_decay.filter(|&t| blocks.llr_at(t) >= -min_llr)
+}
+
 /// Onset of a part that came loose mid-test. The loose-from-start (time-invariant) hypothesis
 /// predicts residual energy at `fn` only while the sweep (or its 1/2, 1/3 sub-harmonics) is near
 /// `fn` and during the ringing after; a part coming loose drops onto its spring and rings at
@@ -1093,6 +1165,35 @@ mod tests {
         }
     }
 
+    /// Blocks 0.5 s, 1.5 s, ...: prediction 1, variance 0.25, measured 0 before `t0` and 1 after
+    /// (each rigid block is worth +4 for "loose from t0", each loose one -4).
+    fn blocks(t0: f64) -> ResidualBlocks {
+        let time_s: Vec<f64> = (0..20).map(|b| b as f64 + 0.5).collect();
+        let measured = time_s.iter().map(|&t| Complex64::new(if t < t0 { 0.0 } else { 1.0 }, 0.0)).collect();
+        ResidualBlocks { measured, predicted: vec![Complex64::new(1.0, 0.0); 20], variance: vec![0.25; 20], time_s, crossing: None }
+    }
+
+    #[test]
+    fn issue3_onset_from_the_change_point_or_an_uncontradicted_free_decay() {
+        // Change point at 7 s: LLR 28 >= 20, presence 13 x 4 = 52: reported, the free decay ignored.
+        assert_eq!(combine_onsets(&blocks(7.0), Some(30.0), 20.0), Some(7.0));
+        // At 3 s the change point is too weak (LLR 12): the free decay at 3.2 s stands (LLR 12 there).
+        assert_eq!(combine_onsets(&blocks(3.0), Some(3.2), 20.0), Some(3.2));
+        // Loose from the start: a free-decay "onset" at 10 s is contradicted (LLR -40): none.
+        assert_eq!(combine_onsets(&blocks(0.0), Some(10.0), 20.0), None);
+        assert_eq!(combine_onsets(&blocks(0.0), None, 20.0), None);
+    }
+
+    #[test]
+    fn a_stored_config_without_the_change_point_settings_still_decodes() {
+        let mut v = serde_json::to_value(DetectConfig::default()).unwrap();
+        v.as_object_mut().unwrap().remove("onset_change");
+        let back: DetectConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(back, DetectConfig::default());
+        let partial: ChangePointConfig = serde_json::from_str(r#"{"min_llr": 30.0}"#).unwrap();
+        assert_eq!(partial, ChangePointConfig { min_llr: 30.0, ..ChangePointConfig::default() });
+    }
+
     #[test]
     fn band_edge_warning_when_the_fit_window_is_cut() {
         let fit = ResonanceFitConfig::default();
@@ -1108,15 +1209,17 @@ mod tests {
     fn driven_dof_gate() {
         let cfg = DetectConfig::default();
         // A strong part: both significant, share 0.53.
-        assert!(moves_driven_dof(11.5, 75.4, 21576.0, &cfg));
+        assert!(moves_driven_dof(11.5, 75.4, 21576.0, cfg.min_driven_share, cfg.coefficient_sigma));
         // Full-model coefficient significant but a tiny share (a broad mismatch at 5x noise).
-        assert!(!moves_driven_dof(4.17, 4.25, 1236.0, &cfg));
+        assert!(!moves_driven_dof(4.17, 4.25, 1236.0, cfg.min_driven_share, cfg.coefficient_sigma));
         // A 6 Hz part at 10x noise: full 1.86 sigma, reduced 13.84, GLRT 452 (share 0.85).
-        assert!(moves_driven_dof(1.86, 13.84, 452.5, &cfg));
+        assert!(moves_driven_dof(1.86, 13.84, 452.5, cfg.min_driven_share, cfg.coefficient_sigma));
         // Servo-mode mismatch seen mostly in the lateral DOFs: reduced 3.82, GLRT 421 (share 0.07).
-        assert!(!moves_driven_dof(1.16, 3.82, 421.4, &cfg));
+        assert!(!moves_driven_dof(1.16, 3.82, 421.4, cfg.min_driven_share, cfg.coefficient_sigma));
         // A large share but an insignificant coefficient.
-        assert!(!moves_driven_dof(1.0, 2.5, 10.0, &cfg));
+        assert!(!moves_driven_dof(1.0, 2.5, 10.0, cfg.min_driven_share, cfg.coefficient_sigma));
+        // Pose only (no share required): a significant coefficient with a small share passes.
+        assert!(moves_driven_dof(1.16, 3.82, 421.4, 0.0, cfg.coefficient_sigma));
     }
 
     #[test]

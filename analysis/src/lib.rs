@@ -20,6 +20,7 @@ pub mod csv;
 pub mod decimate;
 pub mod error;
 pub mod hilbert;
+pub mod onset;
 pub mod peaks;
 pub mod recording;
 pub mod resonance;
@@ -36,6 +37,7 @@ pub use csv::{read_csv, write_csv};
 pub use decimate::{boxcar_response, choose_decimation_factor, decimate_boxcar};
 pub use error::{AnalysisError, CsvError, Result};
 pub use hilbert::{Instantaneous, analytic_signal, instantaneous};
+pub use onset::{ChangePoint, ChangePointConfig, OnsetSignals, PartSignature, ResidualBlocks, residual_blocks};
 pub use peaks::{HalfPowerBand, Peak, find_peaks, half_power_band};
 pub use recording::{Channel, Recording};
 pub use resonance::{

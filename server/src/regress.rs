@@ -152,12 +152,13 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         Err(e) => fail(description, Some(expected), format!("{e:#}")),
         Ok(res) => {
             let verdict = res.analysis.verdict;
-            let check = expected.check(&verdict);
+            let mut reasons = expected.check(&verdict).err().unwrap_or_default();
+            reasons.extend(spurious_onsets(&job, &verdict));
             CaseResult {
                 name,
                 description,
-                pass: check.is_ok(),
-                reasons: check.err().unwrap_or_default(),
+                pass: reasons.is_empty(),
+                reasons,
                 expected: Some(expected),
                 found: Some(verdict),
                 time_s: t0.elapsed().as_secs_f64(),
@@ -165,6 +166,20 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
             }
         }
     }
+}
+
+/// Issue 3: an onset is a statement that a part was rigid before it. When no part of the job
+/// works loose mid-run (none has `onset_s`), every reported onset is false, whether or not the
+/// case's `expect` mentions onsets.
+fn spurious_onsets(job: &hexbench_sim::ValidJob, verdict: &Verdict) -> Vec<String> {
+    if job.spec().payload.loose_parts.iter().any(|p| p.onset_s.is_some()) {
+        return Vec::new();
+    }
+    verdict
+        .findings
+        .iter()
+        .filter_map(|f| f.onset_s.map(|t| format!("onset {t:.1} s reported at {:.3} Hz, but no part works loose mid-run", f.frequency_hz)))
+        .collect()
 }
 
 /// Runs cases on up to `threads` threads, keeping the order of `paths`.
@@ -387,6 +402,38 @@ mod tests {
             println!("== broken detector: {what}: {} of {} cases fail: {failed:?}\n{}", failed.len(), results.len(), table(&results));
             assert!(failed.contains(&must_fail), "{what}");
         }
+    }
+
+    /// Issue 3: an onset reported on a part loose from the start is a false statement.
+    #[test]
+    fn issue3_an_onset_without_a_part_working_loose_fails() {
+        use hexbench_analysis::{Finding, FindingKind, Location};
+        let finding = |onset_s| Finding {
+            frequency_hz: 11.0,
+            strength_db: 3.0,
+            damping_ratio: 0.02,
+            half_power_damping_ratio: None,
+            mass_kg: Some(0.5),
+            dofs: vec!["z".into()],
+            legs: vec![],
+            location: Location { region: hexbench_analysis::Region::Centre, azimuth_deg: 0.0, offset_m: Some(0.0) },
+            onset_s,
+            harmonic_ratio: 0.0,
+            nonlinear: false,
+            kind: FindingKind::New,
+            confidence: 1.0,
+            snr: 100.0,
+            strongest_channel: "wrench_z".into(),
+            warnings: vec![],
+        };
+        let verdict =
+            |onset_s| Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![finding(onset_s)], warnings: vec![] };
+        let c = cases(&["seed001-config1", "onset-45s"]);
+        let (_, from_start) = parse_and_validate(&c[0].text).unwrap();
+        let (_, mid_run) = parse_and_validate(&c[1].text).unwrap();
+        assert_eq!(spurious_onsets(&from_start, &verdict(Some(30.0))).len(), 1);
+        assert!(spurious_onsets(&from_start, &verdict(None)).is_empty());
+        assert!(spurious_onsets(&mid_run, &verdict(Some(45.0))).is_empty());
     }
 
     #[test]
