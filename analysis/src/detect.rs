@@ -16,6 +16,7 @@
 //! 6. Characterise each finding (kind, DOFs, legs, location, strength, onset, harmonics).
 
 use crate::compare::{FrequencyGrid, complex_mean_variance, magnitude_band, robust_level_variance, robust_noise_variance};
+use crate::control::{ControlLossConfig, control_lost_at};
 use crate::decimate::{choose_decimation_factor, decimate_boxcar};
 use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
@@ -96,6 +97,10 @@ pub struct DetectConfig {
     pub coupled_snr: f64,
     /// Resonance search settings.
     pub fit: ResonanceFitConfig,
+    /// Loss-of-control guard ([`crate::control`]): a recording in which the driven DOF stops
+    /// following its command is analysed only up to `guard_s` before that (defaults in
+    /// [`ControlLossConfig`]).
+    pub control_loss: ControlLossConfig,
     /// Compute the Welch coherence of the driven DOF for the report (default true).
     pub coherence: bool,
 }
@@ -126,6 +131,7 @@ impl Default for DetectConfig {
             shift_tolerance_rel: 0.2,
             coupled_snr: 10.0,
             fit: ResonanceFitConfig::default(),
+            control_loss: ControlLossConfig::default(),
             coherence: true,
         }
     }
@@ -386,6 +392,35 @@ fn max_sweep_freq(x: &[f64], fs: f64) -> Option<f64> {
     Some(rates[(rates.len() * 99) / 100])
 }
 
+/// Earliest loss of control ([`control_lost_at`]) of the driven DOF over the run and the
+/// baselines: its time in s and which recording ("run", "baseline 1", ...).
+fn earliest_control_loss(
+    run: &Recording,
+    baselines: &[Recording],
+    reference: &str,
+    driven_pose: &str,
+    cfg: &ControlLossConfig,
+) -> Option<(f64, String)> {
+    let loss = |rec: &Recording| -> Option<f64> {
+        let (c, r) = (rec.command(reference)?, rec.channel(driven_pose)?);
+        control_lost_at(&c.samples, &r.samples, rec.sample_rate_hz, cfg)
+    };
+    std::iter::once(("run".to_string(), run))
+        .chain(baselines.iter().enumerate().map(|(k, b)| (format!("baseline {}", k + 1), b)))
+        .filter_map(|(who, rec)| loss(rec).map(|t| (t, who)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// The first `n` samples of every channel and command of a recording.
+fn truncated(rec: &Recording, n: usize) -> Recording {
+    let cut = |c: &Channel| Channel::new(c.name.clone(), c.unit.clone(), c.samples[..n.min(c.samples.len())].to_vec());
+    Recording {
+        sample_rate_hz: rec.sample_rate_hz,
+        channels: rec.channels.iter().map(cut).collect(),
+        commands: rec.commands.iter().map(cut).collect(),
+    }
+}
+
 fn logistic(snr: f64, thr: f64) -> f64 {
     1.0 / (1.0 + (-(snr - thr) / 2.0).exp())
 }
@@ -515,6 +550,33 @@ impl Detector {
             .ok_or(AnalysisError::NoExcitation)?;
         let driven_pose = reference.trim_start_matches("cmd_").to_string();
         let fs_full = run.sample_rate_hz;
+        // A bench that lost control measures nothing from then on: every recording is cut at
+        // the earliest loss (minus the guard) so run and baselines stay comparable.
+        let control_loss = earliest_control_loss(run, baselines, &reference, &driven_pose, &cfg.control_loss);
+        // The top of the sweep as designed (before any cut), for the low band limit below.
+        let design_top_hz = match control_loss {
+            Some(_) => run.command(&reference).and_then(|c| max_sweep_freq(&c.samples, fs_full)).map(|f| f * (1.0 - cfg.band_margin_rel)),
+            None => None,
+        };
+        let cut: Option<(Recording, Vec<Recording>)> = match control_loss {
+            Some((t_loss, _)) => {
+                let t_end = t_loss - cfg.control_loss.guard_s;
+                let n_end = (t_end * fs_full).floor();
+                if n_end < 1.0 {
+                    return Err(AnalysisError::InvalidParameter {
+                        name: "recording",
+                        reason: format!("the bench lost control at t = {t_loss:.2} s: no controlled part of the record to analyse"),
+                    });
+                }
+                let n_end = n_end as usize;
+                Some((truncated(run, n_end), baselines.iter().map(|b| truncated(b, n_end)).collect()))
+            }
+            None => None,
+        };
+        let (run, baselines): (&Recording, &[Recording]) = match &cut {
+            Some((r, b)) => (r, b.as_slice()),
+            None => (run, baselines),
+        };
         let cmd = &run.command(&reference).ok_or(AnalysisError::NoExcitation)?.samples;
         let fmax = max_sweep_freq(cmd, fs_full).ok_or(AnalysisError::NoExcitation)?;
         let factor = choose_decimation_factor(fs_full, fmax, cfg.decimation_headroom)?;
@@ -545,8 +607,10 @@ impl Detector {
         fin.sort_by(f64::total_cmp);
         let hi = fin[fin.len() - 1 - fin.len() / 100] * (1.0 - cfg.band_margin_rel);
         // Below a fraction of the top frequency the dynamic stiffness is all static stiffness
-        // and drift, and the apparent mass (S / w^2) only amplifies them: not analysed.
-        let lo = (fin[fin.len() / 100] * (1.0 + cfg.band_margin_rel)).max(cfg.min_band_fraction * hi);
+        // and drift, and the apparent mass (S / w^2) only amplifies them: not analysed. The
+        // fraction is of the sweep as designed: a record cut short by a loss of control keeps
+        // the low limit of the full sweep.
+        let lo = (fin[fin.len() / 100] * (1.0 + cfg.band_margin_rel)).max(cfg.min_band_fraction * design_top_hz.unwrap_or(hi).max(hi));
         let df = fs / n as f64;
         let k_lo = (lo / df).ceil() as usize;
         let k_hi = ((hi / df).floor() as usize).min(n / 2);
@@ -883,6 +947,13 @@ impl Detector {
         let mut warnings = Vec::new();
         if baselines.len() == 1 {
             warnings.push("single baseline: noise estimated from the ratio itself".to_string());
+        }
+        if let Some((t_loss, who)) = &control_loss {
+            warnings.push(format!(
+                "the bench lost control at t = {t_loss:.2} s in the {who} ({driven_pose} tracking error over {} x the command): analysed up to t = {:.2} s ({lo:.2}..{hi:.2} Hz) only",
+                cfg.control_loss.ratio,
+                run.len() as f64 / fs_full
+            ));
         }
         let verdict = if merged.is_empty() {
             Verdict { verdict: VerdictKind::Pass, confidence: 1.0 - logistic(best_snr.max(-1e3), cfg.min_snr), findings: merged, warnings }

@@ -16,6 +16,7 @@
 #![deny(missing_docs)]
 
 pub mod compare;
+pub mod control;
 pub mod csv;
 pub mod decimate;
 pub mod error;
@@ -32,6 +33,7 @@ pub mod window;
 pub mod wrench;
 
 pub use compare::{Band, FrequencyGrid, complex_mean_variance, magnitude_band, robust_noise_variance};
+pub use control::{ControlLossConfig, control_lost_at};
 pub use csv::{read_csv, write_csv};
 pub use decimate::{boxcar_response, choose_decimation_factor, decimate_boxcar};
 pub use error::{AnalysisError, CsvError, Result};

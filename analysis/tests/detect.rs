@@ -175,3 +175,35 @@ fn several_baselines_band_and_pass() {
     assert!(json.contains("\"verdict\":\"loose_part\""));
     assert!(json.contains("\"region\":\"centre\""));
 }
+
+/// Issues 3 and 8: a baseline in which the bench lost control at 60 s (every measured
+/// channel then oscillates at 4 Hz with 30 times its own RMS, as the pneumatic bench does when
+/// its valves cannot deliver a lateral sweep) is analysed up to 58 s only: the 11 Hz part is
+/// found, nothing else, and the verdict says where the record was cut. Without the guard the
+/// collapse swamps the comparison.
+#[test]
+fn a_baseline_that_lost_control_is_cut_before_the_loss() {
+    let run = loose(&[Part::loose(0.5, 11.0, 0.02)], 21);
+    let mut base = baseline(22);
+    let fs = base.sample_rate_hz;
+    for c in &mut base.channels {
+        let mean = c.samples.iter().sum::<f64>() / c.samples.len() as f64;
+        let rms = (c.samples.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / c.samples.len() as f64).sqrt();
+        for (i, v) in c.samples.iter_mut().enumerate().skip((60.0 * fs) as usize) {
+            *v += 30.0 * rms * (std::f64::consts::TAU * 4.0 * i as f64 / fs).sin();
+        }
+    }
+    let model = TestBench;
+    let verdict = |cfg: &DetectConfig| detect(&run, std::slice::from_ref(&base), Some(&model), cfg).unwrap();
+    let v = verdict(&DetectConfig::default());
+    assert_eq!(v.verdict, VerdictKind::LoosePart, "{v:?}");
+    assert_eq!(v.findings.len(), 1, "{v:?}");
+    assert!((v.findings[0].frequency_hz - 11.0).abs() < 0.01 * 11.0, "{v:?}");
+    let w = v.warnings.iter().find(|w| w.contains("lost control")).expect("control-loss warning");
+    assert!(w.contains("t = 60.00 s in the baseline 1") && w.contains("analysed up to t = 58.00 s"), "{w}");
+    // The guard disabled: the comparison is not the same one part.
+    let off = DetectConfig { control_loss: ControlLossConfig { ratio: 0.0, ..ControlLossConfig::default() }, ..DetectConfig::default() };
+    let v = verdict(&off);
+    let one_part = v.findings.len() == 1 && (v.findings[0].frequency_hz - 11.0).abs() < 0.01 * 11.0;
+    assert!(!one_part && !v.warnings.iter().any(|w| w.contains("lost control")), "{v:?}");
+}
