@@ -101,6 +101,13 @@ pub struct DetectConfig {
     /// following its command is analysed only up to `guard_s` before that (defaults in
     /// [`ControlLossConfig`]).
     pub control_loss: ControlLossConfig,
+    /// A fit that is not reported (absent from the driven DOF, or the shadow of a stronger
+    /// one) has its window masked out of the further scan instead of being subtracted
+    /// (default true). Its model is local: subtracting it over the whole grid extrapolates
+    /// the slope `c1` and the plateau `-c0` of what may be a noise peak, and a poorly
+    /// conditioned fit (a one-bin spike, `zeta` near `zeta_min`) leaves a step of several
+    /// sigmas across the band that the next scans take for resonances.
+    pub mask_rejected_fits: bool,
     /// Compute the Welch coherence of the driven DOF for the report (default true).
     pub coherence: bool,
 }
@@ -132,6 +139,7 @@ impl Default for DetectConfig {
             coupled_snr: 10.0,
             fit: ResonanceFitConfig::default(),
             control_loss: ControlLossConfig::default(),
+            mask_rejected_fits: true,
             coherence: true,
         }
     }
@@ -409,6 +417,17 @@ fn earliest_control_loss(
         .chain(baselines.iter().enumerate().map(|(k, b)| (format!("baseline {}", k + 1), b)))
         .filter_map(|(who, rec)| loss(rec).map(|t| (t, who)))
         .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// Zeroes the weights of every channel over `window`: those bins take no part in a further
+/// scan.
+fn mask_window(weights: &mut [Vec<f64>], window: std::ops::Range<usize>) {
+    for w in weights {
+        let end = window.end.min(w.len());
+        for v in &mut w[window.start.min(end)..end] {
+            *v = 0.0;
+        }
+    }
 }
 
 /// The first `n` samples of every channel and command of a recording.
@@ -729,21 +748,18 @@ impl Detector {
             .or_else(|| scan.iter().position(|&i| devs[i].name == driven_pose));
         let (fmin, fmax_fit) = (freq[0] * 1.03, freq[freq.len() - 1] / 1.03);
         let mut work: Vec<Vec<Complex64>> = scan.iter().map(|&i| devs[i].y_new.clone()).collect();
+        // Weights of the scan; a rejected fit's window is masked here (see below).
+        let mut scan_weight: Vec<Vec<f64>> = scan.iter().map(|&i| devs[i].weight.clone()).collect();
         let mut fits: Vec<ResonanceFit> = Vec::new();
         let mut best_snr = f64::NEG_INFINITY;
         for _ in 0..cfg.max_findings {
-            let chans: Vec<FitChannel> = scan.iter().zip(&work).map(|(&i, y)| FitChannel { y, weight: &devs[i].weight }).collect();
+            let chans: Vec<FitChannel> = work.iter().zip(&scan_weight).map(|(y, weight)| FitChannel { y, weight }).collect();
             let Some(fit) = fit_resonance(&freq, &chans, fmin, fmax_fit, &cfg.fit)? else {
                 break;
             };
             if fit.snr < cfg.min_snr {
                 best_snr = best_snr.max(fit.snr);
                 break;
-            }
-            for (c, y) in work.iter_mut().enumerate() {
-                for (j, v) in y.iter_mut().enumerate() {
-                    *v -= fit.resonance_part(c, freq[j], &freq);
-                }
             }
             // A loose part always moves the driven DOF: a signature absent there (e.g. a
             // cross-axis servo mode seen only in roll/pitch) is subtracted but not reported.
@@ -754,6 +770,15 @@ impl Detector {
                 (fit.frequency_hz - f.frequency_hz).abs() < cfg.shadow_distance_rel * f.frequency_hz
                     && fit.snr < cfg.shadow_snr_ratio * f.snr
             });
+            if !(driven_ok && !shadowed) && cfg.mask_rejected_fits {
+                mask_window(&mut scan_weight, fit.window.clone());
+                continue;
+            }
+            for (c, y) in work.iter_mut().enumerate() {
+                for (j, v) in y.iter_mut().enumerate() {
+                    *v -= fit.resonance_part(c, freq[j], &freq);
+                }
+            }
             if driven_ok && !shadowed {
                 best_snr = best_snr.max(fit.snr);
                 fits.push(fit);
@@ -1096,6 +1121,30 @@ mod tests {
             Err(e) => panic!("unexpected error {e}"),
             Ok(_) => None,
         }
+    }
+
+    #[test]
+    fn a_masked_window_takes_no_part_in_the_scan() {
+        let mut w = vec![vec![1.0; 6], vec![2.0; 6]];
+        mask_window(&mut w, 2..4);
+        assert_eq!(w[0], [1.0, 1.0, 0.0, 0.0, 1.0, 1.0]);
+        assert_eq!(w[1], [2.0, 2.0, 0.0, 0.0, 2.0, 2.0]);
+        // A window reaching past the grid is clipped to it.
+        mask_window(&mut w, 5..9);
+        assert_eq!(w[0], [1.0, 1.0, 0.0, 0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn truncation_keeps_the_first_samples_of_every_signal() {
+        let rec = Recording {
+            sample_rate_hz: 10.0,
+            channels: vec![Channel::new("z", "m", vec![1.0, 2.0, 3.0, 4.0])],
+            commands: vec![Channel::new("cmd_z", "m", vec![5.0, 6.0, 7.0, 8.0])],
+        };
+        let t = truncated(&rec, 3);
+        assert_eq!(t.channels[0].samples, [1.0, 2.0, 3.0]);
+        assert_eq!(t.commands[0].samples, [5.0, 6.0, 7.0]);
+        assert_eq!((t.sample_rate_hz, t.channels[0].name.as_str(), t.commands[0].unit.as_str()), (10.0, "z", "m"));
     }
 
     #[test]
