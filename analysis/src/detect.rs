@@ -770,7 +770,8 @@ impl Detector {
                 (fit.frequency_hz - f.frequency_hz).abs() < cfg.shadow_distance_rel * f.frequency_hz
                     && fit.snr < cfg.shadow_snr_ratio * f.snr
             });
-            if !(driven_ok && !shadowed) && cfg.mask_rejected_fits {
+            let reported = driven_ok && !shadowed;
+            if !reported && cfg.mask_rejected_fits {
                 mask_window(&mut scan_weight, fit.window.clone());
                 continue;
             }
@@ -779,7 +780,7 @@ impl Detector {
                     *v -= fit.resonance_part(c, freq[j], &freq);
                 }
             }
-            if driven_ok && !shadowed {
+            if reported {
                 best_snr = best_snr.max(fit.snr);
                 fits.push(fit);
             }
