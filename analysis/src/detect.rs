@@ -16,6 +16,7 @@
 //! 6. Characterise each finding (kind, DOFs, legs, location, strength, onset, harmonics).
 
 use crate::compare::{FrequencyGrid, complex_mean_variance, magnitude_band, robust_level_variance, robust_noise_variance};
+use crate::control::{ControlLossConfig, control_lost_at};
 use crate::decimate::{choose_decimation_factor, decimate_boxcar};
 use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
@@ -125,6 +126,17 @@ pub struct DetectConfig {
     pub onset_change: ChangePointConfig,
     /// Resonance search settings.
     pub fit: ResonanceFitConfig,
+    /// Loss-of-control guard ([`crate::control`]): a recording in which the driven DOF stops
+    /// following its command is analysed only up to `guard_s` before that (defaults in
+    /// [`ControlLossConfig`]).
+    pub control_loss: ControlLossConfig,
+    /// A fit that is not reported (absent from the driven DOF, or the shadow of a stronger
+    /// one) has its window masked out of the further scan instead of being subtracted
+    /// (default true). Its model is local: subtracting it over the whole grid extrapolates
+    /// the slope `c1` and the plateau `-c0` of what may be a noise peak, and a poorly
+    /// conditioned fit (a one-bin spike, `zeta` near `zeta_min`) leaves a step of several
+    /// sigmas across the band that the next scans take for resonances.
+    pub mask_rejected_fits: bool,
     /// Compute the Welch coherence of the driven DOF for the report (default true).
     pub coherence: bool,
 }
@@ -159,6 +171,8 @@ impl Default for DetectConfig {
             use_pressure: true,
             onset_change: ChangePointConfig::default(),
             fit: ResonanceFitConfig::default(),
+            control_loss: ControlLossConfig::default(),
+            mask_rejected_fits: true,
             coherence: true,
         }
     }
@@ -456,6 +470,46 @@ fn moves_driven_dof(full_sigma: f64, shape_sigma: f64, glrt: f64, min_share: f64
     full_sigma.max(shape_sigma) > coefficient_sigma && 2.0 * shape_sigma * shape_sigma >= min_share * glrt
 }
 
+/// Earliest loss of control ([`control_lost_at`]) of the driven DOF over the run and the
+/// baselines: its time in s and which recording ("run", "baseline 1", ...).
+fn earliest_control_loss(
+    run: &Recording,
+    baselines: &[Recording],
+    reference: &str,
+    driven_pose: &str,
+    cfg: &ControlLossConfig,
+) -> Option<(f64, String)> {
+    let loss = |rec: &Recording| -> Option<f64> {
+        let (c, r) = (rec.command(reference)?, rec.channel(driven_pose)?);
+        control_lost_at(&c.samples, &r.samples, rec.sample_rate_hz, cfg)
+    };
+    std::iter::once(("run".to_string(), run))
+        .chain(baselines.iter().enumerate().map(|(k, b)| (format!("baseline {}", k + 1), b)))
+        .filter_map(|(who, rec)| loss(rec).map(|t| (t, who)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// Zeroes the weights of every channel over `window`: those bins take no part in a further
+/// scan.
+fn mask_window(weights: &mut [Vec<f64>], window: std::ops::Range<usize>) {
+    for w in weights {
+        let end = window.end.min(w.len());
+        for v in &mut w[window.start.min(end)..end] {
+            *v = 0.0;
+        }
+    }
+}
+
+/// The first `n` samples of every channel and command of a recording.
+fn truncated(rec: &Recording, n: usize) -> Recording {
+    let cut = |c: &Channel| Channel::new(c.name.clone(), c.unit.clone(), c.samples[..n.min(c.samples.len())].to_vec());
+    Recording {
+        sample_rate_hz: rec.sample_rate_hz,
+        channels: rec.channels.iter().map(cut).collect(),
+        commands: rec.commands.iter().map(cut).collect(),
+    }
+}
+
 fn logistic(snr: f64, thr: f64) -> f64 {
     1.0 / (1.0 + (-(snr - thr) / 2.0).exp())
 }
@@ -590,6 +644,33 @@ impl Detector {
             .ok_or(AnalysisError::NoExcitation)?;
         let driven_pose = reference.trim_start_matches("cmd_").to_string();
         let fs_full = run.sample_rate_hz;
+        // A bench that lost control measures nothing from then on: every recording is cut at
+        // the earliest loss (minus the guard) so run and baselines stay comparable.
+        let control_loss = earliest_control_loss(run, baselines, &reference, &driven_pose, &cfg.control_loss);
+        // The top of the sweep as designed (before any cut), for the low band limit below.
+        let design_top_hz = match control_loss {
+            Some(_) => run.command(&reference).and_then(|c| max_sweep_freq(&c.samples, fs_full)).map(|f| f * (1.0 - cfg.band_margin_rel)),
+            None => None,
+        };
+        let cut: Option<(Recording, Vec<Recording>)> = match control_loss {
+            Some((t_loss, _)) => {
+                let t_end = t_loss - cfg.control_loss.guard_s;
+                let n_end = (t_end * fs_full).floor();
+                if n_end < 1.0 {
+                    return Err(AnalysisError::InvalidParameter {
+                        name: "recording",
+                        reason: format!("the bench lost control at t = {t_loss:.2} s: no controlled part of the record to analyse"),
+                    });
+                }
+                let n_end = n_end as usize;
+                Some((truncated(run, n_end), baselines.iter().map(|b| truncated(b, n_end)).collect()))
+            }
+            None => None,
+        };
+        let (run, baselines): (&Recording, &[Recording]) = match &cut {
+            Some((r, b)) => (r, b.as_slice()),
+            None => (run, baselines),
+        };
         let cmd = &run.command(&reference).ok_or(AnalysisError::NoExcitation)?.samples;
         let fmax = max_sweep_freq(cmd, fs_full).ok_or(AnalysisError::NoExcitation)?;
         let factor = choose_decimation_factor(fs_full, fmax, cfg.decimation_headroom)?;
@@ -620,8 +701,10 @@ impl Detector {
         fin.sort_by(f64::total_cmp);
         let hi = fin[fin.len() - 1 - fin.len() / 100] * (1.0 - cfg.band_margin_rel);
         // Below a fraction of the top frequency the dynamic stiffness is all static stiffness
-        // and drift, and the apparent mass (S / w^2) only amplifies them: not analysed.
-        let lo = (fin[fin.len() / 100] * (1.0 + cfg.band_margin_rel)).max(cfg.min_band_fraction * hi);
+        // and drift, and the apparent mass (S / w^2) only amplifies them: not analysed. The
+        // fraction is of the sweep as designed: a record cut short by a loss of control keeps
+        // the low limit of the full sweep.
+        let lo = (fin[fin.len() / 100] * (1.0 + cfg.band_margin_rel)).max(cfg.min_band_fraction * design_top_hz.unwrap_or(hi).max(hi));
         let df = fs / n as f64;
         let k_lo = (lo / df).ceil() as usize;
         let k_hi = ((hi / df).floor() as usize).min(n / 2);
@@ -740,10 +823,12 @@ impl Detector {
             .or_else(|| scan.iter().position(|&i| devs[i].name == driven_pose));
         let (fmin, fmax_fit) = (freq[0] * 1.03, freq[freq.len() - 1] / 1.03);
         let mut work: Vec<Vec<Complex64>> = scan.iter().map(|&i| devs[i].y_new.clone()).collect();
+        // Weights of the scan; a rejected fit's window is masked here (see below).
+        let mut scan_weight: Vec<Vec<f64>> = scan.iter().map(|&i| devs[i].weight.clone()).collect();
         let mut fits: Vec<ResonanceFit> = Vec::new();
         let mut best_snr = f64::NEG_INFINITY;
         for _ in 0..cfg.max_findings {
-            let chans: Vec<FitChannel> = scan.iter().zip(&work).map(|(&i, y)| FitChannel { y, weight: &devs[i].weight }).collect();
+            let chans: Vec<FitChannel> = work.iter().zip(&scan_weight).map(|(y, weight)| FitChannel { y, weight }).collect();
             let Some(fit) = fit_resonance(&freq, &chans, fmin, fmax_fit, &cfg.fit)? else {
                 break;
             };
@@ -756,17 +841,12 @@ impl Detector {
             let driven_ok = match driven_scan {
                 None => true,
                 Some(d) => {
-                    let ch = FitChannel { y: &work[d], weight: &devs[scan[d]].weight };
+                    let ch = FitChannel { y: &work[d], weight: &scan_weight[d] };
                     let shape = shape_significance(&freq, &ch, fit.frequency_hz, fit.damping_ratio, fit.window.clone())?.unwrap_or(0.0);
                     let min_share = if devs[scan[d]].wrench { cfg.min_driven_share } else { 0.0 };
                     moves_driven_dof(fit.channels[d].significance(), shape, fit.glrt, min_share, cfg.coefficient_sigma)
                 }
             };
-            for (c, y) in work.iter_mut().enumerate() {
-                for (j, v) in y.iter_mut().enumerate() {
-                    *v -= fit.resonance_part(c, freq[j], &freq);
-                }
-            }
             // What is left of a much stronger resonance close by after subtracting its fit is
             // model mismatch, not a second part: subtracted but not reported.
             let shadowed = fits.iter().any(|f: &ResonanceFit| {
@@ -774,9 +854,19 @@ impl Detector {
                     && fit.snr < cfg.shadow_snr_ratio * f.snr
             });
             // Run and baseline differing there by far more than a resonance plus noise: model
-            // mismatch (see `max_residual_ratio`), subtracted but not reported.
+            // mismatch (see `max_residual_ratio`), not reported.
             let fits_well = fit.residual_ratio <= cfg.max_residual_ratio;
-            if driven_ok && !shadowed && fits_well {
+            let reported = driven_ok && !shadowed && fits_well;
+            if !reported && cfg.mask_rejected_fits {
+                mask_window(&mut scan_weight, fit.window.clone());
+                continue;
+            }
+            for (c, y) in work.iter_mut().enumerate() {
+                for (j, v) in y.iter_mut().enumerate() {
+                    *v -= fit.resonance_part(c, freq[j], &freq);
+                }
+            }
+            if reported {
                 best_snr = best_snr.max(fit.snr);
                 fits.push(fit);
             }
@@ -1008,6 +1098,13 @@ impl Detector {
         if baselines.len() == 1 {
             warnings.push("single baseline: noise estimated from the ratio itself".to_string());
         }
+        if let Some((t_loss, who)) = &control_loss {
+            warnings.push(format!(
+                "the bench lost control at t = {t_loss:.2} s in the {who} ({driven_pose} tracking error over {} x the command): analysed up to t = {:.2} s ({lo:.2}..{hi:.2} Hz) only",
+                cfg.control_loss.ratio,
+                run.len() as f64 / fs_full
+            ));
+        }
         let verdict = if merged.is_empty() {
             Verdict { verdict: VerdictKind::Pass, confidence: 1.0 - logistic(best_snr.max(-1e3), cfg.min_snr), findings: merged, warnings }
         } else {
@@ -1220,6 +1317,30 @@ mod tests {
         assert!(!moves_driven_dof(1.0, 2.5, 10.0, cfg.min_driven_share, cfg.coefficient_sigma));
         // Pose only (no share required): a significant coefficient with a small share passes.
         assert!(moves_driven_dof(1.16, 3.82, 421.4, 0.0, cfg.coefficient_sigma));
+    }
+
+    #[test]
+    fn a_masked_window_takes_no_part_in_the_scan() {
+        let mut w = vec![vec![1.0; 6], vec![2.0; 6]];
+        mask_window(&mut w, 2..4);
+        assert_eq!(w[0], [1.0, 1.0, 0.0, 0.0, 1.0, 1.0]);
+        assert_eq!(w[1], [2.0, 2.0, 0.0, 0.0, 2.0, 2.0]);
+        // A window reaching past the grid is clipped to it.
+        mask_window(&mut w, 5..9);
+        assert_eq!(w[0], [1.0, 1.0, 0.0, 0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn truncation_keeps_the_first_samples_of_every_signal() {
+        let rec = Recording {
+            sample_rate_hz: 10.0,
+            channels: vec![Channel::new("z", "m", vec![1.0, 2.0, 3.0, 4.0])],
+            commands: vec![Channel::new("cmd_z", "m", vec![5.0, 6.0, 7.0, 8.0])],
+        };
+        let t = truncated(&rec, 3);
+        assert_eq!(t.channels[0].samples, [1.0, 2.0, 3.0]);
+        assert_eq!(t.commands[0].samples, [5.0, 6.0, 7.0]);
+        assert_eq!((t.sample_rate_hz, t.channels[0].name.as_str(), t.commands[0].unit.as_str()), (10.0, "z", "m"));
     }
 
     #[test]
