@@ -1,6 +1,9 @@
 //! Runs one detection (with and without the bench model) for instruction-count profiling:
 //! `valgrind --tool=callgrind --toggle-collect='*Detector*analyze*' target/release/examples/profile_detect`.
+//! With more than one repetition it also prints the fastest and the median wall time per
+//! detection to stderr (a quick check without criterion).
 use hexbench_analysis::{BenchModel, DetectConfig, Detector};
+use std::time::{Duration, Instant};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -14,15 +17,26 @@ fn main() {
     // Arguments: repetitions (default 1), then "model", "pose" or "both" (default).
     let reps: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(1);
     let mode = std::env::args().nth(2).unwrap_or_else(|| "both".into());
-    for _ in 0..reps {
-        for (name, model) in [("model", Some(m)), ("pose", None)] {
-            if mode != "both" && mode != name {
-                continue;
-            }
+    for (name, model) in [("model", Some(m)), ("pose", None)] {
+        if mode != "both" && mode != name {
+            continue;
+        }
+        let mut times: Vec<Duration> = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let t = Instant::now();
             let v = det.detect(&run, std::slice::from_ref(&base), model).unwrap();
+            times.push(t.elapsed());
             if reps == 1 {
                 println!("{}", serde_json::to_string(&v).unwrap());
             }
         }
+        if reps > 1 {
+            times.sort();
+            eprintln!("{name}: min {:.2} ms, median {:.2} ms over {reps} detections", ms(times[0]), ms(times[reps / 2]));
+        }
     }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
 }

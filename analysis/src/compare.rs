@@ -1,6 +1,7 @@
 //! Run-versus-baseline comparison helpers: log-spaced frequency grid, FRF averaging on it,
 //! robust noise levels and the multi-baseline band.
 
+use crate::sliding::SlidingMedian;
 use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
@@ -68,34 +69,13 @@ pub fn robust_noise_variance(y: &[Complex64], half_window: usize) -> Vec<f64> {
         return vec![f64::INFINITY; n];
     }
     let d: Vec<f64> = (0..n - 1).map(|j| (y[j + 1] - y[j]).norm_sqr()).collect();
-    // The window `[a, b)` only moves right: keep it sorted (in `total_cmp` order) and update it
-    // incrementally; its middle element is what `select_nth_unstable_by` would pick.
-    let mut sorted: Vec<f64> = Vec::with_capacity(2 * half_window + 2);
-    let (mut lo, mut hi) = (0usize, 0usize);
+    // The window `[a, b)` only moves right: a sorted window updated incrementally.
+    let mut median = SlidingMedian::new(&d);
     (0..n)
         .map(|j| {
-            let a = j.saturating_sub(half_window);
             let b = (j + half_window + 1).min(d.len());
-            let a = a.min(b.saturating_sub(1));
-            if a >= hi {
-                sorted.clear();
-                lo = a;
-                hi = a;
-            }
-            while hi < b {
-                let v = d[hi];
-                let pos = sorted.partition_point(|x| x.total_cmp(&v).is_lt());
-                sorted.insert(pos, v);
-                hi += 1;
-            }
-            while lo < a {
-                let v = d[lo];
-                let pos = sorted.partition_point(|x| x.total_cmp(&v).is_lt());
-                sorted.remove(pos);
-                lo += 1;
-            }
-            let med = sorted[sorted.len() / 2];
-            med / (2.0 * std::f64::consts::LN_2)
+            let a = j.saturating_sub(half_window).min(b.saturating_sub(1));
+            median.median(a, b) / (2.0 * std::f64::consts::LN_2)
         })
         .collect()
 }
@@ -113,17 +93,14 @@ pub fn robust_level_variance(y: &[Complex64], lag: usize, half_window: usize) ->
         return vec![0.0; n];
     }
     let d: Vec<f64> = (lag..n - lag).map(|j| (y[j + lag] - y[j - lag]).norm_sqr()).collect();
-    let mut buf = Vec::with_capacity(2 * half_window + 1);
+    // Windows only move right: the same median as a selection per point, kept incrementally.
+    let mut median = SlidingMedian::new(&d);
     (0..n)
         .map(|j| {
             let c = j.saturating_sub(lag).min(d.len() - 1);
             let a = c.saturating_sub(half_window);
             let b = (c + half_window + 1).min(d.len());
-            buf.clear();
-            buf.extend_from_slice(&d[a..b]);
-            let m = buf.len() / 2;
-            let (_, med, _) = buf.select_nth_unstable_by(m, f64::total_cmp);
-            *med / (2.0 * std::f64::consts::LN_2)
+            median.median(a, b) / (2.0 * std::f64::consts::LN_2)
         })
         .collect()
 }
@@ -200,6 +177,17 @@ mod tests {
         }
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         assert!((mean - 0.18).abs() < 0.03, "{mean}");
+        // The coarse-scale level: same as a selection over each window.
+        let (lag, hw) = (8, 80);
+        let lv = robust_level_variance(&y, lag, hw);
+        let dl: Vec<f64> = (lag..y.len() - lag).map(|j| (y[j + lag] - y[j - lag]).norm_sqr()).collect();
+        for (j, vj) in lv.iter().enumerate() {
+            let c = j.saturating_sub(lag).min(dl.len() - 1);
+            let mut w = dl[c.saturating_sub(hw)..(c + hw + 1).min(dl.len())].to_vec();
+            let m = w.len() / 2;
+            let (_, med, _) = w.select_nth_unstable_by(m, f64::total_cmp);
+            assert_eq!(*vj, *med / (2.0 * std::f64::consts::LN_2));
+        }
         let band = magnitude_band(&[y.clone(), y.clone()], 3.0);
         assert_eq!(band.sigma[10], 0.0);
         let (m, var) = complex_mean_variance(&[y.clone(), y]);

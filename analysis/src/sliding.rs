@@ -1,4 +1,4 @@
-//! Sliding-window extrema for windows whose both ends only move forward.
+//! Sliding-window extrema and medians for windows whose both ends only move forward.
 
 use std::collections::VecDeque;
 
@@ -46,9 +46,68 @@ impl<'a> SlidingMinMax<'a> {
     }
 }
 
+/// Median (the element at index `len / 2` in `total_cmp` order, as `select_nth_unstable_by`
+/// would pick) of `x[a..b]` for a sequence of windows with non-decreasing `a` and `b`. The
+/// window is kept sorted and updated incrementally (binary search plus a short move per sample
+/// entering or leaving), instead of a selection over the whole window per call.
+#[derive(Debug)]
+pub(crate) struct SlidingMedian<'a> {
+    x: &'a [f64],
+    lo: usize,
+    hi: usize,
+    sorted: Vec<f64>,
+}
+
+impl<'a> SlidingMedian<'a> {
+    pub(crate) fn new(x: &'a [f64]) -> Self {
+        Self { x, lo: 0, hi: 0, sorted: Vec::new() }
+    }
+
+    /// Median of `x[a..b]` (`a < b <= x.len()`); `a` and `b` must not decrease between calls.
+    ///
+    /// # Panics
+    /// If the window is empty or out of range.
+    pub(crate) fn median(&mut self, a: usize, b: usize) -> f64 {
+        assert!(a < b && b <= self.x.len(), "bad window {a}..{b}");
+        if a >= self.hi {
+            self.sorted.clear();
+            self.lo = a;
+            self.hi = a;
+        }
+        while self.hi < b {
+            let v = self.x[self.hi];
+            let pos = self.sorted.partition_point(|x| x.total_cmp(&v).is_lt());
+            self.sorted.insert(pos, v);
+            self.hi += 1;
+        }
+        while self.lo < a {
+            let v = self.x[self.lo];
+            let pos = self.sorted.partition_point(|x| x.total_cmp(&v).is_lt());
+            self.sorted.remove(pos);
+            self.lo += 1;
+        }
+        self.sorted[self.sorted.len() / 2]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn median_matches_selection() {
+        // Repeated values, signed zeros and a jump past the previous window.
+        let x: Vec<f64> = (0..400).map(|i| if i % 17 == 0 { -0.0 } else { (((i * 7919) % 101) as f64 - 50.0) * 0.5 }).collect();
+        let mut m = SlidingMedian::new(&x);
+        let mut windows: Vec<(usize, usize)> = (0..150usize).map(|k| (k.saturating_sub(30), (k + 31).min(x.len()))).collect();
+        windows.extend([(300, 320), (300, 321), (305, 400)]);
+        for (a, b) in windows {
+            let mut w = x[a..b].to_vec();
+            let mid = w.len() / 2;
+            let (_, med, _) = w.select_nth_unstable_by(mid, f64::total_cmp);
+            assert_eq!(m.median(a, b).to_bits(), med.to_bits(), "{a}..{b}");
+        }
+    }
 
     #[test]
     fn matches_direct_scan() {
