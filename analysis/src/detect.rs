@@ -339,14 +339,32 @@ pub fn check_compatible(run: &Recording, base: &Recording, tolerance: f64) -> Re
     Ok(())
 }
 
-/// Decimated spectra of one recording.
+/// Decimated series of one recording: what [`Detector::spectra`] transforms, plus the
+/// reference and driven-DOF series the time-domain steps (band, onset, harmonics) use.
 struct Prepared {
+    /// Decimated reference command (empty when `shares_reference`: the run's is used).
     ref_dec: Vec<f64>,
+    /// The reference command is bit-identical to the run's (the usual case for a baseline):
+    /// its decimated series and spectrum are the run's, not computed twice.
+    shares_reference: bool,
+    /// (name, decimated series) for pose and legs present.
+    chans: Vec<(String, Vec<f64>)>,
+    /// Index of the driven pose DOF in `chans`.
+    driven: usize,
+    /// Decimated sample rate in Hz.
+    sample_rate_hz: f64,
+    driven_time: Vec<f64>,
+    /// Wrench series in DOF order, and the actuators' axial inertia to remove from their
+    /// spectra (Jacobian at the mean pose, masses), if any.
+    wrench: Option<([Vec<f64>; 6], Option<(nalgebra::Matrix6<f64>, [f64; 6])>)>,
+}
+
+/// Spectra of one [`Prepared`] recording, bins `0..bins` only (the analysed band ends below).
+struct Spectra {
     ref_spec: Vec<Complex64>,
-    /// (name, spectrum, decimated series) for pose and legs present.
+    /// (name, spectrum) for pose and legs present.
     chans: Vec<(String, Vec<Complex64>)>,
     driven_spec: Vec<Complex64>,
-    driven_time: Vec<f64>,
     wrench: Option<Vec<Vec<Complex64>>>,
 }
 
@@ -401,6 +419,8 @@ impl Detector {
         Ok(self.analyze(run, baselines, model)?.verdict)
     }
 
+    /// Decimates the channels of `rec` that analysis needs (checking them) and computes its
+    /// wrench series. `run_reference`: the run's reference command, for a baseline.
     fn prepare(
         &mut self,
         rec: &Recording,
@@ -408,36 +428,25 @@ impl Detector {
         reference: &str,
         driven_pose: &str,
         model: Option<&dyn BenchModel>,
-        same_reference: Option<(&[f64], &Prepared)>,
+        run_reference: Option<&[f64]>,
     ) -> Result<Prepared> {
-        let an = &mut self.analyzer;
         let cmd = rec.command(reference).ok_or_else(|| AnalysisError::MissingChannel { channel: reference.into() })?;
-        // A bit-identical command (the usual case for a baseline) has the same decimated
-        // reference and spectrum: not computed twice.
-        let (ref_dec, ref_spec) = match same_reference {
-            Some((samples, p)) if crate::recording::bit_identical(samples, &cmd.samples) => (p.ref_dec.clone(), p.ref_spec.clone()),
-            _ => {
-                let d = decimate_boxcar(&cmd.samples, factor)?;
-                let s = an.rfft(&d)?;
-                (d, s)
-            }
-        };
+        let shares_reference = run_reference.is_some_and(|samples| crate::recording::bit_identical(samples, &cmd.samples));
+        let ref_dec = if shares_reference { Vec::new() } else { decimate_boxcar(&cmd.samples, factor)? };
         let mut dec_channels = Vec::new();
-        let mut chans = Vec::new();
         let mut driven = None;
         for name in POSE_CHANNELS.iter().chain(&LEG_CHANNELS) {
             if let Some(c) = rec.channel(name) {
-                let d = decimate_checked(c, factor)?;
-                let s = an.rfft(&d)?;
                 if *name == driven_pose {
-                    driven = Some((s.clone(), d.clone()));
+                    driven = Some(dec_channels.len());
                 }
-                chans.push((name.to_string(), s));
-                dec_channels.push(Channel::new(*name, c.unit.clone(), d));
+                dec_channels.push(Channel::new(*name, c.unit.clone(), decimate_checked(c, factor)?));
             }
         }
-        let (driven_spec, driven_time) = driven.ok_or_else(|| AnalysisError::MissingChannel { channel: driven_pose.into() })?;
-        let wrench = match model {
+        let driven = driven.ok_or_else(|| AnalysisError::MissingChannel { channel: driven_pose.into() })?;
+        let driven_time = dec_channels[driven].samples.clone();
+        let n_chans = dec_channels.len();
+        let (wrench, dec_channels) = match model {
             Some(m) => {
                 for a in m.actuator_channels() {
                     let c = rec.channel(&a).ok_or_else(|| AnalysisError::MissingChannel { channel: a.clone() })?;
@@ -445,11 +454,39 @@ impl Detector {
                 }
                 let sub = Recording { sample_rate_hz: rec.sample_rate_hz / factor as f64, channels: dec_channels, commands: vec![] };
                 let w = wrench_series(&sub, m)?;
-                let mut ws = w.iter().map(|s| an.rfft(s)).collect::<Result<Vec<_>>>()?;
+                w.iter().try_for_each(|s| crate::error::check_finite(s))?;
                 let inertia = m.axial_inertia_kg();
-                if inertia.iter().any(|v| *v != 0.0) {
+                let removal = if inertia.iter().any(|v| *v != 0.0) {
                     let mean = |name: &str| sub.channel(name).map(|c| c.samples.iter().sum::<f64>() / c.samples.len().max(1) as f64);
                     let q0: [f64; 6] = std::array::from_fn(|k| mean(POSE_CHANNELS[k]).unwrap_or(0.0));
+                    Some((m.jacobian(&q0), inertia))
+                } else {
+                    None
+                };
+                (Some((w, removal)), sub.channels)
+            }
+            None => (None, dec_channels),
+        };
+        let chans = dec_channels.into_iter().take(n_chans).map(|c| (c.name, c.samples)).collect();
+        let sample_rate_hz = rec.sample_rate_hz / factor as f64;
+        Ok(Prepared { ref_dec, shares_reference, chans, driven, sample_rate_hz, driven_time, wrench })
+    }
+
+    /// Spectra of `p` up to bin `bins` (exclusive), with the actuators' axial inertia removed
+    /// from the wrench spectra. `run`: the run's spectra, for a baseline sharing its reference.
+    fn spectra(&mut self, p: &Prepared, run: Option<&Spectra>, bins: usize) -> Result<Spectra> {
+        let an = &mut self.analyzer;
+        let ref_spec = match run {
+            Some(r) if p.shares_reference => r.ref_spec.clone(),
+            _ => an.rfft_prefix(&p.ref_dec, bins)?,
+        };
+        let chans: Vec<(String, Vec<Complex64>)> =
+            p.chans.iter().map(|(name, x)| Ok((name.clone(), an.rfft_prefix(x, bins)?))).collect::<Result<_>>()?;
+        let driven_spec = chans[p.driven].1.clone();
+        let wrench = match &p.wrench {
+            Some((w, removal)) => {
+                let mut ws = w.iter().map(|s| an.rfft_prefix(s, bins)).collect::<Result<Vec<_>>>()?;
+                if let Some((j0, inertia)) = removal {
                     let legs: Vec<&[Complex64]> = LEG_CHANNELS
                         .iter()
                         .map(|n| {
@@ -461,13 +498,13 @@ impl Detector {
                         })
                         .collect::<Result<_>>()?;
                     let legs: [&[Complex64]; 6] = std::array::from_fn(|i| legs[i]);
-                    remove_axial_inertia(&mut ws, &legs, &m.jacobian(&q0), &inertia, sub.sample_rate_hz, driven_time.len());
+                    remove_axial_inertia(&mut ws, &legs, j0, inertia, p.sample_rate_hz, p.driven_time.len());
                 }
                 Some(ws)
             }
             None => None,
         };
-        Ok(Prepared { ref_dec, ref_spec, chans, driven_spec, driven_time, wrench })
+        Ok(Spectra { ref_spec, chans, driven_spec, wrench })
     }
 
     /// Full analysis: verdict plus curves. `baselines` must hold at least one recording made with
@@ -520,10 +557,8 @@ impl Detector {
         let factor = choose_decimation_factor(fs_full, fmax, cfg.decimation_headroom)?;
         let fs = fs_full / factor as f64;
         let runp = self.prepare(run, factor, &reference, &driven_pose, model, None)?;
-        let basep: Vec<Prepared> = baselines
-            .iter()
-            .map(|b| self.prepare(b, factor, &reference, &driven_pose, model, Some((cmd, &runp))))
-            .collect::<Result<_>>()?;
+        let basep: Vec<Prepared> =
+            baselines.iter().map(|b| self.prepare(b, factor, &reference, &driven_pose, model, Some(cmd))).collect::<Result<_>>()?;
         let n = runp.driven_time.len();
         if n < 64 {
             return Err(AnalysisError::TooShort { len: n, min: 64 });
@@ -639,15 +674,19 @@ impl Detector {
             };
             devs.push(Dev { name, coupled, wrench, y_new, y_van, raw, weight, h_run, h_base, curves });
         };
-        for (ci, (name, spec)) in runp.chans.iter().enumerate() {
-            let h_run = grid.frf(spec, &runp.ref_spec);
-            let hb = basep.iter().map(|b| grid.frf(&b.chans[ci].1, &b.ref_spec)).collect();
+        // Spectra only up to the band's last bin: the FRFs use nothing above it.
+        let bins = grid.groups.last().map_or(0, |g| g.1);
+        let runs = self.spectra(&runp, None, bins)?;
+        let bases: Vec<Spectra> = basep.iter().map(|b| self.spectra(b, Some(&runs), bins)).collect::<Result<_>>()?;
+        for (ci, (name, spec)) in runs.chans.iter().enumerate() {
+            let h_run = grid.frf(spec, &runs.ref_spec);
+            let hb = bases.iter().map(|b| grid.frf(&b.chans[ci].1, &b.ref_spec)).collect();
             make(name.clone(), h_run, hb, false);
         }
-        if let Some(wr) = &runp.wrench {
+        if let Some(wr) = &runs.wrench {
             for (d, spec) in wr.iter().enumerate() {
-                let s_run = grid.frf(spec, &runp.driven_spec);
-                let hb = basep.iter().filter_map(|b| b.wrench.as_ref().map(|w| grid.frf(&w[d], &b.driven_spec))).collect();
+                let s_run = grid.frf(spec, &runs.driven_spec);
+                let hb = bases.iter().filter_map(|b| b.wrench.as_ref().map(|w| grid.frf(&w[d], &b.driven_spec))).collect();
                 make(WRENCH_CHANNELS[d].to_string(), s_run, hb, true);
             }
         }

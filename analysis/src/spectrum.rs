@@ -13,6 +13,7 @@ pub struct SpectrumAnalyzer {
     real: RealFftPlanner<f64>,
     complex: FftPlanner<f64>,
     input: Vec<f64>,
+    output: Vec<Complex64>,
     scratch: Vec<Complex64>,
 }
 
@@ -31,7 +32,7 @@ impl Default for SpectrumAnalyzer {
 impl SpectrumAnalyzer {
     /// New analyzer with empty plan caches.
     pub fn new() -> Self {
-        Self { real: RealFftPlanner::new(), complex: FftPlanner::new(), input: Vec::new(), scratch: Vec::new() }
+        Self { real: RealFftPlanner::new(), complex: FftPlanner::new(), input: Vec::new(), output: Vec::new(), scratch: Vec::new() }
     }
 
     /// Unnormalised forward real FFT of `x` (optionally multiplied by `window`, same length)
@@ -56,6 +57,23 @@ impl SpectrumAnalyzer {
         self.scratch.resize(plan.get_scratch_len(), Complex64::new(0.0, 0.0));
         plan.process_with_scratch(&mut self.input, out, &mut self.scratch)
             .map_err(|e| AnalysisError::InvalidParameter { name: "fft", reason: e.to_string() })
+    }
+
+    /// The first `bins` bins (at most `len / 2 + 1`) of the unnormalised forward real FFT of
+    /// `x`, which the caller has checked to be finite. The full transform goes through buffers
+    /// the analyzer keeps, so only the returned bins are allocated.
+    pub(crate) fn rfft_prefix(&mut self, x: &[f64], bins: usize) -> Result<Vec<Complex64>> {
+        if x.is_empty() {
+            return Err(AnalysisError::TooShort { len: 0, min: 1 });
+        }
+        let plan = self.real.plan_fft_forward(x.len());
+        self.input.clear();
+        self.input.extend_from_slice(x);
+        self.output.resize(x.len() / 2 + 1, Complex64::new(0.0, 0.0));
+        self.scratch.resize(plan.get_scratch_len(), Complex64::new(0.0, 0.0));
+        plan.process_with_scratch(&mut self.input, &mut self.output, &mut self.scratch)
+            .map_err(|e| AnalysisError::InvalidParameter { name: "fft", reason: e.to_string() })?;
+        Ok(self.output[..bins.min(self.output.len())].to_vec())
     }
 
     /// Unnormalised forward real FFT of `x` (length `len / 2 + 1`).
