@@ -404,6 +404,15 @@ fn max_sweep_freq(x: &[f64], fs: f64) -> Option<f64> {
     Some(rates[(rates.len() * 99) / 100])
 }
 
+/// The element at index `len / 2` of `v` sorted in `total_cmp` order (by selection, O(len)).
+///
+/// # Panics
+/// If `v` is empty.
+fn upper_median(mut v: Vec<f64>) -> f64 {
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
 fn logistic(snr: f64, thr: f64) -> f64 {
     1.0 / (1.0 + (-(snr - thr) / 2.0).exp())
 }
@@ -615,19 +624,22 @@ impl Detector {
             } else {
                 h_run.iter().zip(&h_base).map(|(r, b)| r - b).collect()
             };
-            let raw_noise = robust_noise_variance(&raw, cfg.noise_half_window);
-            let mut mags: Vec<f64> = h_base.iter().map(|h| h.norm()).collect();
-            mags.sort_by(f64::total_cmp);
-            let mut nz: Vec<f64> = raw_noise.clone();
-            nz.sort_by(f64::total_cmp);
-            let coupled = !wrench && mags[mags.len() / 2] > cfg.coupled_snr * nz[nz.len() / 2].sqrt();
+            // Only the pose and leg channels can be coupled (the wrench needs no raw noise).
+            let raw_noise = (!wrench).then(|| robust_noise_variance(&raw, cfg.noise_half_window));
+            let coupled = raw_noise.as_ref().is_some_and(|nz| {
+                upper_median(h_base.iter().map(|h| h.norm()).collect()) > cfg.coupled_snr * upper_median(nz.clone()).sqrt()
+            });
             // Coupled channels: difference of inverse FRFs, 1/H_base - 1/H_run. For a driven DOF
             // this equals w^2 Delta M / Z_servo (Z_servo smooth), i.e. c D(f) with a slowly varying
             // c, free of the servo-mode shift that the plain ratio shows above the part's frequency.
             let y_new: Vec<Complex64> =
                 if coupled { h_run.iter().zip(&h_base).map(|(r, b)| 1.0 / b - 1.0 / r).collect() } else { raw.clone() };
             let y_van: Vec<Complex64> = y_new.iter().map(|v| -v).collect();
-            let mut var = robust_noise_variance(&y_new, cfg.noise_half_window);
+            // An uncoupled channel's deviation is `raw` itself: its noise is already known.
+            let mut var = match raw_noise {
+                Some(v) if !coupled => v,
+                _ => robust_noise_variance(&y_new, cfg.noise_half_window),
+            };
             // Sweep errors are correlated along frequency: the local level of the deviation
             // (robust to a narrow resonance) bounds the noise from below.
             if cfg.level_half_window > 0 {
@@ -657,9 +669,7 @@ impl Detector {
                 };
                 var[j] = var[j].max((cfg.repeatability_floor_rel * scale).powi(2));
             }
-            let mut sorted = var.clone();
-            sorted.sort_by(f64::total_cmp);
-            let floor = (sorted[sorted.len() / 2] * 1e-3).max(tiny);
+            let floor = (upper_median(var.clone()) * 1e-3).max(tiny);
             let weight: Vec<f64> = var.iter().map(|v| 1.0 / v.max(floor)).collect();
             let band = (hb.len() > 1).then(|| magnitude_band(&hb, cfg.band_k_sigma));
             let curves = ChannelCurves {
