@@ -393,12 +393,26 @@ fn window_of<'a>(ch: &FitChannel<'a>, range: Range<usize>) -> FitChannel<'a> {
 
 /// Fast reduced-model statistic (`b0 + c0 D` against `b0`): sum over channels of the explained
 /// weighted sum of squares, using the Schur complement of the 2x2 normal equations.
+///
+/// `rest[c]` bounds what channels `c..` can still add (see [`fit_resonance`]): once the sum so
+/// far plus that bound is below `beat`, the cell cannot win and `None` is returned without
+/// computing the remaining channels. A returned sum is always complete (same order, same value).
 #[allow(clippy::needless_range_loop)] // lane-indexed accumulators (vectorise)
-fn scan_stat(prepared: &[Prepared], prefix: &[(Vec<f64>, Vec<Complex64>)], range: Range<usize>, shape: &Shape) -> f64 {
+fn scan_stat(
+    prepared: &[Prepared],
+    prefix: &[(Vec<f64>, Vec<Complex64>)],
+    range: Range<usize>,
+    shape: &Shape,
+    rest: &[f64],
+    beat: f64,
+) -> Option<f64> {
     let n = shape.d_re.len();
     let (dr, di, dn) = (&shape.d_re[..n], &shape.d_im[..n], &shape.d_n2[..n]);
     let mut total = 0.0;
-    for (p, (pw, pwy)) in prepared.iter().zip(prefix) {
+    for (c, (p, (pw, pwy))) in prepared.iter().zip(prefix).enumerate() {
+        if total + rest[c] < beat {
+            return None;
+        }
         let g00 = pw[range.end] - pw[range.start];
         if g00 <= 0.0 {
             continue;
@@ -441,7 +455,7 @@ fn scan_stat(prepared: &[Prepared], prefix: &[(Vec<f64>, Vec<Complex64>)], range
             total += (b1 - g01.conj() * b0 / g00).norm_sqr() / schur;
         }
     }
-    total
+    Some(total)
 }
 
 /// Searches `(fn, zeta)` with `fn` in `[fn_min_hz, fn_max_hz]` for the resonance that best
@@ -502,6 +516,12 @@ pub fn fit_resonance(
     // Cells in scan order (fn ascending, then zeta) with their upper bounds.
     let slack = 1e-9 * prefix_yy.iter().map(|p| p[p.len() - 1]).sum::<f64>();
     let mut cells: Vec<(f64, f64, Range<usize>, f64)> = Vec::new();
+    let channel_bound = |range: &Range<usize>, c: usize| {
+        let ((pw, pwy), pyy) = (&prefix[c], &prefix_yy[c]);
+        let g00 = pw[range.end] - pw[range.start];
+        let yy = pyy[range.end] - pyy[range.start];
+        if g00 > 0.0 { (yy - (pwy[range.end] - pwy[range.start]).norm_sqr() / g00).max(0.0) } else { 0.0 }
+    };
     let mut fn_hz = fn_min_hz;
     while fn_hz <= fn_max_hz {
         for &z in &zetas {
@@ -509,15 +529,7 @@ pub fn fit_resonance(
             if range.len() < cfg.min_bins {
                 continue;
             }
-            let bound: f64 = prefix
-                .iter()
-                .zip(&prefix_yy)
-                .map(|((pw, pwy), pyy)| {
-                    let g00 = pw[range.end] - pw[range.start];
-                    let yy = pyy[range.end] - pyy[range.start];
-                    if g00 > 0.0 { (yy - (pwy[range.end] - pwy[range.start]).norm_sqr() / g00).max(0.0) } else { 0.0 }
-                })
-                .sum();
+            let bound: f64 = (0..channels.len()).map(|c| channel_bound(&range, c)).sum();
             // Generous margin for rounding of the prefix differences.
             cells.push((fn_hz, z, range, bound * (1.0 + 1e-6) + slack));
         }
@@ -528,13 +540,23 @@ pub fn fit_resonance(
     let mut order: Vec<usize> = (0..cells.len()).collect();
     order.sort_by(|&a, &b| cells[b].3.total_cmp(&cells[a].3).then(a.cmp(&b)));
     let mut best: Option<(f64, usize)> = None;
+    // Per cell, the same bound split by channel: `rest[c]` for channels `c..` (with the
+    // margins of the cell bound), so a visited cell stops once it cannot reach the best.
+    let mut rest = vec![0.0; channels.len() + 1];
     for &i in &order {
         let (fn_hz, z, ref range, bound) = cells[i];
         if best.is_some_and(|b| bound < b.0) {
             break;
         }
+        rest[channels.len()] = slack;
+        for c in (0..channels.len()).rev() {
+            rest[c] = rest[c + 1] + channel_bound(range, c) * (1.0 + 1e-6);
+        }
         shape.fill(&freq_hz[range.clone()], fn_hz, z, false);
-        let s = scan_stat(&prepared, &prefix, range.clone(), &shape);
+        let beat = best.map_or(f64::NEG_INFINITY, |b| b.0);
+        let Some(s) = scan_stat(&prepared, &prefix, range.clone(), &shape, &rest, beat) else {
+            continue;
+        };
         if best.is_none_or(|b| s > b.0 || (s == b.0 && i < b.1)) {
             best = Some((s, i));
         }
