@@ -302,6 +302,43 @@ pub fn detect(run: &Recording, baselines: &[Recording], model: Option<&dyn Bench
 
 /// Checks that `run` and `base` can be compared.
 pub fn check_compatible(run: &Recording, base: &Recording, tolerance: f64) -> Result<()> {
+    check_same_layout(run, base)?;
+    for c in &run.commands {
+        let Some(o) = base.command(&c.name) else {
+            continue;
+        };
+        let (r, diff) = rms_and_difference_rms(&c.samples, &o.samples);
+        check_excitation(c, r, diff, tolerance)?;
+    }
+    Ok(())
+}
+
+/// [`check_compatible`] plus, in the same pass over the commands, the finiteness of both
+/// recordings' commands and the RMS of each run command (in `run.commands` order). A
+/// non-finite sample makes a sum of squares non-finite, so the commands are scanned for the
+/// first bad sample only then.
+fn check_compatible_commands(run: &Recording, base: &Recording, tolerance: f64) -> Result<Vec<f64>> {
+    check_same_layout(run, base)?;
+    run.commands
+        .iter()
+        .map(|c| {
+            let Some(o) = base.command(&c.name) else {
+                c.check_finite()?;
+                return Ok(c.rms());
+            };
+            let (r, diff) = rms_and_difference_rms(&c.samples, &o.samples);
+            if !(r.is_finite() && diff.is_finite()) {
+                c.check_finite()?;
+                o.check_finite()?;
+            }
+            check_excitation(c, r, diff, tolerance)?;
+            Ok(r)
+        })
+        .collect()
+}
+
+/// Sample rate, channel set and length of `run` and `base` agree.
+fn check_same_layout(run: &Recording, base: &Recording) -> Result<()> {
     if (run.sample_rate_hz - base.sample_rate_hz).abs() > 1e-9 * run.sample_rate_hz {
         return Err(AnalysisError::SampleRateMismatch { run_hz: run.sample_rate_hz, baseline_hz: base.sample_rate_hz });
     }
@@ -320,21 +357,20 @@ pub fn check_compatible(run: &Recording, base: &Recording, tolerance: f64) -> Re
     if run.len() != base.len() {
         return Err(AnalysisError::RecordingLengthMismatch { run: run.len(), baseline: base.len() });
     }
-    for c in &run.commands {
-        let Some(o) = base.command(&c.name) else {
-            continue;
-        };
-        let (r, diff) = rms_and_difference_rms(&c.samples, &o.samples);
-        let rel = if r > 0.0 {
-            diff / r
-        } else if diff > 0.0 {
-            f64::INFINITY
-        } else {
-            0.0
-        };
-        if rel > tolerance {
-            return Err(AnalysisError::ExcitationMismatch { channel: c.name.clone(), rms_difference: rel });
-        }
+    Ok(())
+}
+
+/// The relative RMS difference `diff / r` of command `c` is within `tolerance`.
+fn check_excitation(c: &Channel, r: f64, diff: f64, tolerance: f64) -> Result<()> {
+    let rel = if r > 0.0 {
+        diff / r
+    } else if diff > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    };
+    if rel > tolerance {
+        return Err(AnalysisError::ExcitationMismatch { channel: c.name.clone(), rms_difference: rel });
     }
     Ok(())
 }
@@ -526,21 +562,20 @@ impl Detector {
         let prepared_channel = |c: &Channel| {
             POSE_CHANNELS.contains(&c.name.as_str()) || LEG_CHANNELS.contains(&c.name.as_str()) || actuators.contains(&c.name)
         };
-        let unprepared = |rec: &Recording| {
-            rec.commands.iter().chain(rec.channels.iter().filter(|c| !prepared_channel(c))).try_for_each(Channel::check_finite)
-        };
+        // The commands are checked in the compatibility pass.
+        let unprepared = |rec: &Recording| rec.channels.iter().filter(|c| !prepared_channel(c)).try_for_each(Channel::check_finite);
         run.validate_layout()?;
         unprepared(run)?;
         if baselines.is_empty() {
             return Err(AnalysisError::NoBaseline);
         }
+        let mut cmd_rms = Vec::new();
         for b in baselines {
             b.validate_layout()?;
             unprepared(b)?;
-            check_compatible(run, b, cfg.excitation_tolerance)?;
+            // Command RMS from the same pass (each pass reads the whole record).
+            cmd_rms = check_compatible_commands(run, b, cfg.excitation_tolerance)?;
         }
-        // Command RMS computed once (each pass reads the whole record).
-        let cmd_rms: Vec<f64> = run.commands.iter().map(Channel::rms).collect();
         let rms_max = cmd_rms.iter().copied().fold(0.0, f64::max);
         if rms_max <= 0.0 {
             return Err(AnalysisError::NoExcitation);
@@ -1074,6 +1109,31 @@ mod tests {
             Err(e) => panic!("unexpected error {e}"),
             Ok(_) => None,
         }
+    }
+
+    #[test]
+    fn command_pass_checks_finiteness_and_measures_rms() {
+        let rec = |cmd: Vec<f64>| Recording {
+            sample_rate_hz: 100.0,
+            channels: vec![Channel::new("z", "m", vec![0.0; 8])],
+            commands: vec![Channel::new("cmd_z", "m", cmd), Channel::new("cmd_x", "m", vec![0.0; 8])],
+        };
+        let x: Vec<f64> = (0..8).map(|i| (i as f64 * 0.9).sin()).collect();
+        let run = rec(x.clone());
+        let rms = check_compatible_commands(&run, &rec(x.clone()), 1e-6).unwrap();
+        assert_eq!(rms, vec![run.commands[0].rms(), 0.0]);
+        for (in_run, bad) in [(true, f64::NAN), (false, f64::NAN), (false, f64::INFINITY), (true, f64::NEG_INFINITY)] {
+            let mut y = x.clone();
+            y[5] = bad;
+            let (r, b) = if in_run { (rec(y), rec(x.clone())) } else { (rec(x.clone()), rec(y)) };
+            match check_compatible_commands(&r, &b, 1e-6) {
+                Err(AnalysisError::NonFinite { channel, index }) => assert_eq!((channel.as_str(), index), ("cmd_z", 5)),
+                other => panic!("{in_run} {bad}: {other:?}"),
+            }
+        }
+        let mut y = x.clone();
+        y[2] += 0.1;
+        assert!(matches!(check_compatible_commands(&run, &rec(y), 1e-6), Err(AnalysisError::ExcitationMismatch { .. })));
     }
 
     #[test]
