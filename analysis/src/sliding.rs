@@ -74,6 +74,21 @@ impl<'a> SlidingMedian<'a> {
             self.lo = a;
             self.hi = a;
         }
+        // A value leaving and one entering together: one shift between their positions.
+        while self.hi < b && self.lo < a {
+            let (old, new) = (self.x[self.lo], self.x[self.hi]);
+            let p = self.sorted.partition_point(|x| x.total_cmp(&old).is_lt());
+            let q = self.sorted.partition_point(|x| x.total_cmp(&new).is_lt());
+            if q <= p {
+                self.sorted.copy_within(q..p, q + 1);
+                self.sorted[q] = new;
+            } else {
+                self.sorted.copy_within(p + 1..q, p);
+                self.sorted[q - 1] = new;
+            }
+            self.lo += 1;
+            self.hi += 1;
+        }
         while self.hi < b {
             let v = self.x[self.hi];
             let pos = self.sorted.partition_point(|x| x.total_cmp(&v).is_lt());
@@ -100,7 +115,8 @@ mod tests {
         let x: Vec<f64> = (0..400).map(|i| if i % 17 == 0 { -0.0 } else { (((i * 7919) % 101) as f64 - 50.0) * 0.5 }).collect();
         let mut m = SlidingMedian::new(&x);
         let mut windows: Vec<(usize, usize)> = (0..150usize).map(|k| (k.saturating_sub(30), (k + 31).min(x.len()))).collect();
-        windows.extend([(300, 320), (300, 321), (305, 400)]);
+        windows.extend([(150, 190), (152, 191), (160, 193), (300, 320), (300, 321), (305, 400)]);
+        windows.extend((306..399).map(|a| (a, 400)));
         for (a, b) in windows {
             let mut w = x[a..b].to_vec();
             let mid = w.len() / 2;
