@@ -1,5 +1,7 @@
 //! Runs one detection (with and without the bench model) for instruction-count profiling:
-//! `valgrind --tool=callgrind --toggle-collect='*Detector*analyze*' target/release/examples/profile_detect`.
+//! `valgrind --tool=callgrind --toggle-collect='hexbench_analysis::detect::Detector::detect' target/release/examples/profile_detect`
+//! (a pattern like `*Detector*analyze*` also matches `analyze`'s closures, and each match
+//! toggles collection, so the work inside them would be left out).
 //! With more than one repetition it also prints the fastest and the median wall time per
 //! detection to stderr (a quick check without criterion).
 use hexbench_analysis::{BenchModel, DetectConfig, Detector};

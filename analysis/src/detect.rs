@@ -392,8 +392,12 @@ struct Prepared {
     driven_time: Vec<f64>,
     /// Wrench series in DOF order, and the actuators' axial inertia to remove from their
     /// spectra (Jacobian at the mean pose, masses), if any.
-    wrench: Option<([Vec<f64>; 6], Option<(nalgebra::Matrix6<f64>, [f64; 6])>)>,
+    wrench: Option<([Vec<f64>; 6], Option<AxialInertia>)>,
 }
+
+/// The Jacobian `J0` at the mean pose and the per-leg axial masses (kg) of
+/// [`remove_axial_inertia`].
+type AxialInertia = (nalgebra::Matrix6<f64>, [f64; 6]);
 
 /// Spectra of one [`Prepared`] recording, bins `0..bins` only (the analysed band ends below).
 struct Spectra {
