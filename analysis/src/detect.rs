@@ -30,6 +30,7 @@ use crate::window::WindowKind;
 use crate::wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, remove_axial_inertia, wrench_series};
 use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
 use std::f64::consts::PI;
 
 /// Detection thresholds and settings (all with documented defaults).
@@ -383,8 +384,9 @@ struct Prepared {
     /// The reference command is bit-identical to the run's (the usual case for a baseline):
     /// its decimated series and spectrum are the run's, not computed twice.
     shares_reference: bool,
-    /// (name, decimated series) for pose and legs present.
-    chans: Vec<(String, Vec<f64>)>,
+    /// (name, decimated series) for pose and legs present. The series (and the wrench's) are
+    /// taken by [`Detector::spectra`] as the transforms' input buffers, hence the cells.
+    chans: Vec<(String, Cell<Vec<f64>>)>,
     /// Index of the driven pose DOF in `chans`.
     driven: usize,
     /// Decimated sample rate in Hz.
@@ -392,8 +394,11 @@ struct Prepared {
     driven_time: Vec<f64>,
     /// Wrench series in DOF order, and the actuators' axial inertia to remove from their
     /// spectra (Jacobian at the mean pose, masses), if any.
-    wrench: Option<([Vec<f64>; 6], Option<AxialInertia>)>,
+    wrench: Option<(WrenchSeries, Option<AxialInertia>)>,
 }
+
+/// Wrench series in DOF order (taken by [`Detector::spectra`]).
+type WrenchSeries = [Cell<Vec<f64>>; 6];
 
 /// The Jacobian `J0` at the mean pose and the per-leg axial masses (kg) of
 /// [`remove_axial_inertia`].
@@ -512,17 +517,18 @@ impl Detector {
                 } else {
                     None
                 };
-                (Some((w, removal)), sub.channels)
+                (Some((w.map(Cell::new), removal)), sub.channels)
             }
             None => (None, dec_channels),
         };
-        let chans = dec_channels.into_iter().take(n_chans).map(|c| (c.name, c.samples)).collect();
+        let chans = dec_channels.into_iter().take(n_chans).map(|c| (c.name, Cell::new(c.samples))).collect();
         let sample_rate_hz = rec.sample_rate_hz / factor as f64;
         Ok(Prepared { ref_dec, shares_reference, chans, driven, sample_rate_hz, driven_time, wrench })
     }
 
     /// Spectra of `p` up to bin `bins` (exclusive), with the actuators' axial inertia removed
     /// from the wrench spectra. `run`: the run's spectra, for a baseline sharing its reference.
+    /// Uses up the channel and wrench series of `p` (left empty).
     fn spectra(&mut self, p: &Prepared, run: Option<&Spectra>, bins: usize) -> Result<Spectra> {
         let an = &mut self.analyzer;
         let ref_spec = match run {
@@ -530,11 +536,11 @@ impl Detector {
             _ => an.rfft_prefix(&p.ref_dec, bins)?,
         };
         let chans: Vec<(String, Vec<Complex64>)> =
-            p.chans.iter().map(|(name, x)| Ok((name.clone(), an.rfft_prefix(x, bins)?))).collect::<Result<_>>()?;
+            p.chans.iter().map(|(name, x)| Ok((name.clone(), an.rfft_prefix_consuming(&mut x.take(), bins)?))).collect::<Result<_>>()?;
         let driven_spec = chans[p.driven].1.clone();
         let wrench = match &p.wrench {
             Some((w, removal)) => {
-                let mut ws = w.iter().map(|s| an.rfft_prefix(s, bins)).collect::<Result<Vec<_>>>()?;
+                let mut ws = w.iter().map(|s| an.rfft_prefix_consuming(&mut s.take(), bins)).collect::<Result<Vec<_>>>()?;
                 if let Some((j0, inertia)) = removal {
                     let legs: Vec<&[Complex64]> = LEG_CHANNELS
                         .iter()

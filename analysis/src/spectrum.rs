@@ -76,6 +76,20 @@ impl SpectrumAnalyzer {
         Ok(self.output[..bins.min(self.output.len())].to_vec())
     }
 
+    /// [`SpectrumAnalyzer::rfft_prefix`] using `x` itself as the transform's input buffer
+    /// (saves a copy; `x` is left holding unspecified values).
+    pub(crate) fn rfft_prefix_consuming(&mut self, x: &mut [f64], bins: usize) -> Result<Vec<Complex64>> {
+        if x.is_empty() {
+            return Err(AnalysisError::TooShort { len: 0, min: 1 });
+        }
+        let plan = self.real.plan_fft_forward(x.len());
+        self.output.resize(x.len() / 2 + 1, Complex64::new(0.0, 0.0));
+        self.scratch.resize(plan.get_scratch_len(), Complex64::new(0.0, 0.0));
+        plan.process_with_scratch(x, &mut self.output, &mut self.scratch)
+            .map_err(|e| AnalysisError::InvalidParameter { name: "fft", reason: e.to_string() })?;
+        Ok(self.output[..bins.min(self.output.len())].to_vec())
+    }
+
     /// Unnormalised forward real FFT of `x` (length `len / 2 + 1`).
     pub fn rfft(&mut self, x: &[f64]) -> Result<Vec<Complex64>> {
         let mut out = Vec::new();
