@@ -32,6 +32,7 @@ use crate::window::WindowKind;
 use crate::wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, remove_axial_inertia, wrench_series};
 use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
 use std::f64::consts::PI;
 
 /// Detection thresholds and settings (all with documented defaults).
@@ -350,6 +351,43 @@ pub fn detect(run: &Recording, baselines: &[Recording], model: Option<&dyn Bench
 
 /// Checks that `run` and `base` can be compared.
 pub fn check_compatible(run: &Recording, base: &Recording, tolerance: f64) -> Result<()> {
+    check_same_layout(run, base)?;
+    for c in &run.commands {
+        let Some(o) = base.command(&c.name) else {
+            continue;
+        };
+        let (r, diff) = rms_and_difference_rms(&c.samples, &o.samples);
+        check_excitation(c, r, diff, tolerance)?;
+    }
+    Ok(())
+}
+
+/// [`check_compatible`] plus, in the same pass over the commands, the finiteness of both
+/// recordings' commands and the RMS of each run command (in `run.commands` order). A
+/// non-finite sample makes a sum of squares non-finite, so the commands are scanned for the
+/// first bad sample only then.
+fn check_compatible_commands(run: &Recording, base: &Recording, tolerance: f64) -> Result<Vec<f64>> {
+    check_same_layout(run, base)?;
+    run.commands
+        .iter()
+        .map(|c| {
+            let Some(o) = base.command(&c.name) else {
+                c.check_finite()?;
+                return Ok(c.rms());
+            };
+            let (r, diff) = rms_and_difference_rms(&c.samples, &o.samples);
+            if !(r.is_finite() && diff.is_finite()) {
+                c.check_finite()?;
+                o.check_finite()?;
+            }
+            check_excitation(c, r, diff, tolerance)?;
+            Ok(r)
+        })
+        .collect()
+}
+
+/// Sample rate, channel set and length of `run` and `base` agree.
+fn check_same_layout(run: &Recording, base: &Recording) -> Result<()> {
     if (run.sample_rate_hz - base.sample_rate_hz).abs() > 1e-9 * run.sample_rate_hz {
         return Err(AnalysisError::SampleRateMismatch { run_hz: run.sample_rate_hz, baseline_hz: base.sample_rate_hz });
     }
@@ -368,33 +406,58 @@ pub fn check_compatible(run: &Recording, base: &Recording, tolerance: f64) -> Re
     if run.len() != base.len() {
         return Err(AnalysisError::RecordingLengthMismatch { run: run.len(), baseline: base.len() });
     }
-    for c in &run.commands {
-        let Some(o) = base.command(&c.name) else {
-            continue;
-        };
-        let (r, diff) = rms_and_difference_rms(&c.samples, &o.samples);
-        let rel = if r > 0.0 {
-            diff / r
-        } else if diff > 0.0 {
-            f64::INFINITY
-        } else {
-            0.0
-        };
-        if rel > tolerance {
-            return Err(AnalysisError::ExcitationMismatch { channel: c.name.clone(), rms_difference: rel });
-        }
+    Ok(())
+}
+
+/// The relative RMS difference `diff / r` of command `c` is within `tolerance`.
+fn check_excitation(c: &Channel, r: f64, diff: f64, tolerance: f64) -> Result<()> {
+    let rel = if r > 0.0 {
+        diff / r
+    } else if diff > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    };
+    if rel > tolerance {
+        return Err(AnalysisError::ExcitationMismatch { channel: c.name.clone(), rms_difference: rel });
     }
     Ok(())
 }
 
-/// Decimated spectra of one recording.
+/// Decimated series of one recording: what [`Detector::spectra`] transforms, plus the
+/// reference and driven-DOF series the time-domain steps (band, onset, harmonics) use.
 struct Prepared {
+    /// Decimated reference command (empty when `shares_reference`: the run's is used).
     ref_dec: Vec<f64>,
+    /// The reference command is bit-identical to the run's (the usual case for a baseline):
+    /// its decimated series and spectrum are the run's, not computed twice.
+    shares_reference: bool,
+    /// (name, decimated series) for pose and legs present. The series (and the wrench's) are
+    /// taken by [`Detector::spectra`] as the transforms' input buffers, hence the cells.
+    chans: Vec<(String, Cell<Vec<f64>>)>,
+    /// Index of the driven pose DOF in `chans`.
+    driven: usize,
+    /// Decimated sample rate in Hz.
+    sample_rate_hz: f64,
+    driven_time: Vec<f64>,
+    /// Wrench series in DOF order, and the actuators' axial inertia to remove from their
+    /// spectra (Jacobian at the mean pose, masses), if any.
+    wrench: Option<(WrenchSeries, Option<AxialInertia>)>,
+}
+
+/// Wrench series in DOF order (taken by [`Detector::spectra`]).
+type WrenchSeries = [Cell<Vec<f64>>; 6];
+
+/// The Jacobian `J0` at the mean pose and the per-leg axial masses (kg) of
+/// [`remove_axial_inertia`].
+type AxialInertia = (nalgebra::Matrix6<f64>, [f64; 6]);
+
+/// Spectra of one [`Prepared`] recording, bins `0..bins` only (the analysed band ends below).
+struct Spectra {
     ref_spec: Vec<Complex64>,
-    /// (name, spectrum, decimated series) for pose and legs present.
+    /// (name, spectrum) for pose and legs present.
     chans: Vec<(String, Vec<Complex64>)>,
     driven_spec: Vec<Complex64>,
-    driven_time: Vec<f64>,
     wrench: Option<Vec<Vec<Complex64>>>,
     /// The driven wrench DOF as a time series (after [`remove_axial_inertia`]), for the
     /// change-point onset.
@@ -510,6 +573,15 @@ fn truncated(rec: &Recording, n: usize) -> Recording {
     }
 }
 
+/// The element at index `len / 2` of `v` sorted in `total_cmp` order (by selection, O(len)).
+///
+/// # Panics
+/// If `v` is empty.
+fn upper_median(mut v: Vec<f64>) -> f64 {
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
 fn logistic(snr: f64, thr: f64) -> f64 {
     1.0 / (1.0 + (-(snr - thr) / 2.0).exp())
 }
@@ -525,6 +597,8 @@ impl Detector {
         Ok(self.analyze(run, baselines, model)?.verdict)
     }
 
+    /// Decimates the channels of `rec` that analysis needs (checking them) and computes its
+    /// wrench series. `run_reference`: the run's reference command, for a baseline.
     fn prepare(
         &mut self,
         rec: &Recording,
@@ -532,36 +606,25 @@ impl Detector {
         reference: &str,
         driven_pose: &str,
         model: Option<&dyn BenchModel>,
-        same_reference: Option<(&[f64], &Prepared)>,
+        run_reference: Option<&[f64]>,
     ) -> Result<Prepared> {
-        let an = &mut self.analyzer;
         let cmd = rec.command(reference).ok_or_else(|| AnalysisError::MissingChannel { channel: reference.into() })?;
-        // A bit-identical command (the usual case for a baseline) has the same decimated
-        // reference and spectrum: not computed twice.
-        let (ref_dec, ref_spec) = match same_reference {
-            Some((samples, p)) if crate::recording::bit_identical(samples, &cmd.samples) => (p.ref_dec.clone(), p.ref_spec.clone()),
-            _ => {
-                let d = decimate_boxcar(&cmd.samples, factor)?;
-                let s = an.rfft(&d)?;
-                (d, s)
-            }
-        };
+        let shares_reference = run_reference.is_some_and(|samples| crate::recording::bit_identical(samples, &cmd.samples));
+        let ref_dec = if shares_reference { Vec::new() } else { decimate_boxcar(&cmd.samples, factor)? };
         let mut dec_channels = Vec::new();
-        let mut chans = Vec::new();
         let mut driven = None;
         for name in POSE_CHANNELS.iter().chain(&LEG_CHANNELS) {
             if let Some(c) = rec.channel(name) {
-                let d = decimate_checked(c, factor)?;
-                let s = an.rfft(&d)?;
                 if *name == driven_pose {
-                    driven = Some((s.clone(), d.clone()));
+                    driven = Some(dec_channels.len());
                 }
-                chans.push((name.to_string(), s));
-                dec_channels.push(Channel::new(*name, c.unit.clone(), d));
+                dec_channels.push(Channel::new(*name, c.unit.clone(), decimate_checked(c, factor)?));
             }
         }
-        let (driven_spec, driven_time) = driven.ok_or_else(|| AnalysisError::MissingChannel { channel: driven_pose.into() })?;
-        let wrench = match model {
+        let driven = driven.ok_or_else(|| AnalysisError::MissingChannel { channel: driven_pose.into() })?;
+        let driven_time = dec_channels[driven].samples.clone();
+        let n_chans = dec_channels.len();
+        let (wrench, dec_channels) = match model {
             Some(m) => {
                 for a in m.actuator_channels() {
                     let c = rec.channel(&a).ok_or_else(|| AnalysisError::MissingChannel { channel: a.clone() })?;
@@ -569,11 +632,48 @@ impl Detector {
                 }
                 let sub = Recording { sample_rate_hz: rec.sample_rate_hz / factor as f64, channels: dec_channels, commands: vec![] };
                 let w = wrench_series(&sub, m)?;
-                let mut ws = w.iter().map(|s| an.rfft(s)).collect::<Result<Vec<_>>>()?;
+                w.iter().try_for_each(|s| crate::error::check_finite(s))?;
                 let inertia = m.axial_inertia_kg();
-                if inertia.iter().any(|v| *v != 0.0) {
+                let removal = if inertia.iter().any(|v| *v != 0.0) {
                     let mean = |name: &str| sub.channel(name).map(|c| c.samples.iter().sum::<f64>() / c.samples.len().max(1) as f64);
                     let q0: [f64; 6] = std::array::from_fn(|k| mean(POSE_CHANNELS[k]).unwrap_or(0.0));
+                    Some((m.jacobian(&q0), inertia))
+                } else {
+                    None
+                };
+                (Some((w.map(Cell::new), removal)), sub.channels)
+            }
+            None => (None, dec_channels),
+        };
+        let chans = dec_channels.into_iter().take(n_chans).map(|c| (c.name, Cell::new(c.samples))).collect();
+        let sample_rate_hz = rec.sample_rate_hz / factor as f64;
+        Ok(Prepared { ref_dec, shares_reference, chans, driven, sample_rate_hz, driven_time, wrench })
+    }
+
+    /// Spectra of `p` up to bin `bins` (exclusive), with the actuators' axial inertia removed
+    /// from the wrench spectra. `run`: the run's spectra, for a baseline sharing its reference.
+    /// Uses up the channel and wrench series of `p` (left empty).
+    fn spectra(&mut self, p: &Prepared, run: Option<&Spectra>, bins: usize) -> Result<Spectra> {
+        let an = &mut self.analyzer;
+        let ref_spec = match run {
+            Some(r) if p.shares_reference => r.ref_spec.clone(),
+            _ => an.rfft_prefix(&p.ref_dec, bins)?,
+        };
+        let chans: Vec<(String, Vec<Complex64>)> =
+            p.chans.iter().map(|(name, x)| Ok((name.clone(), an.rfft_prefix_consuming(&mut x.take(), bins)?))).collect::<Result<_>>()?;
+        let driven_spec = chans[p.driven].1.clone();
+        // The driven DOF's wrench as a time series, for the change-point onset.
+        let driven_dof = POSE_CHANNELS.iter().position(|n| *n == p.chans[p.driven].0);
+        let mut driven_wrench_series = None;
+        let wrench = match &p.wrench {
+            Some((w, removal)) => {
+                if let (None, Some(d)) = (removal, driven_dof) {
+                    let series = w[d].take();
+                    driven_wrench_series = Some(series.clone());
+                    w[d].set(series);
+                }
+                let mut ws = w.iter().map(|s| an.rfft_prefix_consuming(&mut s.take(), bins)).collect::<Result<Vec<_>>>()?;
+                if let Some((j0, inertia)) = removal {
                     let legs: Vec<&[Complex64]> = LEG_CHANNELS
                         .iter()
                         .map(|n| {
@@ -585,17 +685,26 @@ impl Detector {
                         })
                         .collect::<Result<_>>()?;
                     let legs: [&[Complex64]; 6] = std::array::from_fn(|i| legs[i]);
-                    remove_axial_inertia(&mut ws, &legs, &m.jacobian(&q0), &inertia, sub.sample_rate_hz, driven_time.len());
+                    remove_axial_inertia(&mut ws, &legs, j0, inertia, p.sample_rate_hz, p.driven_time.len());
                 }
                 Some(ws)
             }
             None => None,
         };
-        let driven_wrench_time = match (&wrench, POSE_CHANNELS.iter().position(|p| *p == driven_pose)) {
-            (Some(ws), Some(d)) => Some(an.irfft(&ws[d], driven_time.len())?),
+        let driven_wrench_time = match (&p.wrench, &wrench, driven_dof) {
+            // The wrench series itself (its FFT consumed a copy) ...
+            (Some((_, None)), _, Some(_)) => driven_wrench_series,
+            // ... or, after the inertia removal, its spectrum back in time (band-limited to
+            // the bins kept: the onset reads the fundamental of the sweep only).
+            (Some((_, Some(_))), Some(ws), Some(d)) => {
+                let n = p.driven_time.len();
+                let mut full = ws[d].clone();
+                full.resize(n / 2 + 1, Complex64::new(0.0, 0.0));
+                Some(an.irfft(&full, n)?)
+            }
             _ => None,
         };
-        Ok(Prepared { ref_dec, ref_spec, chans, driven_spec, driven_time, wrench, driven_wrench_time })
+        Ok(Spectra { ref_spec, chans, driven_spec, wrench, driven_wrench_time })
     }
 
     /// Full analysis: verdict plus curves. `baselines` must hold at least one recording made with
@@ -609,21 +718,20 @@ impl Detector {
         let prepared_channel = |c: &Channel| {
             POSE_CHANNELS.contains(&c.name.as_str()) || LEG_CHANNELS.contains(&c.name.as_str()) || actuators.contains(&c.name)
         };
-        let unprepared = |rec: &Recording| {
-            rec.commands.iter().chain(rec.channels.iter().filter(|c| !prepared_channel(c))).try_for_each(Channel::check_finite)
-        };
+        // The commands are checked in the compatibility pass.
+        let unprepared = |rec: &Recording| rec.channels.iter().filter(|c| !prepared_channel(c)).try_for_each(Channel::check_finite);
         run.validate_layout()?;
         unprepared(run)?;
         if baselines.is_empty() {
             return Err(AnalysisError::NoBaseline);
         }
+        let mut cmd_rms = Vec::new();
         for b in baselines {
             b.validate_layout()?;
             unprepared(b)?;
-            check_compatible(run, b, cfg.excitation_tolerance)?;
+            // Command RMS from the same pass (each pass reads the whole record).
+            cmd_rms = check_compatible_commands(run, b, cfg.excitation_tolerance)?;
         }
-        // Command RMS computed once (each pass reads the whole record).
-        let cmd_rms: Vec<f64> = run.commands.iter().map(Channel::rms).collect();
         let rms_max = cmd_rms.iter().copied().fold(0.0, f64::max);
         if rms_max <= 0.0 {
             return Err(AnalysisError::NoExcitation);
@@ -676,10 +784,8 @@ impl Detector {
         let factor = choose_decimation_factor(fs_full, fmax, cfg.decimation_headroom)?;
         let fs = fs_full / factor as f64;
         let runp = self.prepare(run, factor, &reference, &driven_pose, model, None)?;
-        let basep: Vec<Prepared> = baselines
-            .iter()
-            .map(|b| self.prepare(b, factor, &reference, &driven_pose, model, Some((cmd, &runp))))
-            .collect::<Result<_>>()?;
+        let basep: Vec<Prepared> =
+            baselines.iter().map(|b| self.prepare(b, factor, &reference, &driven_pose, model, Some(cmd))).collect::<Result<_>>()?;
         let n = runp.driven_time.len();
         if n < 64 {
             return Err(AnalysisError::TooShort { len: n, min: 64 });
@@ -738,19 +844,22 @@ impl Detector {
             } else {
                 h_run.iter().zip(&h_base).map(|(r, b)| r - b).collect()
             };
-            let raw_noise = robust_noise_variance(&raw, cfg.noise_half_window);
-            let mut mags: Vec<f64> = h_base.iter().map(|h| h.norm()).collect();
-            mags.sort_by(f64::total_cmp);
-            let mut nz: Vec<f64> = raw_noise.clone();
-            nz.sort_by(f64::total_cmp);
-            let coupled = !wrench && mags[mags.len() / 2] > cfg.coupled_snr * nz[nz.len() / 2].sqrt();
+            // Only the pose and leg channels can be coupled (the wrench needs no raw noise).
+            let raw_noise = (!wrench).then(|| robust_noise_variance(&raw, cfg.noise_half_window));
+            let coupled = raw_noise.as_ref().is_some_and(|nz| {
+                upper_median(h_base.iter().map(|h| h.norm()).collect()) > cfg.coupled_snr * upper_median(nz.clone()).sqrt()
+            });
             // Coupled channels: difference of inverse FRFs, 1/H_base - 1/H_run. For a driven DOF
             // this equals w^2 Delta M / Z_servo (Z_servo smooth), i.e. c D(f) with a slowly varying
             // c, free of the servo-mode shift that the plain ratio shows above the part's frequency.
             let y_new: Vec<Complex64> =
                 if coupled { h_run.iter().zip(&h_base).map(|(r, b)| 1.0 / b - 1.0 / r).collect() } else { raw.clone() };
             let y_van: Vec<Complex64> = y_new.iter().map(|v| -v).collect();
-            let mut var = robust_noise_variance(&y_new, cfg.noise_half_window);
+            // An uncoupled channel's deviation is `raw` itself: its noise is already known.
+            let mut var = match raw_noise {
+                Some(v) if !coupled => v,
+                _ => robust_noise_variance(&y_new, cfg.noise_half_window),
+            };
             // Sweep errors are correlated along frequency: the local level of the deviation
             // (robust to a narrow resonance) bounds the noise from below.
             if cfg.level_half_window > 0 {
@@ -780,9 +889,7 @@ impl Detector {
                 };
                 var[j] = var[j].max((cfg.repeatability_floor_rel * scale).powi(2));
             }
-            let mut sorted = var.clone();
-            sorted.sort_by(f64::total_cmp);
-            let floor = (sorted[sorted.len() / 2] * 1e-3).max(tiny);
+            let floor = (upper_median(var.clone()) * 1e-3).max(tiny);
             let weight: Vec<f64> = var.iter().map(|v| 1.0 / v.max(floor)).collect();
             let band = (hb.len() > 1).then(|| magnitude_band(&hb, cfg.band_k_sigma));
             let curves = ChannelCurves {
@@ -797,15 +904,19 @@ impl Detector {
             };
             devs.push(Dev { name, coupled, wrench, y_new, y_van, raw, weight, h_run, h_base, curves });
         };
-        for (ci, (name, spec)) in runp.chans.iter().enumerate() {
-            let h_run = grid.frf(spec, &runp.ref_spec);
-            let hb = basep.iter().map(|b| grid.frf(&b.chans[ci].1, &b.ref_spec)).collect();
+        // Spectra only up to the band's last bin: the FRFs use nothing above it.
+        let bins = grid.groups.last().map_or(0, |g| g.1);
+        let runs = self.spectra(&runp, None, bins)?;
+        let bases: Vec<Spectra> = basep.iter().map(|b| self.spectra(b, Some(&runs), bins)).collect::<Result<_>>()?;
+        for (ci, (name, spec)) in runs.chans.iter().enumerate() {
+            let h_run = grid.frf(spec, &runs.ref_spec);
+            let hb = bases.iter().map(|b| grid.frf(&b.chans[ci].1, &b.ref_spec)).collect();
             make(name.clone(), h_run, hb, false);
         }
-        if let Some(wr) = &runp.wrench {
+        if let Some(wr) = &runs.wrench {
             for (d, spec) in wr.iter().enumerate() {
-                let s_run = grid.frf(spec, &runp.driven_spec);
-                let hb = basep.iter().filter_map(|b| b.wrench.as_ref().map(|w| grid.frf(&w[d], &b.driven_spec))).collect();
+                let s_run = grid.frf(spec, &runs.driven_spec);
+                let hb = bases.iter().filter_map(|b| b.wrench.as_ref().map(|w| grid.frf(&w[d], &b.driven_spec))).collect();
                 make(WRENCH_CHANNELS[d].to_string(), s_run, hb, true);
             }
         }
@@ -888,18 +999,18 @@ impl Detector {
         };
         // Inputs of the change-point onset: the run's driven wrench, the baselines' mean driven
         // wrench and pose, and which samples are inside the sweep.
-        let onset_inputs = runp.driven_wrench_time.as_deref().map(|w| {
-            let mean = |get: &dyn Fn(&Prepared) -> Option<&[f64]>| -> Vec<f64> {
+        let onset_inputs = runs.driven_wrench_time.as_deref().map(|w| {
+            let mean = |series: Vec<Option<&[f64]>>| -> Vec<f64> {
                 let mut m = vec![0.0; n];
-                for b in &basep {
-                    if let Some(x) = get(b) {
-                        m.iter_mut().zip(x).for_each(|(a, v)| *a += v / nb);
-                    }
+                for x in series.into_iter().flatten() {
+                    m.iter_mut().zip(x).for_each(|(a, v)| *a += v / nb);
                 }
                 m
             };
             let in_sweep: Vec<bool> = inst.envelope.iter().map(|e| *e >= cfg.envelope_threshold * env_max).collect();
-            (w, mean(&|b| b.driven_wrench_time.as_deref()), mean(&|b| Some(b.driven_time.as_slice())), in_sweep)
+            let wrench_mean = mean(bases.iter().map(|b| b.driven_wrench_time.as_deref()).collect());
+            let pose_mean = mean(basep.iter().map(|b| Some(b.driven_time.as_slice())).collect());
+            (w, wrench_mean, pose_mean, in_sweep)
         });
         for fit0 in &fits {
             // Direction from the physical sign of the driven channel's coefficient.
@@ -1341,6 +1452,31 @@ mod tests {
         assert_eq!(t.channels[0].samples, [1.0, 2.0, 3.0]);
         assert_eq!(t.commands[0].samples, [5.0, 6.0, 7.0]);
         assert_eq!((t.sample_rate_hz, t.channels[0].name.as_str(), t.commands[0].unit.as_str()), (10.0, "z", "m"));
+    }
+
+    #[test]
+    fn command_pass_checks_finiteness_and_measures_rms() {
+        let rec = |cmd: Vec<f64>| Recording {
+            sample_rate_hz: 100.0,
+            channels: vec![Channel::new("z", "m", vec![0.0; 8])],
+            commands: vec![Channel::new("cmd_z", "m", cmd), Channel::new("cmd_x", "m", vec![0.0; 8])],
+        };
+        let x: Vec<f64> = (0..8).map(|i| (i as f64 * 0.9).sin()).collect();
+        let run = rec(x.clone());
+        let rms = check_compatible_commands(&run, &rec(x.clone()), 1e-6).unwrap();
+        assert_eq!(rms, vec![run.commands[0].rms(), 0.0]);
+        for (in_run, bad) in [(true, f64::NAN), (false, f64::NAN), (false, f64::INFINITY), (true, f64::NEG_INFINITY)] {
+            let mut y = x.clone();
+            y[5] = bad;
+            let (r, b) = if in_run { (rec(y), rec(x.clone())) } else { (rec(x.clone()), rec(y)) };
+            match check_compatible_commands(&r, &b, 1e-6) {
+                Err(AnalysisError::NonFinite { channel, index }) => assert_eq!((channel.as_str(), index), ("cmd_z", 5)),
+                other => panic!("{in_run} {bad}: {other:?}"),
+            }
+        }
+        let mut y = x.clone();
+        y[2] += 0.1;
+        assert!(matches!(check_compatible_commands(&run, &rec(y), 1e-6), Err(AnalysisError::ExcitationMismatch { .. })));
     }
 
     #[test]
