@@ -112,8 +112,11 @@ pub struct DetectConfig {
     pub min_driven_share: f64,
     /// A fit whose weighted residual in its window exceeds this multiple of its noise-only
     /// expectation ([`crate::ResonanceFit::residual_ratio`]) is model mismatch (the run and
-    /// baseline differ there by more than a resonance plus noise): subtracted, not reported
-    /// (default 1.5; true parts of the catalog have at most 0.95, mismatch fits 1.6-4.5).
+    /// baseline differ there by more than a resonance plus noise): not reported when its
+    /// window is cut by the band's edge (default 1.5; true linear parts of the catalog have at
+    /// most 0.95, mismatch fits 1.6-4.5). Inside the band such a fit, if it passes every other
+    /// check, is a finding flagged `nonlinear` with a warning: a part in a clearance (it
+    /// lifts off its mount near resonance) leaves residuals of 4-86 x the noise.
     pub max_residual_ratio: f64,
     /// Use the pressure channels when a bench model is given (default true): the
     /// pressure-derived wrench and its apparent-mass difference join the scan, and findings
@@ -250,7 +253,8 @@ pub struct Finding {
     pub onset_s: Option<f64>,
     /// Harmonic (2+3) over fundamental ratio, run minus baseline, near the finding.
     pub harmonic_ratio: f64,
-    /// `harmonic_ratio > nonlinear_threshold`.
+    /// `harmonic_ratio > nonlinear_threshold`, or a resonance the linear model does not fit
+    /// (see [`DetectConfig::max_residual_ratio`]).
     pub nonlinear: bool,
     /// New, shifted or vanished.
     pub kind: FindingKind,
@@ -967,7 +971,13 @@ impl Detector {
             // Run and baseline differing there by far more than a resonance plus noise: model
             // mismatch (see `max_residual_ratio`), not reported.
             let fits_well = fit.residual_ratio <= cfg.max_residual_ratio;
-            let reported = driven_ok && !shadowed && fits_well;
+            // ... unless the resonance lies wholly inside the band: a strong deviation that
+            // moves the driven DOF there but is not the shape of a linear resonance is a
+            // non-linear part (a clearance: the part lifts off its mount near resonance, which
+            // softens and spreads the peak), reported and flagged as such.
+            let nonlinear_misfit =
+                !fits_well && band_edge_warning(fit.frequency_hz, fit.damping_ratio, [freq[0], freq[freq.len() - 1]], &cfg.fit).is_none();
+            let reported = driven_ok && !shadowed && (fits_well || nonlinear_misfit);
             if !reported && cfg.mask_rejected_fits {
                 mask_window(&mut scan_weight, fit.window.clone());
                 continue;
@@ -988,6 +998,8 @@ impl Detector {
         let driven_idx = idx(&driven_pose);
         let mut findings = Vec::new();
         let mut signatures: Vec<Option<PartSignature>> = Vec::new();
+        // Per finding: the linear resonance model does not fit it (see `max_residual_ratio`).
+        let mut misfits: Vec<bool> = Vec::new();
         let residual: Vec<f64> = {
             let mut e = runp.driven_time.clone();
             for b in &basep {
@@ -1091,6 +1103,13 @@ impl Detector {
                 .fold(0.0f64, f64::max);
             let mut warnings = Vec::new();
             warnings.extend(band_edge_warning(fn_hz, zeta, [freq[0], freq[freq.len() - 1]], &cfg.fit));
+            let misfit = fit0.residual_ratio > cfg.max_residual_ratio;
+            if misfit {
+                warnings.push(format!(
+                    "the linear resonance model does not fit (residual {:.1} x the noise): a non-linear part (clearance, rattle) or a changed bench; frequency and damping are those of the best linear fit, and no onset is estimated",
+                    fit0.residual_ratio
+                ));
+            }
             // Half-power cross-check on |y - b0| of the strongest channel.
             let cf = full.channels[strongest];
             let ys = pick(sd);
@@ -1123,7 +1142,9 @@ impl Detector {
                 }
             }
             let harmonic_ratio = harmonic_ratio(&runp.driven_time, &basep[0].driven_time, &inst, fs, fn_hz, zeta)?;
-            let free_decay_onset = onset(&mut self.analyzer, &residual, fs, &inst, fn_hz, zeta, cfg.onset_power_ratio)?;
+            // Both onset models assume a linear part: none for one the linear model does not fit.
+            let free_decay_onset =
+                if misfit { None } else { onset(&mut self.analyzer, &residual, fs, &inst, fn_hz, zeta, cfg.onset_power_ratio)? };
             // The driven wrench's coefficient is the part's mass for a translational sweep (an
             // apparent inertia, kg m^2, for a rotational one: not reported as a mass).
             let translational = ["x", "y", "z"].contains(&driven_pose.as_str());
@@ -1134,6 +1155,7 @@ impl Detector {
             if zeta >= cfg.fit.zeta_max * 0.95 || mass_kg.is_some_and(|m| m < cfg.min_part_mass_kg) {
                 continue;
             }
+            misfits.push(misfit);
             signatures.push(driven_wrench.filter(|_| !vanished).map(|dw| PartSignature { fn_hz, zeta, c0: full.channels[dw].c0 }));
             findings.push(Finding {
                 frequency_hz: fn_hz,
@@ -1146,7 +1168,7 @@ impl Detector {
                 location,
                 onset_s: free_decay_onset,
                 harmonic_ratio,
-                nonlinear: harmonic_ratio > cfg.nonlinear_threshold,
+                nonlinear: harmonic_ratio > cfg.nonlinear_threshold || misfit,
                 kind: if vanished { FindingKind::Vanished } else { FindingKind::New },
                 confidence: logistic(fit0.snr, cfg.min_snr),
                 snr: fit0.snr,
@@ -1158,7 +1180,7 @@ impl Detector {
         // loose from the start (see `combine_onsets`).
         if let Some(inp) = &onset_inputs {
             for k in 0..findings.len() {
-                let Some(part) = signatures[k] else { continue };
+                let Some(part) = signatures[k].filter(|_| !misfits[k]) else { continue };
                 let others: Vec<PartSignature> = (0..signatures.len()).filter(|&j| j != k).filter_map(|j| signatures[j]).collect();
                 let s = OnsetSignals {
                     sample_rate_hz: fs,

@@ -304,13 +304,15 @@ pub fn table(results: &[CaseResult]) -> String {
     }
     let rt = rates(results);
     let failed = results.iter().filter(|r| !r.pass).count();
+    // A rate over no cases (e.g. a directory without rigid controls) is "n/a", not NaN.
+    let pct = |x: f64, digits: usize| if x.is_nan() { "n/a".to_string() } else { format!("{x:.digits$} %") };
     s.push_str(&format!(
-        "\n{} passed, {} failed\ndetection rate {:.1} %, false-alarm rate {:.1} %, median frequency error {:.2} %\n",
+        "\n{} passed, {} failed\ndetection rate {}, false-alarm rate {}, median frequency error {}\n",
         results.len() - failed,
         failed,
-        rt.detection_rate * 100.0,
-        rt.false_alarm_rate * 100.0,
-        rt.median_frequency_error_pct
+        pct(rt.detection_rate * 100.0, 1),
+        pct(rt.false_alarm_rate * 100.0, 1),
+        pct(rt.median_frequency_error_pct, 2)
     ));
     s
 }
@@ -341,6 +343,12 @@ pub fn junit(results: &[CaseResult]) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_rate_over_no_cases_prints_as_not_available() {
+        let t = table(&[]);
+        assert!(t.contains("detection rate n/a, false-alarm rate n/a, median frequency error n/a"), "{t}");
+    }
+
     use super::*;
     use crate::catalog::Catalog;
 
