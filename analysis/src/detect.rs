@@ -141,6 +141,9 @@ pub struct DetectConfig {
     /// conditioned fit (a one-bin spike, `zeta` near `zeta_min`) leaves a step of several
     /// sigmas across the band that the next scans take for resonances.
     pub mask_rejected_fits: bool,
+    /// Report an in-band fit that the linear model does not fit as a non-linear finding
+    /// (default true; see [`DetectConfig::max_residual_ratio`]); `false` drops it as mismatch.
+    pub report_nonlinear_misfits: bool,
     /// Compute the Welch coherence of the driven DOF for the report (default true).
     pub coherence: bool,
 }
@@ -177,6 +180,7 @@ impl Default for DetectConfig {
             fit: ResonanceFitConfig::default(),
             control_loss: ControlLossConfig::default(),
             mask_rejected_fits: true,
+            report_nonlinear_misfits: true,
             coherence: true,
         }
     }
@@ -975,8 +979,9 @@ impl Detector {
             // moves the driven DOF there but is not the shape of a linear resonance is a
             // non-linear part (a clearance: the part lifts off its mount near resonance, which
             // softens and spreads the peak), reported and flagged as such.
-            let nonlinear_misfit =
-                !fits_well && band_edge_warning(fit.frequency_hz, fit.damping_ratio, [freq[0], freq[freq.len() - 1]], &cfg.fit).is_none();
+            let nonlinear_misfit = cfg.report_nonlinear_misfits
+                && !fits_well
+                && band_edge_warning(fit.frequency_hz, fit.damping_ratio, [freq[0], freq[freq.len() - 1]], &cfg.fit).is_none();
             let reported = driven_ok && !shadowed && (fits_well || nonlinear_misfit);
             if !reported && cfg.mask_rejected_fits {
                 mask_window(&mut scan_weight, fit.window.clone());

@@ -343,14 +343,14 @@ pub fn junit(results: &[CaseResult]) -> String {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use crate::catalog::Catalog;
+
     #[test]
     fn a_rate_over_no_cases_prints_as_not_available() {
         let t = table(&[]);
         assert!(t.contains("detection rate n/a, false-alarm rate n/a, median frequency error n/a"), "{t}");
     }
-
-    use super::*;
-    use crate::catalog::Catalog;
 
     /// Detectors broken the way a change could break them, with the subset case each must fail.
     fn broken_detectors() -> Vec<(&'static str, DetectConfig, &'static str)> {
@@ -368,6 +368,14 @@ mod tests {
             ("min_snr x 2", DetectConfig { min_snr: d().min_snr * 2.0, ..d() }, "threshold-30g"),
             // The pressure channels ignored (pose and legs only): a small part is lost.
             ("pressure channels dropped (use_pressure = false)", DetectConfig { use_pressure: false, ..d() }, "threshold-30g"),
+            // Resonances the linear model does not fit dropped as mismatch: the rattling part is lost.
+            ("non-linear misfits dropped", DetectConfig { report_nonlinear_misfits: false, ..d() }, "rattle-gap-1.5mm"),
+            // No loss-of-control guard: the lateral sweep's collapse swamps the comparison.
+            (
+                "control-loss guard off",
+                DetectConfig { control_loss: hexbench_analysis::ControlLossConfig { ratio: 0.0, ..d().control_loss }, ..d() },
+                "sweep-x",
+            ),
         ]
     }
 
@@ -385,7 +393,7 @@ mod tests {
     /// detector they pass; each broken one fails the case it is meant to fail.
     #[test]
     fn issue8_broken_detector_fails_the_catalog() {
-        let names = ["seed001-config1", "two-parts-7-13", "mass-0100g", "threshold-30g"];
+        let names = ["seed001-config1", "two-parts-7-13", "mass-0100g", "threshold-30g", "rattle-gap-1.5mm", "sweep-x", "rigid-sweep-x"];
         let good = run(&cases(&names), &DetectConfig::default());
         assert!(good.iter().all(|r| r.pass), "{}", table(&good));
         for (what, detect, must_fail) in broken_detectors() {
