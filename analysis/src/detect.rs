@@ -20,13 +20,13 @@ use crate::control::{ControlLossConfig, control_lost_at};
 use crate::decimate::{choose_decimation_factor, decimate_boxcar};
 use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
-use crate::onset::{ChangePointConfig, OnsetSignals, PartSignature, ResidualBlocks, residual_blocks};
+use crate::onset::{ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks};
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
 use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, shape_significance};
 use crate::spectrum::SpectrumAnalyzer;
 use crate::stft::stft;
-use crate::tracking::track_harmonic;
+use crate::tracking::{reference_phasor, track_with_phasor};
 use crate::welch::{WelchConfig, welch_cross};
 use crate::window::WindowKind;
 use crate::wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, remove_axial_inertia, wrench_series};
@@ -1183,21 +1183,24 @@ impl Detector {
         }
         // Onsets: the change point of each part's driven-wrench residual, the other parts held
         // loose from the start (see `combine_onsets`).
-        if let Some(inp) = &onset_inputs {
+        if let Some(inp) = &onset_inputs
+            && signatures.iter().zip(&misfits).any(|(s, m)| s.is_some() && !m)
+        {
+            let s = OnsetSignals {
+                sample_rate_hz: fs,
+                wrench_run: inp.0,
+                wrench_base: &inp.1,
+                pose_run: &runp.driven_time,
+                pose_base: &inp.2,
+                phase_rad: &inst.phase_rad,
+                freq_hz: &inst.freq_hz,
+                in_sweep: &inp.3,
+            };
+            let tracks = OnsetTracks::new(&s, &cfg.onset_change)?;
             for k in 0..findings.len() {
                 let Some(part) = signatures[k].filter(|_| !misfits[k]) else { continue };
                 let others: Vec<PartSignature> = (0..signatures.len()).filter(|&j| j != k).filter_map(|j| signatures[j]).collect();
-                let s = OnsetSignals {
-                    sample_rate_hz: fs,
-                    wrench_run: inp.0,
-                    wrench_base: &inp.1,
-                    pose_run: &runp.driven_time,
-                    pose_base: &inp.2,
-                    phase_rad: &inst.phase_rad,
-                    freq_hz: &inst.freq_hz,
-                    in_sweep: &inp.3,
-                };
-                let blocks = residual_blocks(&s, &part, &others, [lo, hi], &cfg.onset_change)?;
+                let blocks = tracks.residual_blocks(&part, &others, [lo, hi], &cfg.onset_change);
                 findings[k].onset_s = combine_onsets(&blocks, findings[k].onset_s, cfg.onset_change.min_llr);
             }
         }
@@ -1295,12 +1298,13 @@ fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs: f64, fn_h
     };
     let l = ((fs * 5.0 / fn_hz).round() as usize).max(1);
     let (s, e) = (a.saturating_sub(2 * l), (b + 2 * l + 1).min(run.len()));
+    let ph = &inst.phase_rad[s..e];
+    let phasors = [reference_phasor(ph, 1), reference_phasor(ph, 2), reference_phasor(ph, 3)];
     let ratio = |x: &[f64]| -> Result<f64> {
         let seg = &x[s..e];
-        let ph = &inst.phase_rad[s..e];
-        let a1 = track_harmonic(seg, ph, 1, l)?;
-        let a2 = track_harmonic(seg, ph, 2, l)?;
-        let a3 = track_harmonic(seg, ph, 3, l)?;
+        let a1 = track_with_phasor(seg, &phasors[0], l)?;
+        let a2 = track_with_phasor(seg, &phasors[1], l)?;
+        let a3 = track_with_phasor(seg, &phasors[2], l)?;
         let (mut h, mut f) = (0.0, 0.0);
         for &i in &near {
             let k = i - s;

@@ -39,7 +39,7 @@ pub use csv::{read_csv, write_csv};
 pub use decimate::{boxcar_response, choose_decimation_factor, decimate_boxcar};
 pub use error::{AnalysisError, CsvError, Result};
 pub use hilbert::{Instantaneous, analytic_signal, instantaneous};
-pub use onset::{ChangePoint, ChangePointConfig, OnsetSignals, PartSignature, ResidualBlocks, residual_blocks};
+pub use onset::{ChangePoint, ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks, residual_blocks};
 pub use peaks::{HalfPowerBand, Peak, find_peaks, half_power_band};
 pub use recording::{Channel, Recording};
 pub use resonance::{
@@ -49,7 +49,7 @@ pub use resonance::{
 pub use rustfft::num_complex::Complex64;
 pub use spectrum::{AmplitudeSpectrum, SpectrumAnalyzer, interpolate_peak};
 pub use stft::{Spectrogram, stft};
-pub use tracking::track_harmonic;
+pub use tracking::{reference_phasor, track_at, track_harmonic, track_with_phasor};
 pub use welch::{CrossSpectra, WelchConfig, welch_cross, welch_psd};
 pub use window::{HFT95, Window, WindowKind};
 pub use wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, apparent_mass_difference, remove_axial_inertia, wrench_series};

@@ -32,7 +32,7 @@
 
 use crate::error::{AnalysisError, Result};
 use crate::resonance::resonance_shape;
-use crate::tracking::track_harmonic;
+use crate::tracking::{reference_phasor, track_at};
 use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{LN_2, PI};
@@ -180,9 +180,104 @@ impl PartSignature {
     }
 }
 
-/// Builds the residual blocks (module docs) for `part`, using blocks whose frequency lies within
-/// `band_hz`. The `others` (the other parts found in the same run) are held loose from the start:
-/// their predicted residual is subtracted from the measured one.
+/// The tracked driven-DOF signals at the centres of the change-point blocks: computed once per
+/// analysis, they serve every part's [`OnsetTracks::residual_blocks`].
+#[derive(Debug, Clone, Default)]
+pub struct OnsetTracks {
+    time_s: Vec<f64>,
+    freq_hz: Vec<f64>,
+    /// Run wrench, baseline wrench, run pose and baseline pose tracking amplitudes.
+    wr: Vec<Complex64>,
+    wb: Vec<Complex64>,
+    zr: Vec<Complex64>,
+    zb: Vec<Complex64>,
+}
+
+impl OnsetTracks {
+    /// Tracks the four series of `s` (fundamental, one block per `block_s`) and keeps the
+    /// blocks that lie wholly inside the sweep.
+    pub fn new(s: &OnsetSignals<'_>, cfg: &ChangePointConfig) -> Result<Self> {
+        let n = s.wrench_run.len();
+        for len in [s.wrench_base.len(), s.pose_run.len(), s.pose_base.len(), s.phase_rad.len(), s.freq_hz.len(), s.in_sweep.len()] {
+            if len != n {
+                return Err(AnalysisError::SliceLengthMismatch { left: len, right: n });
+            }
+        }
+        if !(cfg.block_s > 0.0 && cfg.model_floor_rel >= 0.0) {
+            return Err(AnalysisError::InvalidParameter {
+                name: "onset_change",
+                reason: "block_s must be > 0, model_floor_rel >= 0".into(),
+            });
+        }
+        let half = ((0.5 * cfg.block_s * s.sample_rate_hz).round() as usize).max(1);
+        let mut out = Self::default();
+        if n < 4 * half {
+            return Ok(out);
+        }
+        // Kernel support 2 half - 1: centres 2 half apart do not share samples.
+        let centres: Vec<usize> =
+            (half..=n - half).step_by(2 * half).filter(|&i| s.in_sweep[i - half + 1..i + half].iter().all(|&v| v)).collect();
+        let phasor = reference_phasor(s.phase_rad, 1);
+        let track = |x: &[f64]| track_at(x, &phasor, half, centres.iter().copied());
+        let (wr, wb, zr, zb) = (track(s.wrench_run)?, track(s.wrench_base)?, track(s.pose_run)?, track(s.pose_base)?);
+        for (k, &i) in centres.iter().enumerate() {
+            if zb[k].norm() > 0.0 {
+                out.time_s.push(i as f64 / s.sample_rate_hz);
+                out.freq_hz.push(s.freq_hz[i]);
+                out.wr.push(wr[k]);
+                out.wb.push(wb[k]);
+                out.zr.push(zr[k]);
+                out.zb.push(zb[k]);
+            }
+        }
+        Ok(out)
+    }
+
+    /// The residual blocks (module docs) for `part`, using blocks whose frequency lies within
+    /// `band_hz`. The `others` (the other parts found in the same run) are held loose from the
+    /// start: their predicted residual is subtracted from the measured one.
+    pub fn residual_blocks(
+        &self,
+        part: &PartSignature,
+        others: &[PartSignature],
+        band_hz: [f64; 2],
+        cfg: &ChangePointConfig,
+    ) -> ResidualBlocks {
+        let mut out = ResidualBlocks::default();
+        let (mut others_pred, mut freqs) = (Vec::new(), Vec::new());
+        for b in 0..self.time_s.len() {
+            let f = self.freq_hz[b];
+            if f >= band_hz[0] && f <= band_hz[1] {
+                let w2 = (2.0 * PI * f).powi(2);
+                let stiffness = self.wb[b] / self.zb[b];
+                let zr = self.zr[b];
+                out.time_s.push(self.time_s[b]);
+                let others_r: Vec<Complex64> = others.iter().map(|o| -w2 * o.apparent_mass(f) * zr).collect();
+                out.measured.push(self.wr[b] - stiffness * zr - others_r.iter().sum::<Complex64>());
+                others_pred.push(others_r.iter().map(|r| r.norm_sqr()).sum::<f64>());
+                freqs.push(f);
+                out.predicted.push(-w2 * part.apparent_mass(f) * zr);
+            }
+        }
+        let s2 = ResidualBlocks::noise_variance(&out.measured);
+        let tiny = 1e-300;
+        // The model floor applies to every predicted term: this part's and the others'.
+        out.variance = out
+            .predicted
+            .iter()
+            .zip(&others_pred)
+            .map(|(p, o)| (s2 + cfg.model_floor_rel.powi(2) * (p.norm_sqr() + o)).max(tiny))
+            .collect();
+        let side = |f: f64| (f - part.fn_hz).signum();
+        out.crossing = freqs
+            .first()
+            .and_then(|&f0| freqs.iter().position(|&f| (f - part.fn_hz).abs() <= part.zeta * part.fn_hz || side(f) != side(f0)));
+        out
+    }
+}
+
+/// Builds the residual blocks (module docs) for `part` in one call: [`OnsetTracks::new`] then
+/// [`OnsetTracks::residual_blocks`] (an analysis with several parts tracks once instead).
 pub fn residual_blocks(
     s: &OnsetSignals<'_>,
     part: &PartSignature,
@@ -190,51 +285,7 @@ pub fn residual_blocks(
     band_hz: [f64; 2],
     cfg: &ChangePointConfig,
 ) -> Result<ResidualBlocks> {
-    let n = s.wrench_run.len();
-    for len in [s.wrench_base.len(), s.pose_run.len(), s.pose_base.len(), s.phase_rad.len(), s.freq_hz.len(), s.in_sweep.len()] {
-        if len != n {
-            return Err(AnalysisError::SliceLengthMismatch { left: len, right: n });
-        }
-    }
-    if !(cfg.block_s > 0.0 && cfg.model_floor_rel >= 0.0) {
-        return Err(AnalysisError::InvalidParameter { name: "onset_change", reason: "block_s must be > 0, model_floor_rel >= 0".into() });
-    }
-    let half = ((0.5 * cfg.block_s * s.sample_rate_hz).round() as usize).max(1);
-    if n < 4 * half {
-        return Ok(ResidualBlocks::default());
-    }
-    let wr = track_harmonic(s.wrench_run, s.phase_rad, 1, half)?;
-    let wb = track_harmonic(s.wrench_base, s.phase_rad, 1, half)?;
-    let zr = track_harmonic(s.pose_run, s.phase_rad, 1, half)?;
-    let zb = track_harmonic(s.pose_base, s.phase_rad, 1, half)?;
-    let mut out = ResidualBlocks::default();
-    let (mut others_pred, mut freqs) = (Vec::new(), Vec::new());
-    // Kernel support 2 half - 1: centres 2 half apart do not share samples.
-    let mut i = half;
-    while i + half <= n {
-        let f = s.freq_hz[i];
-        let inside = s.in_sweep[i - half + 1..i + half].iter().all(|&v| v);
-        if inside && f >= band_hz[0] && f <= band_hz[1] && zb[i].norm() > 0.0 {
-            let w2 = (2.0 * PI * f).powi(2);
-            let stiffness = wb[i] / zb[i];
-            out.time_s.push(i as f64 / s.sample_rate_hz);
-            let others_r: Vec<Complex64> = others.iter().map(|o| -w2 * o.apparent_mass(f) * zr[i]).collect();
-            out.measured.push(wr[i] - stiffness * zr[i] - others_r.iter().sum::<Complex64>());
-            others_pred.push(others_r.iter().map(|r| r.norm_sqr()).sum::<f64>());
-            freqs.push(f);
-            out.predicted.push(-w2 * part.apparent_mass(f) * zr[i]);
-        }
-        i += 2 * half;
-    }
-    let s2 = ResidualBlocks::noise_variance(&out.measured);
-    let tiny = 1e-300;
-    // The model floor applies to every predicted term: this part's and the others'.
-    out.variance =
-        out.predicted.iter().zip(&others_pred).map(|(p, o)| (s2 + cfg.model_floor_rel.powi(2) * (p.norm_sqr() + o)).max(tiny)).collect();
-    let side = |f: f64| (f - part.fn_hz).signum();
-    out.crossing =
-        freqs.first().and_then(|&f0| freqs.iter().position(|&f| (f - part.fn_hz).abs() <= part.zeta * part.fn_hz || side(f) != side(f0)));
-    Ok(out)
+    Ok(OnsetTracks::new(s, cfg)?.residual_blocks(part, others, band_hz, cfg))
 }
 
 #[cfg(test)]
