@@ -19,6 +19,17 @@ fn bench(c: &mut Criterion) {
     c.bench_function("detect_90s_1khz_18ch_pose_only", |b| {
         b.iter(|| black_box(det.detect(&run, std::slice::from_ref(&base), None).unwrap()))
     });
+    // A stored baseline (a known-good run, or the specimen's initial run) prepared once, as
+    // for every later run against it.
+    let mut det = Detector::new(DetectConfig::default());
+    let prepared = [det.prepare_baseline(base.clone(), Some(m)).unwrap()];
+    c.bench_function("detect_90s_1khz_18ch_with_model_prepared_baseline", |b| {
+        b.iter(|| black_box(det.analyze_prepared(&run, &prepared, Some(m)).unwrap().verdict))
+    });
+    let prepared = [det.prepare_baseline(base.clone(), None).unwrap()];
+    c.bench_function("detect_90s_1khz_18ch_pose_only_prepared_baseline", |b| {
+        b.iter(|| black_box(det.analyze_prepared(&run, &prepared, None).unwrap().verdict))
+    });
 }
 
 criterion_group! {

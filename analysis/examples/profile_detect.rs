@@ -16,17 +16,28 @@ fn main() {
     let model = common::TestBench;
     let m: &dyn BenchModel = &model;
     let mut det = Detector::new(DetectConfig::default());
-    // Arguments: repetitions (default 1), then "model", "pose" or "both" (default).
+    // Arguments: repetitions (default 1), then "model", "pose", "model-prepared",
+    // "pose-prepared", "both" (model and pose, the default) or "all".
     let reps: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(1);
     let mode = std::env::args().nth(2).unwrap_or_else(|| "both".into());
-    for (name, model) in [("model", Some(m)), ("pose", None)] {
-        if mode != "both" && mode != name {
+    for (name, model, prepared) in
+        [("model", Some(m), false), ("pose", None, false), ("model-prepared", Some(m), true), ("pose-prepared", None, true)]
+    {
+        if mode != "both" && mode != name && mode != "all" {
             continue;
         }
+        if mode == "both" && prepared {
+            continue;
+        }
+        let pb = [det.prepare_baseline(base.clone(), model).unwrap()];
         let mut times: Vec<Duration> = Vec::with_capacity(reps);
         for _ in 0..reps {
             let t = Instant::now();
-            let v = det.detect(&run, std::slice::from_ref(&base), model).unwrap();
+            let v = if prepared {
+                det.analyze_prepared(&run, &pb, model).unwrap().verdict
+            } else {
+                det.detect(&run, std::slice::from_ref(&base), model).unwrap()
+            };
             times.push(t.elapsed());
             if reps == 1 {
                 println!("{}", serde_json::to_string(&v).unwrap());

@@ -541,23 +541,144 @@ fn moves_driven_dof(full_sigma: f64, shape_sigma: f64, glrt: f64, min_share: f64
     full_sigma.max(shape_sigma) > coefficient_sigma && 2.0 * shape_sigma * shape_sigma >= min_share * glrt
 }
 
-/// Earliest loss of control ([`control_lost_at`]) of the driven DOF over the run and the
-/// baselines: its time in s and which recording ("run", "baseline 1", ...).
-fn earliest_control_loss(
-    run: &Recording,
-    baselines: &[Recording],
-    reference: &str,
-    driven_pose: &str,
-    cfg: &ControlLossConfig,
-) -> Option<(f64, String)> {
-    let loss = |rec: &Recording| -> Option<f64> {
-        let (c, r) = (rec.command(reference)?, rec.channel(driven_pose)?);
-        control_lost_at(&c.samples, &r.samples, rec.sample_rate_hz, cfg)
-    };
-    std::iter::once(("run".to_string(), run))
-        .chain(baselines.iter().enumerate().map(|(k, b)| (format!("baseline {}", k + 1), b)))
-        .filter_map(|(who, rec)| loss(rec).map(|t| (t, who)))
-        .min_by(|a, b| a.0.total_cmp(&b.0))
+/// Loss of control ([`control_lost_at`]) of the driven DOF in one recording, in s.
+fn control_loss_of(rec: &Recording, reference: &str, driven_pose: &str, cfg: &ControlLossConfig) -> Option<f64> {
+    let (c, r) = (rec.command(reference)?, rec.channel(driven_pose)?);
+    control_lost_at(&c.samples, &r.samples, rec.sample_rate_hz, cfg)
+}
+
+/// Validation as `Recording::validate` of the channels analysis does not decimate (the
+/// decimated ones are checked in [`decimate_checked`], one pass over memory instead of two;
+/// the commands in the compatibility pass).
+fn check_unprepared(rec: &Recording, model: Option<&dyn BenchModel>) -> Result<()> {
+    let actuators = model.map(|m| m.actuator_channels()).unwrap_or_default();
+    let prepared_channel =
+        |c: &Channel| POSE_CHANNELS.contains(&c.name.as_str()) || LEG_CHANNELS.contains(&c.name.as_str()) || actuators.contains(&c.name);
+    rec.channels.iter().filter(|c| !prepared_channel(c)).try_for_each(Channel::check_finite)
+}
+
+/// The reference command (largest RMS), the driven pose DOF it commands and the driven DOFs
+/// (every command with an RMS above `1e-12` of the largest), from the commands' RMS.
+fn reference_of(rec: &Recording, cmd_rms: &[f64]) -> Result<(String, String, Vec<String>)> {
+    let rms_max = cmd_rms.iter().copied().fold(0.0, f64::max);
+    if rms_max <= 0.0 {
+        return Err(AnalysisError::NoExcitation);
+    }
+    let driven_dofs: Vec<String> = rec
+        .commands
+        .iter()
+        .zip(cmd_rms)
+        .filter(|(_, r)| **r > 1e-12 * rms_max)
+        .map(|(c, _)| c.name.trim_start_matches("cmd_").to_string())
+        .collect();
+    let reference = rec
+        .commands
+        .iter()
+        .zip(cmd_rms)
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(c, _)| c.name.clone())
+        .ok_or(AnalysisError::NoExcitation)?;
+    let driven_pose = reference.trim_start_matches("cmd_").to_string();
+    Ok((reference, driven_pose, driven_dofs))
+}
+
+/// The swept band of a prepared recording's reference and its frequency grid.
+struct SweptBand {
+    inst: Instantaneous,
+    env_max: f64,
+    lo: f64,
+    hi: f64,
+    grid: FrequencyGrid,
+}
+
+/// Swept band from the reference's Hilbert instantaneous frequency where the envelope is at
+/// least `envelope_threshold` of its maximum, shrunk by `band_margin_rel`, and above
+/// `min_band_fraction` of the top (of `design_top_hz`, the sweep as designed, for a record
+/// cut short by a loss of control).
+fn swept_band(an: &mut SpectrumAnalyzer, p: &Prepared, design_top_hz: Option<f64>, cfg: &DetectConfig) -> Result<SweptBand> {
+    let (fs, n) = (p.sample_rate_hz, p.driven_time.len());
+    if n < 64 {
+        return Err(AnalysisError::TooShort { len: n, min: 64 });
+    }
+    let inst = instantaneous(an, &p.ref_dec, fs)?;
+    let env_max = inst.envelope.iter().fold(0.0f64, |a, &b| a.max(b));
+    let mut fin: Vec<f64> = inst
+        .freq_hz
+        .iter()
+        .zip(&inst.envelope)
+        .filter(|(f, e)| **e >= cfg.envelope_threshold * env_max && **f > 0.0)
+        .map(|(f, _)| *f)
+        .collect();
+    if fin.len() < 16 {
+        return Err(AnalysisError::NoExcitation);
+    }
+    fin.sort_by(f64::total_cmp);
+    let hi = fin[fin.len() - 1 - fin.len() / 100] * (1.0 - cfg.band_margin_rel);
+    // Below a fraction of the top frequency the dynamic stiffness is all static stiffness
+    // and drift, and the apparent mass (S / w^2) only amplifies them: not analysed. The
+    // fraction is of the sweep as designed: a record cut short by a loss of control keeps
+    // the low limit of the full sweep.
+    let lo = (fin[fin.len() / 100] * (1.0 + cfg.band_margin_rel)).max(cfg.min_band_fraction * design_top_hz.unwrap_or(hi).max(hi));
+    let df = fs / n as f64;
+    let k_lo = (lo / df).ceil() as usize;
+    let k_hi = ((hi / df).floor() as usize).min(n / 2);
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) || k_hi <= k_lo + 16 {
+        return Err(AnalysisError::InvalidParameter { name: "band", reason: format!("swept band {lo:.3}..{hi:.3} Hz too narrow") });
+    }
+    let grid = FrequencyGrid::log_spaced(df, k_lo, k_hi, cfg.grid_step_rel);
+    Ok(SweptBand { inst, env_max, lo, hi, grid })
+}
+
+/// The baselines of one analysis: recordings, or prepared once for many runs.
+#[derive(Clone, Copy)]
+enum Baselines<'a> {
+    Raw(&'a [Recording]),
+    Prepared(&'a [PreparedBaseline]),
+}
+
+/// A baseline prepared once ([`Detector::prepare_baseline`]) for any number of runs of the same
+/// excitation: a stored known-good run, or the initial run of a specimen, against which every
+/// later run is analysed ([`Detector::analyze_prepared`]).
+pub struct PreparedBaseline {
+    /// The recording itself: for the excitation check, and for a preparation that does not
+    /// fit a run.
+    raw: Recording,
+    with_model: bool,
+    reference: String,
+    driven_pose: String,
+    factor: usize,
+    /// The baseline's own loss of control, in s.
+    control_loss_s: Option<f64>,
+    /// Decimated series and spectra (none when the bench lost control in the baseline).
+    ready: Option<ReadyBaseline>,
+}
+
+impl std::fmt::Debug for PreparedBaseline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PreparedBaseline")
+            .field("samples", &self.raw.len())
+            .field("reference", &self.reference)
+            .field("factor", &self.factor)
+            .field("with_model", &self.with_model)
+            .field("control_loss_s", &self.control_loss_s)
+            .field("bins", &self.ready.as_ref().map(|r| r.bins))
+            .finish()
+    }
+}
+
+impl PreparedBaseline {
+    /// The baseline recording.
+    pub fn recording(&self) -> &Recording {
+        &self.raw
+    }
+}
+
+/// The stored preparation of a [`PreparedBaseline`].
+struct ReadyBaseline {
+    prepared: Prepared,
+    spectra: Spectra,
+    /// Number of spectrum bins kept (the band of the baseline's own reference).
+    bins: usize,
 }
 
 /// Zeroes the weights of every channel over `window`: those bins take no part in a further
@@ -715,54 +836,94 @@ impl Detector {
         Ok(Spectra { ref_spec, chans, driven_spec, wrench, driven_wrench_time })
     }
 
+    /// Prepares `baseline` once for any number of runs of the same excitation
+    /// ([`Detector::analyze_prepared`]): its checks, decimation, wrench and spectra are done
+    /// here, as an analysis against it would do them. `model` must be the one the runs will
+    /// be analysed with. A baseline in which the bench lost control is kept as it is: every
+    /// analysis against it cuts and prepares it again.
+    pub fn prepare_baseline(&mut self, baseline: Recording, model: Option<&dyn BenchModel>) -> Result<PreparedBaseline> {
+        let cfg = self.config;
+        let model = model.filter(|_| cfg.use_pressure);
+        baseline.validate_layout()?;
+        check_unprepared(&baseline, model)?;
+        let cmd_rms: Vec<f64> = baseline
+            .commands
+            .iter()
+            .map(|c| {
+                c.check_finite()?;
+                Ok(c.rms())
+            })
+            .collect::<Result<_>>()?;
+        let (reference, driven_pose, _) = reference_of(&baseline, &cmd_rms)?;
+        let control_loss_s = control_loss_of(&baseline, &reference, &driven_pose, &cfg.control_loss);
+        let cmd = &baseline.command(&reference).ok_or(AnalysisError::NoExcitation)?.samples;
+        let fmax = max_sweep_freq(cmd, baseline.sample_rate_hz).ok_or(AnalysisError::NoExcitation)?;
+        let factor = choose_decimation_factor(baseline.sample_rate_hz, fmax, cfg.decimation_headroom)?;
+        let ready = match control_loss_s {
+            Some(_) => None,
+            None => {
+                let p = self.prepare(&baseline, factor, &reference, &driven_pose, model, None)?;
+                let band = swept_band(&mut self.analyzer, &p, None, &cfg)?;
+                let bins = band.grid.groups.last().map_or(0, |g| g.1);
+                let spectra = self.spectra(&p, None, bins)?;
+                Some(ReadyBaseline { prepared: p, spectra, bins })
+            }
+        };
+        Ok(PreparedBaseline { raw: baseline, with_model: model.is_some(), reference, driven_pose, factor, control_loss_s, ready })
+    }
+
     /// Full analysis: verdict plus curves. `baselines` must hold at least one recording made with
     /// the same excitation; `model` enables the wrench / apparent-mass channels.
     pub fn analyze(&mut self, run: &Recording, baselines: &[Recording], model: Option<&dyn BenchModel>) -> Result<Analysis> {
+        self.analyze_with(run, Baselines::Raw(baselines), model)
+    }
+
+    /// [`Detector::analyze`] against baselines prepared by [`Detector::prepare_baseline`] (with
+    /// the same `model`): the same result, without the baselines' preparation. A baseline whose
+    /// preparation does not fit the run (another decimation factor, reference or band, a model
+    /// given or not, a loss of control to cut at) is prepared again from its recording.
+    pub fn analyze_prepared(
+        &mut self,
+        run: &Recording,
+        baselines: &[PreparedBaseline],
+        model: Option<&dyn BenchModel>,
+    ) -> Result<Analysis> {
+        self.analyze_with(run, Baselines::Prepared(baselines), model)
+    }
+
+    fn analyze_with(&mut self, run: &Recording, baselines: Baselines<'_>, model: Option<&dyn BenchModel>) -> Result<Analysis> {
         let cfg = self.config;
         let model = model.filter(|_| cfg.use_pressure);
-        // Validation as `Recording::validate`, but the samples of the channels `prepare`
-        // decimates are checked there (one pass over memory instead of two).
-        let actuators = model.map(|m| m.actuator_channels()).unwrap_or_default();
-        let prepared_channel = |c: &Channel| {
-            POSE_CHANNELS.contains(&c.name.as_str()) || LEG_CHANNELS.contains(&c.name.as_str()) || actuators.contains(&c.name)
-        };
-        // The commands are checked in the compatibility pass.
-        let unprepared = |rec: &Recording| rec.channels.iter().filter(|c| !prepared_channel(c)).try_for_each(Channel::check_finite);
         run.validate_layout()?;
-        unprepared(run)?;
-        if baselines.is_empty() {
+        check_unprepared(run, model)?;
+        let raws: Vec<&Recording> = match baselines {
+            Baselines::Raw(b) => b.iter().collect(),
+            Baselines::Prepared(b) => b.iter().map(|p| &p.raw).collect(),
+        };
+        if raws.is_empty() {
             return Err(AnalysisError::NoBaseline);
         }
         let mut cmd_rms = Vec::new();
-        for b in baselines {
-            b.validate_layout()?;
-            unprepared(b)?;
+        for b in &raws {
+            if let Baselines::Raw(_) = baselines {
+                b.validate_layout()?;
+                check_unprepared(b, model)?;
+            }
             // Command RMS from the same pass (each pass reads the whole record).
             cmd_rms = check_compatible_commands(run, b, cfg.excitation_tolerance)?;
         }
-        let rms_max = cmd_rms.iter().copied().fold(0.0, f64::max);
-        if rms_max <= 0.0 {
-            return Err(AnalysisError::NoExcitation);
-        }
-        let driven_dofs: Vec<String> = run
-            .commands
-            .iter()
-            .zip(&cmd_rms)
-            .filter(|(_, r)| **r > 1e-12 * rms_max)
-            .map(|(c, _)| c.name.trim_start_matches("cmd_").to_string())
-            .collect();
-        let reference = run
-            .commands
-            .iter()
-            .zip(&cmd_rms)
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map(|(c, _)| c.name.clone())
-            .ok_or(AnalysisError::NoExcitation)?;
-        let driven_pose = reference.trim_start_matches("cmd_").to_string();
+        let (reference, driven_pose, driven_dofs) = reference_of(run, &cmd_rms)?;
         let fs_full = run.sample_rate_hz;
         // A bench that lost control measures nothing from then on: every recording is cut at
         // the earliest loss (minus the guard) so run and baselines stay comparable.
-        let control_loss = earliest_control_loss(run, baselines, &reference, &driven_pose, &cfg.control_loss);
+        let loss_of = |k: usize| match baselines {
+            Baselines::Prepared(b) if b[k].reference == reference && b[k].driven_pose == driven_pose => b[k].control_loss_s,
+            _ => control_loss_of(raws[k], &reference, &driven_pose, &cfg.control_loss),
+        };
+        let control_loss = std::iter::once(("run".to_string(), control_loss_of(run, &reference, &driven_pose, &cfg.control_loss)))
+            .chain((0..raws.len()).map(|k| (format!("baseline {}", k + 1), loss_of(k))))
+            .filter_map(|(who, t)| t.map(|t| (t, who)))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
         // The top of the sweep as designed (before any cut), for the low band limit below.
         let design_top_hz = match control_loss {
             Some(_) => run.command(&reference).and_then(|c| max_sweep_freq(&c.samples, fs_full)).map(|f| f * (1.0 - cfg.band_margin_rel)),
@@ -779,55 +940,61 @@ impl Detector {
                     });
                 }
                 let n_end = n_end as usize;
-                Some((truncated(run, n_end), baselines.iter().map(|b| truncated(b, n_end)).collect()))
+                Some((truncated(run, n_end), raws.iter().map(|b| truncated(b, n_end)).collect()))
             }
             None => None,
         };
-        let (run, baselines): (&Recording, &[Recording]) = match &cut {
-            Some((r, b)) => (r, b.as_slice()),
-            None => (run, baselines),
+        let (run, raws): (&Recording, Vec<&Recording>) = match &cut {
+            Some((r, b)) => (r, b.iter().collect()),
+            None => (run, raws),
         };
         let cmd = &run.command(&reference).ok_or(AnalysisError::NoExcitation)?.samples;
         let fmax = max_sweep_freq(cmd, fs_full).ok_or(AnalysisError::NoExcitation)?;
         let factor = choose_decimation_factor(fs_full, fmax, cfg.decimation_headroom)?;
         let fs = fs_full / factor as f64;
         let runp = self.prepare(run, factor, &reference, &driven_pose, model, None)?;
-        let basep: Vec<Prepared> =
-            baselines.iter().map(|b| self.prepare(b, factor, &reference, &driven_pose, model, Some(cmd))).collect::<Result<_>>()?;
         let n = runp.driven_time.len();
         if n < 64 {
             return Err(AnalysisError::TooShort { len: n, min: 64 });
         }
+        let SweptBand { inst, env_max, lo, hi, grid } = swept_band(&mut self.analyzer, &runp, design_top_hz, &cfg)?;
         let ref_dec = &runp.ref_dec;
-        let inst = instantaneous(&mut self.analyzer, ref_dec, fs)?;
-        // Swept band.
-        let env_max = inst.envelope.iter().fold(0.0f64, |a, &b| a.max(b));
-        let mut fin: Vec<f64> = inst
-            .freq_hz
-            .iter()
-            .zip(&inst.envelope)
-            .filter(|(f, e)| **e >= cfg.envelope_threshold * env_max && **f > 0.0)
-            .map(|(f, _)| *f)
-            .collect();
-        if fin.len() < 16 {
-            return Err(AnalysisError::NoExcitation);
-        }
-        fin.sort_by(f64::total_cmp);
-        let hi = fin[fin.len() - 1 - fin.len() / 100] * (1.0 - cfg.band_margin_rel);
-        // Below a fraction of the top frequency the dynamic stiffness is all static stiffness
-        // and drift, and the apparent mass (S / w^2) only amplifies them: not analysed. The
-        // fraction is of the sweep as designed: a record cut short by a loss of control keeps
-        // the low limit of the full sweep.
-        let lo = (fin[fin.len() / 100] * (1.0 + cfg.band_margin_rel)).max(cfg.min_band_fraction * design_top_hz.unwrap_or(hi).max(hi));
-        let df = fs / n as f64;
-        let k_lo = (lo / df).ceil() as usize;
-        let k_hi = ((hi / df).floor() as usize).min(n / 2);
-        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) || k_hi <= k_lo + 16 {
-            return Err(AnalysisError::InvalidParameter { name: "band", reason: format!("swept band {lo:.3}..{hi:.3} Hz too narrow") });
-        }
-        let grid = FrequencyGrid::log_spaced(df, k_lo, k_hi, cfg.grid_step_rel);
+        // Spectra only up to the band's last bin: the FRFs use nothing above it.
+        let bins = grid.groups.last().map_or(0, |g| g.1);
+        let runs = self.spectra(&runp, None, bins)?;
+        // The baselines' preparation: stored, when it is the one this run needs.
+        let ready: Option<Vec<&ReadyBaseline>> = match baselines {
+            Baselines::Prepared(b) if cut.is_none() => b
+                .iter()
+                .map(|p| {
+                    p.ready.as_ref().filter(|r| {
+                        p.with_model == model.is_some()
+                            && p.factor == factor
+                            && p.reference == reference
+                            && p.driven_pose == driven_pose
+                            && r.bins == bins
+                    })
+                })
+                .collect(),
+            _ => None,
+        };
+        let owned: Vec<(Prepared, Spectra)> = match ready {
+            Some(_) => Vec::new(),
+            None => raws
+                .iter()
+                .map(|b| {
+                    let p = self.prepare(b, factor, &reference, &driven_pose, model, Some(cmd))?;
+                    let s = self.spectra(&p, Some(&runs), bins)?;
+                    Ok((p, s))
+                })
+                .collect::<Result<_>>()?,
+        };
+        let (basep, bases): (Vec<&Prepared>, Vec<&Spectra>) = match &ready {
+            Some(r) => r.iter().map(|r| (&r.prepared, &r.spectra)).unzip(),
+            None => owned.iter().map(|(p, s)| (p, s)).unzip(),
+        };
         let freq = grid.freq_hz.clone();
-        let nb = baselines.len() as f64;
+        let nb = raws.len() as f64;
 
         // Deviation curves per channel.
         struct Dev {
@@ -912,10 +1079,6 @@ impl Detector {
             };
             devs.push(Dev { name, coupled, wrench, y_new, y_van, raw, weight, h_run, h_base, curves });
         };
-        // Spectra only up to the band's last bin: the FRFs use nothing above it.
-        let bins = grid.groups.last().map_or(0, |g| g.1);
-        let runs = self.spectra(&runp, None, bins)?;
-        let bases: Vec<Spectra> = basep.iter().map(|b| self.spectra(b, Some(&runs), bins)).collect::<Result<_>>()?;
         for (ci, (name, spec)) in runs.chans.iter().enumerate() {
             let h_run = grid.frf(spec, &runs.ref_spec);
             let hb = bases.iter().map(|b| grid.frf(&b.chans[ci].1, &b.ref_spec)).collect();
@@ -1236,7 +1399,7 @@ impl Detector {
         }
         merged.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
         let mut warnings = Vec::new();
-        if baselines.len() == 1 {
+        if raws.len() == 1 {
             warnings.push("single baseline: noise estimated from the ratio itself".to_string());
         }
         if let Some((t_loss, who)) = &control_loss {

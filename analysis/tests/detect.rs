@@ -214,3 +214,54 @@ fn a_baseline_that_lost_control_is_cut_before_the_loss() {
     let v = verdict(&off);
     assert!(!one_part(&v) && !v.warnings.iter().any(|w| w.contains("lost control")), "{v:?}");
 }
+
+/// A baseline prepared once gives, for every run against it, the analysis of the recording
+/// itself, field for field: with and without the bench model, for several runs, for several
+/// baselines, and when its preparation does not fit (prepared without the model, analysed
+/// with it; a baseline that lost control, cut and prepared again).
+#[test]
+fn a_prepared_baseline_gives_the_same_analysis() {
+    let base = baseline(41);
+    let model = TestBench;
+    let mut d = Detector::new(DetectConfig::default());
+    let runs = [loose(&[Part::loose(0.5, 11.0, 0.02)], 42), baseline(43)];
+    for m in [Some(&model as &dyn BenchModel), None] {
+        let prepared = [d.prepare_baseline(base.clone(), m).unwrap()];
+        assert_eq!(prepared[0].recording(), &base);
+        for run in &runs {
+            let direct = d.analyze(run, std::slice::from_ref(&base), m).unwrap();
+            assert_eq!(d.analyze_prepared(run, &prepared, m).unwrap(), direct);
+        }
+    }
+    // Prepared without the model, analysed with it: prepared again, same result.
+    let pose_only = [d.prepare_baseline(base.clone(), None).unwrap()];
+    let direct = d.analyze(&runs[0], std::slice::from_ref(&base), Some(&model)).unwrap();
+    assert_eq!(d.analyze_prepared(&runs[0], &pose_only, Some(&model)).unwrap(), direct);
+    // Several baselines.
+    let bases = [baseline(44), baseline(45)];
+    let prepared: Vec<PreparedBaseline> = bases.iter().map(|b| d.prepare_baseline(b.clone(), Some(&model)).unwrap()).collect();
+    let direct = d.analyze(&runs[0], &bases, Some(&model)).unwrap();
+    assert_eq!(d.analyze_prepared(&runs[0], &prepared, Some(&model)).unwrap(), direct);
+    assert_eq!(direct.verdict.verdict, VerdictKind::LoosePart);
+    // A baseline that lost control at 60 s: cut and prepared again for each run.
+    let mut lost = baseline(46);
+    let fs = lost.sample_rate_hz;
+    for c in &mut lost.channels {
+        for (i, v) in c.samples.iter_mut().enumerate().skip((60.0 * fs) as usize) {
+            *v += 0.05 * (std::f64::consts::TAU * 4.0 * i as f64 / fs).sin();
+        }
+    }
+    let prepared = [d.prepare_baseline(lost.clone(), Some(&model)).unwrap()];
+    let direct = d.analyze(&runs[0], std::slice::from_ref(&lost), Some(&model)).unwrap();
+    assert!(direct.verdict.warnings.iter().any(|w| w.contains("lost control")), "{:?}", direct.verdict);
+    assert_eq!(d.analyze_prepared(&runs[0], &prepared, Some(&model)).unwrap(), direct);
+    // A different excitation is refused as for a recording.
+    let other = simulate(&[rigid_part()], &Sweep { amplitude_m: 1.1e-3, ..Sweep::default() }, &Noise::default(), 47);
+    let prepared = [d.prepare_baseline(base.clone(), Some(&model)).unwrap()];
+    assert!(matches!(d.analyze_prepared(&other, &prepared, Some(&model)), Err(AnalysisError::ExcitationMismatch { .. })));
+    assert!(matches!(d.analyze_prepared(&other, &[], Some(&model)), Err(AnalysisError::NoBaseline)));
+    // A bad baseline is refused when it is prepared.
+    let mut bad = base.clone();
+    bad.channels[0].samples[10] = f64::NAN;
+    assert!(matches!(d.prepare_baseline(bad, Some(&model)), Err(AnalysisError::NonFinite { .. })));
+}
