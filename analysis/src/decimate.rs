@@ -19,14 +19,35 @@ pub fn decimate_boxcar(x: &[f64], factor: usize) -> Result<Vec<f64>> {
         return Ok(x.to_vec());
     }
     let s = 1.0 / factor as f64;
-    // Fixed-size blocks for the common factors (same left-to-right sums as the generic path).
+    // Fixed-size blocks for the common factors (same left-to-right sums as the generic path:
+    // `sum` starts from -0.0, and `-0.0 + a == a` bit for bit).
     Ok(match factor {
-        2 => x.chunks_exact(2).map(|c| (c[0] + c[1]) * s).collect(),
-        3 => x.chunks_exact(3).map(|c| (c[0] + c[1] + c[2]) * s).collect(),
-        4 => x.chunks_exact(4).map(|c| (c[0] + c[1] + c[2] + c[3]) * s).collect(),
-        5 => x.chunks_exact(5).map(|c| (c[0] + c[1] + c[2] + c[3] + c[4]) * s).collect(),
+        2 => boxcar_fixed::<2>(x, s),
+        3 => boxcar_fixed::<3>(x, s),
+        4 => boxcar_fixed::<4>(x, s),
+        5 => boxcar_fixed::<5>(x, s),
+        6 => boxcar_fixed::<6>(x, s),
+        7 => boxcar_fixed::<7>(x, s),
+        8 => boxcar_fixed::<8>(x, s),
+        9 => boxcar_fixed::<9>(x, s),
+        10 => boxcar_fixed::<10>(x, s),
+        11 => boxcar_fixed::<11>(x, s),
+        12 => boxcar_fixed::<12>(x, s),
         _ => x.chunks_exact(factor).map(|c| c.iter().sum::<f64>() * s).collect(),
     })
+}
+
+/// Block means of `M` samples, summed left to right, times `s` (= `1 / M`).
+fn boxcar_fixed<const M: usize>(x: &[f64], s: f64) -> Vec<f64> {
+    x.chunks_exact(M)
+        .map(|c| {
+            let mut acc = c[0];
+            for v in &c[1..] {
+                acc += v;
+            }
+            acc * s
+        })
+        .collect()
 }
 
 /// Largest factor `M >= 1` with `fs / (2 M) >= headroom * max_freq_hz`.
@@ -59,13 +80,17 @@ mod tests {
         assert_eq!(decimate_boxcar(&[1.0, 3.0, 5.0, 7.0, 9.0], 2).unwrap(), vec![2.0, 6.0]);
         assert!(decimate_boxcar(&[1.0], 0).is_err());
         let x: Vec<f64> = (0..101).map(|i| (i as f64 * 0.37).sin()).collect();
-        for m in 1..8 {
+        for m in 1..16 {
             let generic: Vec<f64> = x.chunks_exact(m).map(|c| c.iter().sum::<f64>() / m as f64).collect();
             let fast = decimate_boxcar(&x, m).unwrap();
             assert_eq!(fast.len(), generic.len());
             for (a, b) in fast.iter().zip(&generic) {
                 assert!((a - b).abs() <= 1e-15, "{m}");
             }
+            // The fixed-size paths sum as the generic one does, bit for bit.
+            let s = 1.0 / m as f64;
+            let same: Vec<f64> = x.chunks_exact(m).map(|c| c.iter().sum::<f64>() * s).collect();
+            assert_eq!(fast, same, "{m}");
         }
         assert_eq!(choose_decimation_factor(1000.0, 40.0, 3.5).unwrap(), 3);
         assert_eq!(choose_decimation_factor(100.0, 40.0, 3.5).unwrap(), 1);

@@ -24,7 +24,7 @@ use crate::onset::{ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, 
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
 use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, shape_significance};
-use crate::spectrum::SpectrumAnalyzer;
+use crate::spectrum::{SpectrumAnalyzer, fast_len_at_most};
 use crate::stft::stft;
 use crate::tracking::{reference_phasor, track_with_phasor};
 use crate::welch::{WelchConfig, welch_cross};
@@ -453,6 +453,14 @@ struct Prepared {
     wrench: Option<(WrenchSeries, Option<AxialInertia>)>,
 }
 
+impl Prepared {
+    /// Length of the spectra: the record's first [`fast_len_at_most`] samples (a fast FFT
+    /// length; the few samples cut are the end of the sweep's fade-out).
+    fn fft_len(&self) -> usize {
+        fast_len_at_most(self.driven_time.len())
+    }
+}
+
 /// Wrench series in DOF order (taken by [`Detector::spectra`]).
 type WrenchSeries = [Cell<Vec<f64>>; 6];
 
@@ -596,7 +604,7 @@ struct SweptBand {
 /// `min_band_fraction` of the top (of `design_top_hz`, the sweep as designed, for a record
 /// cut short by a loss of control).
 fn swept_band(an: &mut SpectrumAnalyzer, p: &Prepared, design_top_hz: Option<f64>, cfg: &DetectConfig) -> Result<SweptBand> {
-    let (fs, n) = (p.sample_rate_hz, p.driven_time.len());
+    let (fs, n, len) = (p.sample_rate_hz, p.driven_time.len(), p.fft_len());
     if n < 64 {
         return Err(AnalysisError::TooShort { len: n, min: 64 });
     }
@@ -619,9 +627,9 @@ fn swept_band(an: &mut SpectrumAnalyzer, p: &Prepared, design_top_hz: Option<f64
     // fraction is of the sweep as designed: a record cut short by a loss of control keeps
     // the low limit of the full sweep.
     let lo = (fin[fin.len() / 100] * (1.0 + cfg.band_margin_rel)).max(cfg.min_band_fraction * design_top_hz.unwrap_or(hi).max(hi));
-    let df = fs / n as f64;
+    let df = fs / len as f64;
     let k_lo = (lo / df).ceil() as usize;
-    let k_hi = ((hi / df).floor() as usize).min(n / 2);
+    let k_hi = ((hi / df).floor() as usize).min(len / 2);
     if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) || k_hi <= k_lo + 16 {
         return Err(AnalysisError::InvalidParameter { name: "band", reason: format!("swept band {lo:.3}..{hi:.3} Hz too narrow") });
     }
@@ -786,10 +794,13 @@ impl Detector {
         let an = &mut self.analyzer;
         let ref_spec = match run {
             Some(r) if p.shares_reference => r.ref_spec.clone(),
-            _ => an.rfft_prefix(&p.ref_dec, bins)?,
+            _ => an.rfft_prefix(&p.ref_dec, p.fft_len(), bins)?,
         };
-        let chans: Vec<(String, Vec<Complex64>)> =
-            p.chans.iter().map(|(name, x)| Ok((name.clone(), an.rfft_prefix_consuming(&mut x.take(), bins)?))).collect::<Result<_>>()?;
+        let chans: Vec<(String, Vec<Complex64>)> = p
+            .chans
+            .iter()
+            .map(|(name, x)| Ok((name.clone(), an.rfft_prefix_consuming(&mut x.take(), p.fft_len(), bins)?)))
+            .collect::<Result<_>>()?;
         let driven_spec = chans[p.driven].1.clone();
         // The driven DOF's wrench as a time series, for the change-point onset.
         let driven_dof = POSE_CHANNELS.iter().position(|n| *n == p.chans[p.driven].0);
@@ -801,7 +812,7 @@ impl Detector {
                     driven_wrench_series = Some(series.clone());
                     w[d].set(series);
                 }
-                let mut ws = w.iter().map(|s| an.rfft_prefix_consuming(&mut s.take(), bins)).collect::<Result<Vec<_>>>()?;
+                let mut ws = w.iter().map(|s| an.rfft_prefix_consuming(&mut s.take(), p.fft_len(), bins)).collect::<Result<Vec<_>>>()?;
                 if let Some((j0, inertia)) = removal {
                     let legs: Vec<&[Complex64]> = LEG_CHANNELS
                         .iter()
@@ -814,7 +825,7 @@ impl Detector {
                         })
                         .collect::<Result<_>>()?;
                     let legs: [&[Complex64]; 6] = std::array::from_fn(|i| legs[i]);
-                    remove_axial_inertia(&mut ws, &legs, j0, inertia, p.sample_rate_hz, p.driven_time.len());
+                    remove_axial_inertia(&mut ws, &legs, j0, inertia, p.sample_rate_hz, p.fft_len());
                 }
                 Some(ws)
             }
@@ -826,10 +837,13 @@ impl Detector {
             // ... or, after the inertia removal, its spectrum back in time (band-limited to
             // the bins kept: the onset reads the fundamental of the sweep only).
             (Some((_, Some(_))), Some(ws), Some(d)) => {
-                let n = p.driven_time.len();
+                let len = p.fft_len();
                 let mut full = ws[d].clone();
-                full.resize(n / 2 + 1, Complex64::new(0.0, 0.0));
-                Some(an.irfft(&full, n)?)
+                full.resize(len / 2 + 1, Complex64::new(0.0, 0.0));
+                let mut series = an.irfft(&full, len)?;
+                // The samples past the spectra's length (the end of the fade-out) are zeros.
+                series.resize(p.driven_time.len(), 0.0);
+                Some(series)
             }
             _ => None,
         };

@@ -1,27 +1,32 @@
 //! Analytic signal (Hilbert transform via FFT), instantaneous envelope, phase and frequency.
 
 use crate::error::{AnalysisError, Result, check_rate};
-use crate::spectrum::SpectrumAnalyzer;
+use crate::spectrum::{SpectrumAnalyzer, fast_len};
 use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
 
 /// Analytic signal `x + i H{x}` of a real signal, via a real FFT, zeroed negative frequencies
-/// and an inverse complex FFT. The mean is removed first.
+/// and an inverse complex FFT. The mean is removed first, and the transforms are zero-padded to
+/// [`fast_len`] (a fast FFT length; the padding also keeps the end of the record from wrapping
+/// onto its start).
 pub fn analytic_signal(an: &mut SpectrumAnalyzer, x: &[f64]) -> Result<Vec<Complex64>> {
     let n = x.len();
     if n < 2 {
         return Err(AnalysisError::TooShort { len: n, min: 2 });
     }
+    let m = fast_len(n);
     let mean = x.iter().sum::<f64>() / n as f64;
-    let centred: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let mut centred: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    centred.resize(m, 0.0);
     let half = an.rfft(&centred)?;
-    let mut full = vec![Complex64::new(0.0, 0.0); n];
+    let mut full = vec![Complex64::new(0.0, 0.0); m];
     for (k, h) in half.iter().enumerate() {
-        let edge = k == 0 || (n.is_multiple_of(2) && k == n / 2);
+        let edge = k == 0 || (m.is_multiple_of(2) && k == m / 2);
         full[k] = if edge { *h } else { 2.0 * h };
     }
     an.complex_inverse(&mut full);
-    let s = 1.0 / n as f64;
+    full.truncate(n);
+    let s = 1.0 / m as f64;
     full.iter_mut().for_each(|z| *z *= s);
     Ok(full)
 }

@@ -47,7 +47,7 @@ pub use resonance::{
     shape_significance, window_range,
 };
 pub use rustfft::num_complex::Complex64;
-pub use spectrum::{AmplitudeSpectrum, SpectrumAnalyzer, interpolate_peak};
+pub use spectrum::{AmplitudeSpectrum, SpectrumAnalyzer, fast_len, fast_len_at_most, interpolate_peak};
 pub use stft::{Spectrogram, stft};
 pub use tracking::{reference_phasor, track_at, track_harmonic, track_with_phasor};
 pub use welch::{CrossSpectra, WelchConfig, welch_cross, welch_psd};

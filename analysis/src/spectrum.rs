@@ -29,6 +29,44 @@ impl Default for SpectrumAnalyzer {
     }
 }
 
+/// Whether `m` has no prime factor above 13: the lengths rustfft transforms with its
+/// butterflies and mixed radix. Others need Rader's or Bluestein's algorithm, several times
+/// slower (a real FFT of 14285 = 5 x 2857 samples, 100 s at 1 kHz decimated by 7, takes 7 times
+/// as long as one of 14256 = 2^4 3^4 11).
+fn smooth(mut m: usize) -> bool {
+    for p in [2, 3, 5, 7, 11, 13] {
+        while m.is_multiple_of(p) {
+            m /= p;
+        }
+    }
+    m == 1
+}
+
+/// The smallest even 13-smooth length `>= n` (at least 2): for a transform of a record
+/// zero-padded to a fast length.
+pub fn fast_len(n: usize) -> usize {
+    let mut m = n.max(2);
+    m += m % 2;
+    while !smooth(m) {
+        m += 2;
+    }
+    m
+}
+
+/// The largest even 13-smooth length `<= n` (`n` itself for `n < 2`): for the spectra of a
+/// record cut to a fast length. Such lengths are dense: the cut is at most a few tenths of a
+/// per cent of a record of 10^4 samples or more (12857 -> 12800).
+pub fn fast_len_at_most(n: usize) -> usize {
+    if n < 2 {
+        return n;
+    }
+    let mut m = n - n % 2;
+    while !smooth(m) {
+        m -= 2;
+    }
+    m
+}
+
 impl SpectrumAnalyzer {
     /// New analyzer with empty plan caches.
     pub fn new() -> Self {
@@ -60,30 +98,32 @@ impl SpectrumAnalyzer {
     }
 
     /// The first `bins` bins (at most `len / 2 + 1`) of the unnormalised forward real FFT of
-    /// `x`, which the caller has checked to be finite. The full transform goes through buffers
-    /// the analyzer keeps, so only the returned bins are allocated.
-    pub(crate) fn rfft_prefix(&mut self, x: &[f64], bins: usize) -> Result<Vec<Complex64>> {
-        if x.is_empty() {
-            return Err(AnalysisError::TooShort { len: 0, min: 1 });
+    /// the first `len` samples of `x` (`1..=x.len()`), which the caller has checked to be
+    /// finite. The full transform goes through buffers the analyzer keeps, so only the returned
+    /// bins are allocated.
+    pub(crate) fn rfft_prefix(&mut self, x: &[f64], len: usize, bins: usize) -> Result<Vec<Complex64>> {
+        if len == 0 || len > x.len() {
+            return Err(AnalysisError::TooShort { len: x.len(), min: len.max(1) });
         }
-        let plan = self.real.plan_fft_forward(x.len());
+        let plan = self.real.plan_fft_forward(len);
         self.input.clear();
-        self.input.extend_from_slice(x);
-        self.output.resize(x.len() / 2 + 1, Complex64::new(0.0, 0.0));
+        self.input.extend_from_slice(&x[..len]);
+        self.output.resize(len / 2 + 1, Complex64::new(0.0, 0.0));
         self.scratch.resize(plan.get_scratch_len(), Complex64::new(0.0, 0.0));
         plan.process_with_scratch(&mut self.input, &mut self.output, &mut self.scratch)
             .map_err(|e| AnalysisError::InvalidParameter { name: "fft", reason: e.to_string() })?;
         Ok(self.output[..bins.min(self.output.len())].to_vec())
     }
 
-    /// [`SpectrumAnalyzer::rfft_prefix`] using `x` itself as the transform's input buffer
-    /// (saves a copy; `x` is left holding unspecified values).
-    pub(crate) fn rfft_prefix_consuming(&mut self, x: &mut [f64], bins: usize) -> Result<Vec<Complex64>> {
-        if x.is_empty() {
-            return Err(AnalysisError::TooShort { len: 0, min: 1 });
+    /// [`SpectrumAnalyzer::rfft_prefix`] using `x` itself (cut to `len`) as the transform's
+    /// input buffer (saves a copy; `x` is left holding unspecified values).
+    pub(crate) fn rfft_prefix_consuming(&mut self, x: &mut Vec<f64>, len: usize, bins: usize) -> Result<Vec<Complex64>> {
+        if len == 0 || len > x.len() {
+            return Err(AnalysisError::TooShort { len: x.len(), min: len.max(1) });
         }
-        let plan = self.real.plan_fft_forward(x.len());
-        self.output.resize(x.len() / 2 + 1, Complex64::new(0.0, 0.0));
+        x.truncate(len);
+        let plan = self.real.plan_fft_forward(len);
+        self.output.resize(len / 2 + 1, Complex64::new(0.0, 0.0));
         self.scratch.resize(plan.get_scratch_len(), Complex64::new(0.0, 0.0));
         plan.process_with_scratch(x, &mut self.output, &mut self.scratch)
             .map_err(|e| AnalysisError::InvalidParameter { name: "fft", reason: e.to_string() })?;
@@ -276,5 +316,22 @@ mod tests {
         assert!(an.rfft(&[]).is_err());
         assert!(an.rfft(&[1.0, f64::NAN]).is_err());
         assert!(an.amplitude_spectrum(&x, 0.0, WindowKind::Hann).is_err());
+    }
+
+    #[test]
+    fn fast_lengths_are_even_and_13_smooth() {
+        assert_eq!(fast_len(14285), 14300); // 2^2 x 5^2 x 11 x 13, for 5 x 2857
+        assert_eq!(fast_len(30000), 30000);
+        assert_eq!(fast_len(9), 10);
+        assert_eq!(fast_len(1), 2);
+        assert_eq!(fast_len(0), 2);
+        assert_eq!(fast_len_at_most(14285), 14256); // 2^4 x 3^4 x 11
+        assert_eq!(fast_len_at_most(12857), 12800); // 2^9 x 5^2
+        assert_eq!(fast_len_at_most(30000), 30000);
+        assert_eq!(fast_len_at_most(1), 1);
+        for n in [64, 1001, 12857, 14285, 90001, 100001] {
+            let m = fast_len_at_most(n);
+            assert!(m <= n && m.is_multiple_of(2) && smooth(m) && (n - m) as f64 <= 0.003 * n as f64 + 30.0, "{n} -> {m}");
+        }
     }
 }
