@@ -24,7 +24,7 @@ use crate::onset::{ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, 
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
 use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, shape_significance};
-use crate::spectrum::{SpectrumAnalyzer, fast_len_at_most};
+use crate::spectrum::{SpectrumAnalyzer, fast_len, fast_len_at_most};
 use crate::stft::stft;
 use crate::tracking::{reference_phasor, track_with_phasor};
 use crate::welch::{WelchConfig, welch_cross};
@@ -1524,10 +1524,12 @@ fn onset(
 ) -> Result<Option<f64>> {
     let dur = residual.len() as f64 / fs;
     let frame_s = (6.0 / fn_hz).max(1.0).min(dur / 8.0);
-    let frame = (frame_s * fs).round() as usize;
-    if frame < 8 {
+    // A fast FFT length (a frame of 333 samples, 9 x 37, needs Rader's algorithm).
+    let frame = fast_len((frame_s * fs).round() as usize);
+    if frame < 8 || frame > residual.len() {
         return Ok(None);
     }
+    let frame_s = frame as f64 / fs;
     let hop = (frame / 4).max(1);
     let sg = stft(an, residual, fs, frame, hop, WindowKind::Hann)?;
     let dfs = sg.df_hz;

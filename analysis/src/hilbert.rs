@@ -46,7 +46,9 @@ pub struct Instantaneous {
 pub fn instantaneous(an: &mut SpectrumAnalyzer, x: &[f64], sample_rate_hz: f64) -> Result<Instantaneous> {
     check_rate(sample_rate_hz)?;
     let z = analytic_signal(an, x)?;
-    let envelope: Vec<f64> = z.iter().map(|c| c.norm()).collect();
+    // |z| as sqrt(re^2 + im^2): no overflow to guard against here, and `hypot` costs several
+    // times as much.
+    let envelope: Vec<f64> = z.iter().map(|c| c.norm_sqr().sqrt()).collect();
     let mut phase_rad = Vec::with_capacity(z.len());
     let mut prev = z[0].arg();
     let mut acc = prev;
