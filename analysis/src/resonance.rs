@@ -431,15 +431,39 @@ fn window_of<'a>(ch: &FitChannel<'a>, range: Range<usize>) -> FitChannel<'a> {
     FitChannel { y: &ch.y[range.clone()], weight: &ch.weight[range] }
 }
 
+/// Channels per group of the scan's per-bin sums: one group's sums for all its channels in one
+/// pass over the window, the channels side by side (they vectorise across channels).
+const GROUP: usize = 4;
+
+/// The scan's channel data by groups of [`GROUP`] channels, bin-major: `(w, w y re, w y im)` of
+/// the group's channels at each bin (channels past the last are zero).
+type ChannelGroup = Vec<([f64; GROUP], [f64; GROUP], [f64; GROUP])>;
+
+fn channel_groups(prepared: &[Prepared]) -> Vec<ChannelGroup> {
+    prepared
+        .chunks(GROUP)
+        .map(|g| {
+            let n = g[0].w.len();
+            (0..n)
+                .map(|j| {
+                    let lane = |f: &dyn Fn(&Prepared) -> f64| -> [f64; GROUP] { std::array::from_fn(|l| g.get(l).map_or(0.0, f)) };
+                    (lane(&|p| p.w[j]), lane(&|p| p.wy_re[j]), lane(&|p| p.wy_im[j]))
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// Fast reduced-model statistic (`b0 + c0 D` against `b0`): sum over channels of the explained
 /// weighted sum of squares, using the Schur complement of the 2x2 normal equations.
 ///
 /// `rest[c]` bounds what channels `c..` can still add (see [`fit_resonance`]): once the sum so
-/// far plus that bound is below `beat`, the cell cannot win and `None` is returned without
-/// computing the remaining channels. A returned sum is always complete (same order, same value).
+/// far plus that bound is below `beat` (checked before each group of channels), the cell cannot
+/// win and `None` is returned without computing the remaining groups. A returned sum is always
+/// complete (channels in order, same value).
 #[allow(clippy::needless_range_loop)] // lane-indexed accumulators (vectorise)
 fn scan_stat(
-    prepared: &[Prepared],
+    groups: &[ChannelGroup],
     prefix: &[(Vec<f64>, Vec<Complex64>)],
     range: Range<usize>,
     shape: &Shape,
@@ -449,50 +473,33 @@ fn scan_stat(
     let n = shape.d_re.len();
     let (dr, di, dn) = (&shape.d_re[..n], &shape.d_im[..n], &shape.d_n2[..n]);
     let mut total = 0.0;
-    for (c, (p, (pw, pwy))) in prepared.iter().zip(prefix).enumerate() {
-        if total + rest[c] < beat {
+    for (gi, g) in groups.iter().enumerate() {
+        let first = gi * GROUP;
+        if total + rest[first] < beat {
             return None;
         }
-        let g00 = pw[range.end] - pw[range.start];
-        if g00 <= 0.0 {
-            continue;
-        }
-        let b0 = pwy[range.end] - pwy[range.start];
-        let w = &p.w[range.start..range.start + n];
-        let yr = &p.wy_re[range.start..range.start + n];
-        let yi = &p.wy_im[range.start..range.start + n];
-        let mut a = [[0.0f64; LANES]; 5];
-        let chunks = w
-            .chunks_exact(LANES)
-            .zip(yr.chunks_exact(LANES))
-            .zip(yi.chunks_exact(LANES))
-            .zip(dr.chunks_exact(LANES))
-            .zip(di.chunks_exact(LANES))
-            .zip(dn.chunks_exact(LANES));
-        for (((((w, yr), yi), dr), di), dn) in chunks {
-            for l in 0..LANES {
-                a[0][l] += w[l] * dr[l];
-                a[1][l] += w[l] * di[l];
-                a[2][l] += w[l] * dn[l];
-                a[3][l] += dr[l] * yr[l] + di[l] * yi[l];
-                a[4][l] += dr[l] * yi[l] - di[l] * yr[l];
+        let mut a = [[0.0f64; GROUP]; 5];
+        for ((&(w, yr, yi), &dr), (&di, &dn)) in g[range.start..range.start + n].iter().zip(dr).zip(di.iter().zip(dn)) {
+            for l in 0..GROUP {
+                a[0][l] += w[l] * dr;
+                a[1][l] += w[l] * di;
+                a[2][l] += w[l] * dn;
+                a[3][l] += dr * yr[l] + di * yi[l];
+                a[4][l] += dr * yi[l] - di * yr[l];
             }
         }
-        let mut r = [0.0f64; 5];
-        for (ri, ai) in r.iter_mut().zip(&a) {
-            *ri = ai[0] + ai[1];
-        }
-        for j in n - n % LANES..n {
-            r[0] += w[j] * dr[j];
-            r[1] += w[j] * di[j];
-            r[2] += w[j] * dn[j];
-            r[3] += dr[j] * yr[j] + di[j] * yi[j];
-            r[4] += dr[j] * yi[j] - di[j] * yr[j];
-        }
-        let (g01, g11, b1) = (Complex64::new(r[0], r[1]), r[2], Complex64::new(r[3], r[4]));
-        let schur = g11 - g01.norm_sqr() / g00;
-        if schur > 1e-12 * g11 {
-            total += (b1 - g01.conj() * b0 / g00).norm_sqr() / schur;
+        for l in 0..GROUP.min(prefix.len() - first) {
+            let (pw, pwy) = &prefix[first + l];
+            let g00 = pw[range.end] - pw[range.start];
+            if g00 <= 0.0 {
+                continue;
+            }
+            let b0 = pwy[range.end] - pwy[range.start];
+            let (g01, g11, b1) = (Complex64::new(a[0][l], a[1][l]), a[2][l], Complex64::new(a[3][l], a[4][l]));
+            let schur = g11 - g01.norm_sqr() / g00;
+            if schur > 1e-12 * g11 {
+                total += (b1 - g01.conj() * b0 / g00).norm_sqr() / schur;
+            }
         }
     }
     Some(total)
@@ -538,6 +545,7 @@ pub fn fit_resonance(
         })
         .collect();
     let prepared: Vec<Prepared> = channels.iter().map(Prepared::new).collect();
+    let groups = channel_groups(&prepared);
     // Prefix sums of `w |y|^2`: the explained sum of squares of a channel is at most its
     // weighted variance about the weighted mean in the window (Cauchy-Schwarz), so a cell
     // whose total bound is below the best statistic so far cannot win and is skipped.
@@ -594,7 +602,7 @@ pub fn fit_resonance(
         }
         shape.fill(&freq_hz[range.clone()], fn_hz, z, false);
         let beat = best.map_or(f64::NEG_INFINITY, |b| b.0);
-        let Some(s) = scan_stat(&prepared, &prefix, range.clone(), &shape, &rest, beat) else {
+        let Some(s) = scan_stat(&groups, &prefix, range.clone(), &shape, &rest, beat) else {
             continue;
         };
         if best.is_none_or(|b| s > b.0 || (s == b.0 && i < b.1)) {
