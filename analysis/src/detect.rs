@@ -26,7 +26,7 @@ use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
 use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, shape_significance};
 use crate::spectrum::{SpectrumAnalyzer, fast_len, fast_len_at_most};
 use crate::stft::stft;
-use crate::tracking::{reference_phasor, track_with_phasor};
+use crate::tracking::track_with_phasor;
 use crate::welch::{WelchConfig, welch_cross};
 use crate::window::WindowKind;
 use crate::wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, remove_axial_inertia, wrench_series};
@@ -1370,6 +1370,7 @@ impl Detector {
                 pose_run: &runp.driven_time,
                 pose_base: &inp.2,
                 phase_rad: &inst.phase_rad,
+                phasor: Some(&inst.phasor),
                 freq_hz: &inst.freq_hz,
                 in_sweep: &inp.3,
             };
@@ -1475,13 +1476,16 @@ fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs: f64, fn_h
     };
     let l = ((fs * 5.0 / fn_hz).round() as usize).max(1);
     let (s, e) = (a.saturating_sub(2 * l), (b + 2 * l + 1).min(run.len()));
-    let ph = &inst.phase_rad[s..e];
-    let phasors = [reference_phasor(ph, 1), reference_phasor(ph, 2), reference_phasor(ph, 3)];
+    // exp(-i k phase) as powers of the reference's phasor.
+    let p1 = &inst.phasor[s..e];
+    let p2: Vec<Complex64> = p1.iter().map(|z| z * z).collect();
+    let p3: Vec<Complex64> = p1.iter().zip(&p2).map(|(a, b)| a * b).collect();
+    let phasors = [p1, p2.as_slice(), p3.as_slice()];
     let ratio = |x: &[f64]| -> Result<f64> {
         let seg = &x[s..e];
-        let a1 = track_with_phasor(seg, &phasors[0], l)?;
-        let a2 = track_with_phasor(seg, &phasors[1], l)?;
-        let a3 = track_with_phasor(seg, &phasors[2], l)?;
+        let a1 = track_with_phasor(seg, phasors[0], l)?;
+        let a2 = track_with_phasor(seg, phasors[1], l)?;
+        let a3 = track_with_phasor(seg, phasors[2], l)?;
         let (mut h, mut f) = (0.0, 0.0);
         for &i in &near {
             let k = i - s;

@@ -40,6 +40,10 @@ pub struct Instantaneous {
     pub phase_rad: Vec<f64>,
     /// Instantaneous frequency in Hz (central difference of the phase).
     pub freq_hz: Vec<f64>,
+    /// The demodulating phasor `exp(-i phase)`, as `conj(z) / |z|` (1 where `z = 0`): what a
+    /// tracking filter against this signal multiplies by ([`crate::track_at`]), without a sine
+    /// and a cosine per sample.
+    pub phasor: Vec<Complex64>,
 }
 
 /// Envelope, unwrapped phase and instantaneous frequency of `x` sampled at `sample_rate_hz`.
@@ -69,7 +73,8 @@ pub fn instantaneous(an: &mut SpectrumAnalyzer, x: &[f64], sample_rate_hz: f64) 
             (phase_rad[b] - phase_rad[a]) / (b - a) as f64 * k
         })
         .collect();
-    Ok(Instantaneous { envelope, phase_rad, freq_hz })
+    let phasor = z.iter().zip(&envelope).map(|(c, e)| if *e > 0.0 { c.conj() / e } else { Complex64::new(1.0, 0.0) }).collect();
+    Ok(Instantaneous { envelope, phase_rad, freq_hz, phasor })
 }
 
 #[cfg(test)]
@@ -93,6 +98,10 @@ mod tests {
             let t = i as f64 / fs;
             assert!((r.freq_hz[i] - (f0 + rate * t)).abs() < 0.05, "{}", r.freq_hz[i]);
             assert!((r.envelope[i] - 3.0).abs() < 0.05);
+        }
+        // The phasor is exp(-i phase).
+        for i in (0..n).step_by(997) {
+            assert!((r.phasor[i] - Complex64::from_polar(1.0, -r.phase_rad[i])).norm() < 1e-9, "{i}");
         }
         assert!(instantaneous(&mut an, &x, -1.0).is_err());
     }

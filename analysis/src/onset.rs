@@ -157,6 +157,9 @@ pub struct OnsetSignals<'a> {
     pub pose_base: &'a [f64],
     /// Unwrapped reference phase in rad ([`crate::Instantaneous::phase_rad`]).
     pub phase_rad: &'a [f64],
+    /// The phasor `exp(-i phase)` if known ([`crate::Instantaneous::phasor`]); else it is
+    /// computed from `phase_rad`.
+    pub phasor: Option<&'a [Complex64]>,
     /// Instantaneous reference frequency in Hz.
     pub freq_hz: &'a [f64],
     /// Whether each sample is inside the sweep (e.g. reference envelope above a threshold).
@@ -217,8 +220,16 @@ impl OnsetTracks {
         // Kernel support 2 half - 1: centres 2 half apart do not share samples.
         let centres: Vec<usize> =
             (half..=n - half).step_by(2 * half).filter(|&i| s.in_sweep[i - half + 1..i + half].iter().all(|&v| v)).collect();
-        let phasor = reference_phasor(s.phase_rad, 1);
-        let track = |x: &[f64]| track_at(x, &phasor, half, centres.iter().copied());
+        let own;
+        let phasor = match s.phasor {
+            Some(p) if p.len() == n => p,
+            Some(p) => return Err(AnalysisError::SliceLengthMismatch { left: p.len(), right: n }),
+            None => {
+                own = reference_phasor(s.phase_rad, 1);
+                &own
+            }
+        };
+        let track = |x: &[f64]| track_at(x, phasor, half, centres.iter().copied());
         let (wr, wb, zr, zb) = (track(s.wrench_run)?, track(s.wrench_base)?, track(s.pose_run)?, track(s.pose_base)?);
         for (k, &i) in centres.iter().enumerate() {
             if zb[k].norm() > 0.0 {
@@ -364,6 +375,7 @@ mod tests {
             pose_run: &z,
             pose_base: &z,
             phase_rad: &phase,
+            phasor: None,
             freq_hz: &freq,
             in_sweep: &in_sweep,
         };
