@@ -792,14 +792,15 @@ impl Detector {
     /// Uses up the channel and wrench series of `p` (left empty).
     fn spectra(&mut self, p: &Prepared, run: Option<&Spectra>, bins: usize) -> Result<Spectra> {
         let an = &mut self.analyzer;
+        let len = p.fft_len();
         let ref_spec = match run {
             Some(r) if p.shares_reference => r.ref_spec.clone(),
-            _ => an.rfft_prefix(&p.ref_dec, p.fft_len(), bins)?,
+            _ => an.rfft_prefix(&p.ref_dec, len, bins)?,
         };
         let chans: Vec<(String, Vec<Complex64>)> = p
             .chans
             .iter()
-            .map(|(name, x)| Ok((name.clone(), an.rfft_prefix_consuming(&mut x.take(), p.fft_len(), bins)?)))
+            .map(|(name, x)| Ok((name.clone(), an.rfft_prefix_consuming(&mut x.take(), len, bins)?)))
             .collect::<Result<_>>()?;
         let driven_spec = chans[p.driven].1.clone();
         // The driven DOF's wrench as a time series, for the change-point onset.
@@ -812,7 +813,7 @@ impl Detector {
                     driven_wrench_series = Some(series.clone());
                     w[d].set(series);
                 }
-                let mut ws = w.iter().map(|s| an.rfft_prefix_consuming(&mut s.take(), p.fft_len(), bins)).collect::<Result<Vec<_>>>()?;
+                let mut ws = w.iter().map(|s| an.rfft_prefix_consuming(&mut s.take(), len, bins)).collect::<Result<Vec<_>>>()?;
                 if let Some((j0, inertia)) = removal {
                     let legs: Vec<&[Complex64]> = LEG_CHANNELS
                         .iter()
@@ -825,7 +826,7 @@ impl Detector {
                         })
                         .collect::<Result<_>>()?;
                     let legs: [&[Complex64]; 6] = std::array::from_fn(|i| legs[i]);
-                    remove_axial_inertia(&mut ws, &legs, j0, inertia, p.sample_rate_hz, p.fft_len());
+                    remove_axial_inertia(&mut ws, &legs, j0, inertia, p.sample_rate_hz, len);
                 }
                 Some(ws)
             }
@@ -837,7 +838,6 @@ impl Detector {
             // ... or, after the inertia removal, its spectrum back in time (band-limited to
             // the bins kept: the onset reads the fundamental of the sweep only).
             (Some((_, Some(_))), Some(ws), Some(d)) => {
-                let len = p.fft_len();
                 let mut full = ws[d].clone();
                 full.resize(len / 2 + 1, Complex64::new(0.0, 0.0));
                 let mut series = an.irfft(&full, len)?;
