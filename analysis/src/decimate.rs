@@ -39,7 +39,9 @@ pub fn decimate_boxcar(x: &[f64], factor: usize) -> Result<Vec<f64>> {
 
 /// Block means of `M` samples, summed left to right, times `s` (= `1 / M`).
 fn boxcar_fixed<const M: usize>(x: &[f64], s: f64) -> Vec<f64> {
-    x.chunks_exact(M)
+    x.as_chunks::<M>()
+        .0
+        .iter()
         .map(|c| {
             let mut acc = c[0];
             for v in &c[1..] {
