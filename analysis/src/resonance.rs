@@ -178,6 +178,7 @@ struct Shape {
 }
 
 impl Shape {
+    #[inline(always)]
     fn fill(&mut self, freq_hz: &[f64], fn_hz: f64, zeta: f64, with_t: bool) {
         let n = freq_hz.len();
         self.d_re.resize(n, 0.0);
@@ -240,6 +241,7 @@ struct Sums {
 }
 
 #[allow(clippy::needless_range_loop)] // lane-indexed accumulators (vectorise)
+#[inline(always)]
 fn full_sums(p: &Prepared, s: &Shape, start: usize) -> Sums {
     let n = s.d_re.len();
     let w = &p.w[start..start + n];
@@ -328,6 +330,7 @@ fn background_explained(s: &Sums) -> Option<f64> {
 }
 
 /// GLRT of the full model at `(fn, zeta)` over `range` (as [`fit_at`]), without coefficients.
+#[inline(always)]
 fn glrt_at(freq_hz: &[f64], prepared: &[Prepared], fn_hz: f64, zeta: f64, range: Range<usize>, shape: &mut Shape) -> Option<f64> {
     if range.end > freq_hz.len() || range.len() < 5 {
         return None;
@@ -462,6 +465,7 @@ fn channel_groups(prepared: &[Prepared]) -> Vec<ChannelGroup> {
 /// win and `None` is returned without computing the remaining groups. A returned sum is always
 /// complete (channels in order, same value).
 #[allow(clippy::needless_range_loop)] // lane-indexed accumulators (vectorise)
+#[inline(always)]
 fn scan_stat(
     groups: &[ChannelGroup],
     prefix: &[(Vec<f64>, Vec<Complex64>)],
@@ -591,50 +595,87 @@ pub fn fit_resonance(
     // Per cell, the same bound split by channel: `rest[c]` for channels `c..` (with the
     // margins of the cell bound), so a visited cell stops once it cannot reach the best.
     let mut rest = vec![0.0; channels.len() + 1];
-    for &i in &order {
-        let (fn_hz, z, ref range, bound) = cells[i];
-        if best.is_some_and(|b| bound < b.0) {
-            break;
-        }
-        rest[channels.len()] = slack;
-        for c in (0..channels.len()).rev() {
-            rest[c] = rest[c + 1] + channel_bound(range, c) * (1.0 + 1e-6);
-        }
-        shape.fill(&freq_hz[range.clone()], fn_hz, z, false);
-        let beat = best.map_or(f64::NEG_INFINITY, |b| b.0);
-        let Some(s) = scan_stat(&groups, &prefix, range.clone(), &shape, &rest, beat) else {
-            continue;
-        };
-        if best.is_none_or(|b| s > b.0 || (s == b.0 && i < b.1)) {
-            best = Some((s, i));
-        }
-    }
+    // The visit runs with the best instruction set the CPU has (see [`simd`]).
+    simd(
+        #[inline(always)]
+        || {
+            for &i in &order {
+                let (fn_hz, z, ref range, bound) = cells[i];
+                if best.is_some_and(|b| bound < b.0) {
+                    break;
+                }
+                rest[channels.len()] = slack;
+                for c in (0..channels.len()).rev() {
+                    rest[c] = rest[c + 1] + channel_bound(range, c) * (1.0 + 1e-6);
+                }
+                shape.fill(&freq_hz[range.clone()], fn_hz, z, false);
+                let beat = best.map_or(f64::NEG_INFINITY, |b| b.0);
+                let Some(s) = scan_stat(&groups, &prefix, range.clone(), &shape, &rest, beat) else {
+                    continue;
+                };
+                if best.is_none_or(|b| s > b.0 || (s == b.0 && i < b.1)) {
+                    best = Some((s, i));
+                }
+            }
+        },
+    );
     let best = best.map(|(s, i)| (s, cells[i].0, cells[i].1));
     let Some((_, f0, z0)) = best else {
         return Ok(None);
     };
     // Refinement on a fixed window (smooth objective).
     let range = window_range(freq_hz, f0, cfg.half_width_rel(z0));
-    let shape = std::cell::RefCell::new(shape);
-    let objective =
-        |f: f64, z: f64| -> f64 { glrt_at(freq_hz, &prepared, f, z, range.clone(), &mut shape.borrow_mut()).unwrap_or(f64::NEG_INFINITY) };
     let zeta_ratio = if zetas.len() > 1 { zetas[1] / zetas[0] } else { 2.0 };
     let (mut lf, mut lz) = (f0.ln(), z0.ln());
     let df = 1.5 * (1.0 + cfg.fn_step_rel).ln();
     let dz = zeta_ratio.ln();
     let (zlo, zhi) = ((0.5 * cfg.zeta_min).ln(), cfg.zeta_max.ln());
-    for _ in 0..2 {
-        lf = golden(lf - df, lf + df, cfg.refine_iterations, |x| -objective(x.exp(), lz.exp()));
-        lz = golden((lz - dz).max(zlo), (lz + dz).min(zhi), cfg.refine_iterations, |x| -objective(lf.exp(), x.exp()));
-    }
+    let iters = cfg.refine_iterations;
+    simd(
+        #[inline(always)]
+        || {
+            for _ in 0..2 {
+                lf = golden(
+                    lf - df,
+                    lf + df,
+                    iters,
+                    #[inline(always)]
+                    |x| neg_glrt_ln(freq_hz, &prepared, x, lz, &range, &mut shape),
+                );
+                lz = golden(
+                    (lz - dz).max(zlo),
+                    (lz + dz).min(zhi),
+                    iters,
+                    #[inline(always)]
+                    |x| neg_glrt_ln(freq_hz, &prepared, lf, x, &range, &mut shape),
+                );
+            }
+        },
+    );
     let (fr, zr) = (lf.exp(), lz.exp());
     let range = window_range(freq_hz, fr, cfg.half_width_rel(zr));
     let range = if range.len() >= cfg.min_bins { range } else { window_range(freq_hz, f0, cfg.half_width_rel(z0)) };
     fit_at(freq_hz, channels, fr, zr, range)
 }
 
+/// Runs `f` compiled for the best instruction set the CPU offers (AVX2 where present, found
+/// at run time by `pulp`; the code inlined into `f` is vectorised for it). The per-bin sums
+/// keep their order, and no multiply-add is fused (Rust never contracts `a * b + c`), so the
+/// results are bit for bit those of the baseline x86-64 build.
+#[inline(always)]
+fn simd<R>(f: impl FnOnce() -> R) -> R {
+    pulp::Arch::new().dispatch(f)
+}
+
+/// The refinement's objective: minus [`glrt_at`] at `(e^lf, e^lz)` (`+inf` where it is undefined).
+#[inline(always)]
+fn neg_glrt_ln(freq_hz: &[f64], prepared: &[Prepared], lf: f64, lz: f64, range: &Range<usize>, shape: &mut Shape) -> f64 {
+    glrt_at(freq_hz, prepared, lf.exp(), lz.exp(), range.clone(), shape).map_or(f64::INFINITY, |g| -g)
+}
+
 /// Golden-section minimisation of `f` on `[a, b]`.
-fn golden(mut a: f64, mut b: f64, iters: usize, f: impl Fn(f64) -> f64) -> f64 {
+#[inline(always)]
+fn golden(mut a: f64, mut b: f64, iters: usize, mut f: impl FnMut(f64) -> f64) -> f64 {
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let mut c = b - g * (b - a);
     let mut d = a + g * (b - a);
