@@ -44,13 +44,28 @@ impl Default for ControlLossConfig {
     }
 }
 
+/// RMS of `x` about its mean (0 for an empty slice). Two passes (mean, then squared
+/// deviations), each summed in 4 independent lanes so that they vectorise.
 fn demeaned_rms(x: &[f64]) -> f64 {
     if x.is_empty() {
         return 0.0;
     }
     let n = x.len() as f64;
-    let mean = x.iter().sum::<f64>() / n;
-    (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt()
+    let mean = lane_sum(x, |v| v) / n;
+    (lane_sum(x, |v| (v - mean) * (v - mean)) / n).sqrt()
+}
+
+/// `sum f(x_i)` accumulated in 4 lanes (`i mod 4`), then the lanes and the tail.
+#[inline(always)]
+fn lane_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let (chunks, tail) = x.as_chunks::<4>();
+    let mut acc = [0.0f64; 4];
+    for c in chunks {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += f(v);
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail.iter().map(|&v| f(v)).sum::<f64>()
 }
 
 /// Start time in s of the first block in which the driven DOF no longer follows its command
@@ -112,6 +127,17 @@ mod tests {
         assert_eq!(control_lost_at(&c, &r, 1000.0, &cfg), Some(6.0));
         // Disabled.
         assert_eq!(control_lost_at(&c, &r, 1000.0, &ControlLossConfig { ratio: 0.0, ..cfg }), None);
+    }
+
+    #[test]
+    fn demeaned_rms_by_hand() {
+        assert_eq!(demeaned_rms(&[]), 0.0);
+        // mean 3, deviations -2 0 2 -> RMS sqrt(8/3); 7 samples: 4 in lanes, 3 in the tail.
+        assert!((demeaned_rms(&[1.0, 3.0, 5.0]) - (8.0f64 / 3.0).sqrt()).abs() < 1e-15);
+        let x = [2.0, 4.0, 2.0, 4.0, 2.0, 4.0, 3.0];
+        let expect = (6.0f64 / 7.0).sqrt();
+        assert!((demeaned_rms(&x) - expect).abs() < 1e-15, "{}", demeaned_rms(&x));
+        assert!((demeaned_rms(&x.map(|v| v + 1e3)) - expect).abs() < 1e-12);
     }
 
     #[test]
