@@ -1035,9 +1035,11 @@ impl Detector {
             };
             // Only the pose and leg channels can be coupled (the wrench needs no raw noise).
             let raw_noise = (!wrench).then(|| robust_noise_variance(&raw, cfg.noise_half_window));
-            let coupled = raw_noise.as_ref().is_some_and(|nz| {
-                upper_median(h_base.iter().map(|h| h.norm()).collect()) > cfg.coupled_snr * upper_median(nz.clone()).sqrt()
-            });
+            // |H_base| and |H_run| once: the tests below and the curves all read them.
+            let base_mag: Vec<f64> = h_base.iter().map(|h| h.norm()).collect();
+            let run_mag: Vec<f64> = h_run.iter().map(|h| h.norm()).collect();
+            let coupled =
+                raw_noise.as_ref().is_some_and(|nz| upper_median(base_mag.clone()) > cfg.coupled_snr * upper_median(nz.clone()).sqrt());
             // Coupled channels: difference of inverse FRFs, 1/H_base - 1/H_run. For a driven DOF
             // this equals w^2 Delta M / Z_servo (Z_servo smooth), i.e. c D(f) with a slowly varying
             // c, free of the servo-mode shift that the plain ratio shows above the part's frequency.
@@ -1070,9 +1072,9 @@ impl Detector {
             // Repeatability floor: run-to-run variability one baseline cannot reveal.
             for j in 0..var.len() {
                 let scale = if wrench {
-                    h_base[j].norm() / (2.0 * PI * freq[j]).powi(2)
+                    base_mag[j] / (2.0 * PI * freq[j]).powi(2)
                 } else if coupled {
-                    1.0 / h_base[j].norm().max(tiny)
+                    1.0 / base_mag[j].max(tiny)
                 } else {
                     0.0
                 };
@@ -1084,9 +1086,9 @@ impl Detector {
             let curves = ChannelCurves {
                 name: name.clone(),
                 coupled,
-                run_magnitude: h_run.iter().map(|h| h.norm()).collect(),
-                baseline_magnitude: h_base.iter().map(|h| h.norm()).collect(),
-                ratio_magnitude: h_run.iter().zip(&h_base).map(|(r, b)| r.norm() / b.norm().max(tiny)).collect(),
+                ratio_magnitude: run_mag.iter().zip(&base_mag).map(|(r, b)| r / b.max(tiny)).collect(),
+                run_magnitude: run_mag,
+                baseline_magnitude: base_mag,
                 band_lower: band.as_ref().map(|b| b.lower.clone()),
                 band_upper: band.map(|b| b.upper),
                 noise_sigma: var.iter().map(|v| v.sqrt()).collect(),
