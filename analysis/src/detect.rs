@@ -23,7 +23,7 @@ use crate::hilbert::{Instantaneous, instantaneous};
 use crate::onset::{ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks};
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
-use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, shape_significance};
+use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, added_resonance_snr, fit_at, fit_resonance, shape_significance};
 use crate::spectrum::{SpectrumAnalyzer, fast_len, fast_len_at_most};
 use crate::stft::stft;
 use crate::tracking::track_with_phasor;
@@ -34,6 +34,14 @@ use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::cell::Cell;
 use std::f64::consts::PI;
+
+fn default_tail_zeta_ratio() -> f64 {
+    2.5
+}
+
+fn default_tail_min_snr() -> f64 {
+    4.0
+}
 
 /// Detection thresholds and settings (all with documented defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -63,6 +71,21 @@ pub struct DetectConfig {
     /// ... and with less than this fraction of its snr (default 0.2) is taken for the
     /// residual of the stronger fit (model mismatch), not reported as a second part.
     pub shadow_snr_ratio: f64,
+    /// A later fit at least this many times as damped as an accepted one whose frequency lies
+    /// in its window (default 2.5; 0 disables) must add to it: with the accepted resonance
+    /// put back and refitted over the later fit's window, the later one's added GLRT z-score
+    /// ([`crate::added_resonance_snr`]) must reach `tail_min_snr`. Otherwise it is the
+    /// accepted fit's own tails, left by a subtraction whose coefficients were fitted on the
+    /// narrow window only (a 6 Hz part at 10x sensor noise: 5.3 Hz zeta 0.07 and 7.5 Hz
+    /// zeta 0.14 fits beside it), and is not reported.
+    #[serde(default = "default_tail_zeta_ratio")]
+    pub tail_zeta_ratio: f64,
+    /// The added z-score a broad fit over a narrow one needs (default 4; see
+    /// `tail_zeta_ratio`). Lower than `min_snr`: the test is at one `(fn, zeta)`, not a
+    /// search over the grid. The tails of a mis-scaled 6 Hz part at 10x noise add -0.2..0.5;
+    /// a true 7 Hz part (zeta 0.08) beside a 6 Hz one adds 6.2.
+    #[serde(default = "default_tail_min_snr")]
+    pub tail_min_snr: f64,
     /// Lowest analysed frequency as a fraction of the highest (default 0.1): below it the
     /// apparent-mass difference is dominated by static stiffness and drift.
     pub min_band_fraction: f64,
@@ -161,6 +184,8 @@ impl Default for DetectConfig {
             min_part_mass_kg: 0.02,
             shadow_distance_rel: 0.15,
             shadow_snr_ratio: 0.2,
+            tail_zeta_ratio: default_tail_zeta_ratio(),
+            tail_min_snr: default_tail_min_snr(),
             envelope_threshold: 0.5,
             grid_step_rel: 0.005,
             noise_half_window: 60,
@@ -1151,6 +1176,27 @@ impl Detector {
                 (fit.frequency_hz - f.frequency_hz).abs() < cfg.shadow_distance_rel * f.frequency_hz
                     && fit.snr < cfg.shadow_snr_ratio * f.snr
             });
+            // A broad fit over a narrow accepted one: its tails, unless it adds to the narrow
+            // resonance refitted over the broad window (see `tail_zeta_ratio`).
+            let mut tail = false;
+            if cfg.tail_zeta_ratio > 0.0 {
+                let (lo_hz, hi_hz) = (freq[fit.window.start], freq[fit.window.end - 1]);
+                for f in fits
+                    .iter()
+                    .filter(|f| fit.damping_ratio >= cfg.tail_zeta_ratio * f.damping_ratio && (lo_hz..=hi_hz).contains(&f.frequency_hz))
+                {
+                    let restored: Vec<Vec<Complex64>> = work
+                        .iter()
+                        .enumerate()
+                        .map(|(c, y)| y.iter().zip(&freq).map(|(v, &fj)| v + f.resonance_part(c, fj, &freq)).collect())
+                        .collect();
+                    let chans: Vec<FitChannel> = restored.iter().zip(&scan_weight).map(|(y, weight)| FitChannel { y, weight }).collect();
+                    let added = added_resonance_snr(&freq, &chans, f, (fit.frequency_hz, fit.damping_ratio), fit.window.clone())?;
+                    if added.is_some_and(|s| s < cfg.tail_min_snr) {
+                        tail = true;
+                    }
+                }
+            }
             // Run and baseline differing there by far more than a resonance plus noise: model
             // mismatch (see `max_residual_ratio`), not reported.
             let fits_well = fit.residual_ratio <= cfg.max_residual_ratio;
@@ -1161,7 +1207,7 @@ impl Detector {
             let nonlinear_misfit = cfg.report_nonlinear_misfits
                 && !fits_well
                 && band_edge_warning(fit.frequency_hz, fit.damping_ratio, [freq[0], freq[freq.len() - 1]], &cfg.fit).is_none();
-            let reported = driven_ok && !shadowed && (fits_well || nonlinear_misfit);
+            let reported = driven_ok && !shadowed && !tail && (fits_well || nonlinear_misfit);
             if !reported && cfg.mask_rejected_fits {
                 mask_window(&mut scan_weight, fit.window.clone());
                 continue;

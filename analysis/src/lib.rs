@@ -43,8 +43,8 @@ pub use onset::{ChangePoint, ChangePointConfig, OnsetSignals, OnsetTracks, PartS
 pub use peaks::{HalfPowerBand, Peak, find_peaks, half_power_band};
 pub use recording::{Channel, Recording};
 pub use resonance::{
-    ChannelFit, FitChannel, ResonanceFit, ResonanceFitConfig, fit_at, fit_resonance, resonance_shape, shape_coefficient,
-    shape_significance, window_range,
+    ChannelFit, FitChannel, ResonanceFit, ResonanceFitConfig, added_resonance_snr, fit_at, fit_resonance, resonance_shape,
+    shape_coefficient, shape_significance, window_range,
 };
 pub use rustfft::num_complex::Complex64;
 pub use spectrum::{AmplitudeSpectrum, SpectrumAnalyzer, fast_len, fast_len_at_most, interpolate_peak};

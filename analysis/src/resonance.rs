@@ -389,6 +389,68 @@ pub fn fit_at(freq_hz: &[f64], channels: &[FitChannel], fn_hz: f64, zeta: f64, r
     }))
 }
 
+/// GLRT z-score of a second resonance `(fn2, zeta2)` added to an earlier fit `first` over
+/// `range`: the model `b0 + (a0 + a1 t1) D1` against `b0 + (a0 + a1 t1) D1 + (e0 + e1 t2) D2`,
+/// every coefficient free per channel. `t1` is clamped to `first`'s window, as in
+/// [`ResonanceFit::resonance_part`]: the first term has the shape of what subtracting `first`
+/// removed, with its coefficients refitted; `t2 = (f - fn2) / fn2`. Under "the first
+/// resonance explains it" the GLRT is chi-square with `4 n_channels` degrees of freedom, as in
+/// [`fit_resonance`]. `None` if the normal equations are singular.
+///
+/// What it is for: a fit found after a narrow one was subtracted, broad and overlapping it, may
+/// be the narrow one's own tails. Its coefficients were fitted on its narrow window only, and
+/// at a high noise their extrapolation outside it (the plateau above `fn`, the slope term) can
+/// be off by far more than the noise; refitted over the broad window, the narrow shape alone
+/// then explains what the broad fit took for a resonance.
+pub fn added_resonance_snr(
+    freq_hz: &[f64],
+    channels: &[FitChannel],
+    first: &ResonanceFit,
+    second: (f64, f64),
+    range: Range<usize>,
+) -> Result<Option<f64>> {
+    check(freq_hz, channels)?;
+    if range.end > freq_hz.len() || range.len() < 10 || first.window.end > freq_hz.len() || first.window.is_empty() {
+        return Ok(None);
+    }
+    let (f1, z1) = (first.frequency_hz, first.damping_ratio);
+    let (t_lo, t_hi) = (freq_hz[first.window.start], freq_hz[first.window.end - 1]);
+    let (f2, z2) = second;
+    let mut glrt = 0.0;
+    for ch in channels {
+        let mut g = SMatrix::<Complex64, 5, 5>::zeros();
+        let mut b = SVector::<Complex64, 5>::zeros();
+        for j in range.clone() {
+            let w = ch.weight[j];
+            if w <= 0.0 {
+                continue;
+            }
+            let f = freq_hz[j];
+            let (d1, d2) = (resonance_shape(f, f1, z1), resonance_shape(f, f2, z2));
+            let t1 = (f.clamp(t_lo, t_hi) - f1) / f1;
+            let phi = [Complex64::new(1.0, 0.0), d1, d1 * t1, d2, d2 * ((f - f2) / f2)];
+            for r in 0..5 {
+                b[r] += phi[r].conj() * ch.y[j] * w;
+                for c in 0..5 {
+                    g[(r, c)] += phi[r].conj() * phi[c] * w;
+                }
+            }
+        }
+        let explained = |n: usize| -> Option<f64> {
+            let gn = g.view((0, 0), (n, n)).clone_owned();
+            let bn = b.rows(0, n).clone_owned();
+            let beta = Cholesky::new(gn)?.solve(&bn);
+            Some(bn.dotc(&beta).re.max(0.0))
+        };
+        let (Some(e3), Some(e5)) = (explained(3), explained(5)) else {
+            return Ok(None);
+        };
+        glrt += 2.0 * (e5 - e3).max(0.0);
+    }
+    let dof = 4.0 * channels.len() as f64;
+    Ok(Some((glrt - dof) / (2.0 * dof).sqrt()))
+}
+
 /// Significance `|c0| / std_err(c0)` of the resonance term alone, in the reduced model
 /// `y = b0 + c0 D(f)` at fixed `(fn, zeta)` over `range` (no slope term `c1 t D`).
 ///
@@ -768,6 +830,32 @@ mod tests {
         let s0 = shape_significance(&f, &FitChannel { y: &noise, weight: &w }, fn_hz, zeta, range).unwrap().unwrap();
         assert!(s0 < 4.0, "{s0}");
         assert!(shape_significance(&f, &ch, fn_hz, zeta, 0..3).unwrap().is_none());
+    }
+
+    /// Data holding one narrow resonance: a broad resonance over it adds nothing once the
+    /// narrow one is refitted over the broad window (added z-score near 0; only the narrow
+    /// fit's frequency, damping and window are used, not its coefficients, which is what
+    /// makes mis-scaled tails explainable). A true broad resonance next to it adds a lot.
+    #[test]
+    fn added_resonance_tells_tails_from_a_second_resonance() {
+        let f = grid();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let nd = Normal::new(0.0, 0.05).unwrap();
+        let (f1, z1, c1) = (6.0, 0.02, Complex64::new(0.5, 0.0));
+        let noise = |rng: &mut rand_chacha::ChaCha8Rng| Complex64::new(nd.sample(rng), nd.sample(rng));
+        let narrow: Vec<Complex64> = f.iter().map(|&fi| c1 * resonance_shape(fi, f1, z1) + noise(&mut rng)).collect();
+        let both: Vec<Complex64> =
+            narrow.iter().zip(&f).map(|(y, &fi)| y + Complex64::new(0.8, 0.0) * resonance_shape(fi, 7.4, 0.12)).collect();
+        let w = vec![1.0 / (2.0 * 0.05f64.powi(2)); f.len()];
+        let cfg = ResonanceFitConfig::default();
+        let first_range = window_range(&f, f1, cfg.half_width_rel(z1));
+        let first = fit_at(&f, &[FitChannel { y: &narrow, weight: &w }], f1, z1, first_range).unwrap().unwrap();
+        let broad = window_range(&f, 7.4, cfg.half_width_rel(0.12));
+        let tails = added_resonance_snr(&f, &[FitChannel { y: &narrow, weight: &w }], &first, (7.4, 0.12), broad.clone()).unwrap().unwrap();
+        assert!(tails.abs() < 3.0, "{tails}");
+        let second = added_resonance_snr(&f, &[FitChannel { y: &both, weight: &w }], &first, (7.4, 0.12), broad.clone()).unwrap().unwrap();
+        assert!(second > 20.0, "{second}");
+        assert!(added_resonance_snr(&f, &[FitChannel { y: &narrow, weight: &w }], &first, (7.4, 0.12), 0..5).unwrap().is_none());
     }
 
     #[test]
