@@ -110,12 +110,11 @@ fn vanished_resonance_is_labelled() {
 }
 
 #[test]
-#[ignore = "known limitation (issue 3): a part that works loose after the sweep passed its frequency is not found with its onset; see tests/faults-pending/onset-45s.json"]
 fn onset_mid_test_is_located() {
-    // The part comes loose at 45 s, after the sweep passed 11 Hz: the frequency response only
-    // sees the drop onto its spring (free decay) and the mass decoupling above f(45 s); the
-    // onset is found from the residual burst. (The fitted frequency of such a finding is not
-    // reliable: known limitation.)
+    // The part comes loose at 45 s, after the sweep passed 11 Hz: the frequency response sees
+    // the mass decoupling above f(45 s) and the drop onto its spring; the change point of the
+    // driven-wrench residual (`analysis/src/onset.rs`) gives the onset. This test was ignored
+    // as a known limitation until that detector came (the catalog's onset-45s passes too).
     let mut p = Part::loose(0.5, 11.0, 0.02);
     p.loose_at_s = Some(45.0);
     let v = run_detect(&loose(&[p], 17), &baseline(18), true);
