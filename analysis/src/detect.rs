@@ -40,7 +40,7 @@ fn default_tail_zeta_ratio() -> f64 {
 }
 
 fn default_tail_min_snr() -> f64 {
-    4.0
+    2.5
 }
 
 /// Detection thresholds and settings (all with documented defaults).
@@ -80,10 +80,12 @@ pub struct DetectConfig {
     /// zeta 0.14 fits beside it), and is not reported.
     #[serde(default = "default_tail_zeta_ratio")]
     pub tail_zeta_ratio: f64,
-    /// The added z-score a broad fit over a narrow one needs (default 4; see
+    /// The added z-score a broad fit over a narrow one needs (default 2.5; see
     /// `tail_zeta_ratio`). Lower than `min_snr`: the test is at one `(fn, zeta)`, not a
-    /// search over the grid. The tails of a mis-scaled 6 Hz part at 10x noise add -0.2..0.5;
-    /// a true 7 Hz part (zeta 0.08) beside a 6 Hz one adds 6.2.
+    /// search over the grid. The tails of parts at 10x sensor noise (seed 001 configs 1-3)
+    /// add -2.4..1.3 (48 tests). A true 7 Hz part (zeta 0.08, 0.5 kg) 1 Hz from a 6 Hz one is
+    /// the hard case: it adds -0.2..5.6 on 16 seeds (6.2 on the catalog's
+    /// two-parts-6-7-damped) and is reported on 8 of them (10 without this rule).
     #[serde(default = "default_tail_min_snr")]
     pub tail_min_snr: f64,
     /// Lowest analysed frequency as a fraction of the highest (default 0.1): below it the

@@ -376,6 +376,11 @@ mod tests {
                 DetectConfig { control_loss: hexbench_analysis::ControlLossConfig { ratio: 0.0, ..d().control_loss }, ..d() },
                 "sweep-x",
             ),
+            // No tail rule: a mis-scaled 6 Hz part's tails at 10x noise become two more findings.
+            ("tail rule off", DetectConfig { tail_zeta_ratio: 0.0, ..d() }, "noise10x-config3-tails"),
+            // The tail rule as strict as the scan's threshold: a broad part beside a narrow one is
+            // taken for its tails.
+            ("tail rule at min_snr", DetectConfig { tail_min_snr: d().min_snr, ..d() }, "two-parts-6-7-damped"),
         ]
     }
 
@@ -393,7 +398,17 @@ mod tests {
     /// detector they pass; each broken one fails the case it is meant to fail.
     #[test]
     fn issue8_broken_detector_fails_the_catalog() {
-        let names = ["seed001-config1", "two-parts-7-13", "mass-0100g", "threshold-30g", "rattle-gap-1.5mm", "sweep-x", "rigid-sweep-x"];
+        let names = [
+            "seed001-config1",
+            "two-parts-7-13",
+            "mass-0100g",
+            "threshold-30g",
+            "rattle-gap-1.5mm",
+            "sweep-x",
+            "rigid-sweep-x",
+            "noise10x-config3-tails",
+            "two-parts-6-7-damped",
+        ];
         let good = run(&cases(&names), &DetectConfig::default());
         assert!(good.iter().all(|r| r.pass), "{}", table(&good));
         for (what, detect, must_fail) in broken_detectors() {
@@ -407,7 +422,7 @@ mod tests {
     /// -- --ignored --nocapture`): the whole catalog with each broken detector (the table of
     /// issue 8 in the README).
     #[test]
-    #[ignore = "the whole catalog, five times: minutes"]
+    #[ignore = "the whole catalog, once per broken detector: minutes"]
     fn broken_detector_full_catalog() {
         let catalog = Catalog::embedded().unwrap();
         let cases: Vec<CaseText> = catalog.cases.iter().map(Catalog::text_of).collect();
