@@ -3,10 +3,6 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use hexbench_analysis::{BenchModel, DetectConfig, Detector};
 use std::hint::black_box;
 
-/// The allocator of the `hexbench` binary (see server/src/main.rs), so the figures are the service's.
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 #[path = "../tests/common/mod.rs"]
 mod common;
 

@@ -7,10 +7,6 @@
 use hexbench_analysis::{BenchModel, DetectConfig, Detector};
 use std::time::{Duration, Instant};
 
-/// The allocator of the `hexbench` binary (see server/src/main.rs), so the figures are the service's.
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 #[path = "../tests/common/mod.rs"]
 mod common;
 

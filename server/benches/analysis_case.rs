@@ -8,10 +8,6 @@ use hexbench_analysis::{BenchModel, DetectConfig, Detector};
 use hexbench_server::{bridge, jobfile, pipeline};
 use std::hint::black_box;
 
-/// The allocator of the `hexbench` binary (see server/src/main.rs), so the figures are the service's.
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 fn bench(c: &mut Criterion) {
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/faults/seed001-config1.json");
     let text = std::fs::read_to_string(case).expect("the catalog case");

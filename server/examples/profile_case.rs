@@ -7,10 +7,6 @@ use hexbench_analysis::{DetectConfig, Detector};
 use hexbench_server::{bridge, jobfile, pipeline};
 use std::time::{Duration, Instant};
 
-/// The allocator of the `hexbench` binary (see server/src/main.rs), so the figures are the service's.
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 fn main() {
     let mut args = std::env::args().skip(1);
     let path = args.next().expect("usage: profile_case CASE.json [REPS]");

@@ -4,12 +4,6 @@
 use clap::Parser;
 use hexbench_server::cli::{Cli, dispatch};
 
-/// mimalloc keeps the analysis' transient buffers (a few hundred kB each) mapped between jobs;
-/// glibc's malloc hands them back to the kernel and faults them in again on every analysis
-/// (about 1.2 ms of a 90 s recording's analysis, see README "Measured").
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 fn main() {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
