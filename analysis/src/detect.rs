@@ -1187,15 +1187,23 @@ impl Detector {
                     .iter()
                     .filter(|f| fit.damping_ratio >= cfg.tail_zeta_ratio * f.damping_ratio && (lo_hz..=hi_hz).contains(&f.frequency_hz))
                 {
+                    // The narrow fit put back where the test looks (its window only).
                     let restored: Vec<Vec<Complex64>> = work
                         .iter()
                         .enumerate()
-                        .map(|(c, y)| y.iter().zip(&freq).map(|(v, &fj)| v + f.resonance_part(c, fj, &freq)).collect())
+                        .map(|(c, y)| {
+                            let mut r = y.clone();
+                            for j in fit.window.clone() {
+                                r[j] += f.resonance_part(c, freq[j], &freq);
+                            }
+                            r
+                        })
                         .collect();
                     let chans: Vec<FitChannel> = restored.iter().zip(&scan_weight).map(|(y, weight)| FitChannel { y, weight }).collect();
                     let added = added_resonance_snr(&freq, &chans, f, (fit.frequency_hz, fit.damping_ratio), fit.window.clone())?;
                     if added.is_some_and(|s| s < cfg.tail_min_snr) {
                         tail = true;
+                        break;
                     }
                 }
             }
