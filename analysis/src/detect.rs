@@ -1179,34 +1179,24 @@ impl Detector {
                     && fit.snr < cfg.shadow_snr_ratio * f.snr
             });
             // A broad fit over a narrow accepted one: its tails, unless it adds to the narrow
-            // resonance refitted over the broad window (see `tail_zeta_ratio`).
-            let mut tail = false;
-            if cfg.tail_zeta_ratio > 0.0 {
+            // resonance refitted over the broad window (see `tail_zeta_ratio`). The scan's data
+            // serve as they are: the narrow fit's subtracted term lies in the span of the test's
+            // first resonance, so putting it back would not change the added GLRT.
+            let tail = cfg.tail_zeta_ratio > 0.0 && {
                 let (lo_hz, hi_hz) = (freq[fit.window.start], freq[fit.window.end - 1]);
+                let mut explained = false;
                 for f in fits
                     .iter()
                     .filter(|f| fit.damping_ratio >= cfg.tail_zeta_ratio * f.damping_ratio && (lo_hz..=hi_hz).contains(&f.frequency_hz))
                 {
-                    // The narrow fit put back where the test looks (its window only).
-                    let restored: Vec<Vec<Complex64>> = work
-                        .iter()
-                        .enumerate()
-                        .map(|(c, y)| {
-                            let mut r = y.clone();
-                            for j in fit.window.clone() {
-                                r[j] += f.resonance_part(c, freq[j], &freq);
-                            }
-                            r
-                        })
-                        .collect();
-                    let chans: Vec<FitChannel> = restored.iter().zip(&scan_weight).map(|(y, weight)| FitChannel { y, weight }).collect();
                     let added = added_resonance_snr(&freq, &chans, f, (fit.frequency_hz, fit.damping_ratio), fit.window.clone())?;
                     if added.is_some_and(|s| s < cfg.tail_min_snr) {
-                        tail = true;
+                        explained = true;
                         break;
                     }
                 }
-            }
+                explained
+            };
             // Run and baseline differing there by far more than a resonance plus noise: model
             // mismatch (see `max_residual_ratio`), not reported.
             let fits_well = fit.residual_ratio <= cfg.max_residual_ratio;

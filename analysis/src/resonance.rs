@@ -393,7 +393,9 @@ pub fn fit_at(freq_hz: &[f64], channels: &[FitChannel], fn_hz: f64, zeta: f64, r
 /// `range`: the model `b0 + (a0 + a1 t1) D1` against `b0 + (a0 + a1 t1) D1 + (e0 + e1 t2) D2`,
 /// every coefficient free per channel. `t1` is clamped to `first`'s window, as in
 /// [`ResonanceFit::resonance_part`]: the first term has the shape of what subtracting `first`
-/// removed, with its coefficients refitted; `t2 = (f - fn2) / fn2`. Under "the first
+/// removed, with its coefficients refitted; `t2 = (f - fn2) / fn2`. Because that subtracted
+/// term lies in the span of both models, the result is the same on the data before or after
+/// `first` was subtracted. Under "the first
 /// resonance explains it" the GLRT is chi-square with `4 n_channels` degrees of freedom, as in
 /// [`fit_resonance`]. `None` if the normal equations are singular.
 ///
@@ -856,6 +858,32 @@ mod tests {
         let second = added_resonance_snr(&f, &[FitChannel { y: &both, weight: &w }], &first, (7.4, 0.12), broad.clone()).unwrap().unwrap();
         assert!(second > 20.0, "{second}");
         assert!(added_resonance_snr(&f, &[FitChannel { y: &narrow, weight: &w }], &first, (7.4, 0.12), 0..5).unwrap().is_none());
+    }
+
+    /// The added GLRT does not depend on whether `first`, with any coefficients, was subtracted.
+    #[test]
+    fn added_resonance_is_the_same_after_the_first_is_subtracted() {
+        let f = grid();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let nd = Normal::new(0.0, 0.05).unwrap();
+        let y: Vec<Complex64> = f
+            .iter()
+            .map(|&fi| Complex64::new(0.5, 0.0) * resonance_shape(fi, 6.0, 0.02) + Complex64::new(nd.sample(&mut rng), nd.sample(&mut rng)))
+            .collect();
+        let w = vec![800.0; f.len()];
+        let cfg = ResonanceFitConfig::default();
+        let mut first =
+            fit_at(&f, &[FitChannel { y: &y, weight: &w }], 6.0, 0.02, window_range(&f, 6.0, cfg.half_width_rel(0.02))).unwrap().unwrap();
+        // A mis-scaled fit, subtracted over the whole grid as the detector does.
+        first.channels[0].c0 *= 0.2;
+        first.channels[0].c1 = Complex64::new(3.0, -1.0);
+        let left: Vec<Complex64> = y.iter().zip(&f).map(|(v, &fi)| v - first.resonance_part(0, fi, &f)).collect();
+        let broad = window_range(&f, 7.4, cfg.half_width_rel(0.12));
+        let at = |y: &[Complex64]| {
+            added_resonance_snr(&f, &[FitChannel { y, weight: &w }], &first, (7.4, 0.12), broad.clone()).unwrap().unwrap()
+        };
+        let (before, after) = (at(&y), at(&left));
+        assert!((before - after).abs() < 1e-6 * before.abs().max(1.0), "{before} {after}");
     }
 
     #[test]
