@@ -1,4 +1,4 @@
-//! Boxcar (block-average) decimation.
+//! Decimation: boxcar (block averages) at the full rate, then a Kaiser-window FIR.
 //!
 //! Averaging blocks of `M` samples and keeping one output per block has the frequency response
 //! `H(f) = sin(pi f M / fs) / (M sin(pi f / fs))` (a periodic sinc, with a delay of `(M-1)/2`
@@ -6,6 +6,11 @@
 //! alias rejection. It is applied identically to every channel, so it cancels in FRFs and
 //! run/baseline ratios; the factor is chosen so that the decimated Nyquist is at least
 //! `headroom` (default 3.5) times the highest swept frequency, keeping harmonics 2 and 3.
+//!
+//! The FRFs need far less: only the swept band. A second stage ([`antialias_taps`],
+//! [`decimate_fir`]) low-passes the block averages with a linear-phase FIR whose stop band
+//! starts where content would alias into the band, and keeps every `factor`-th sample. It
+//! too is the same for every channel, so it cancels in FRFs.
 
 use crate::error::{AnalysisError, Result, check_rate};
 use std::f64::consts::PI;
@@ -73,6 +78,179 @@ pub fn boxcar_response(freq_hz: f64, sample_rate_hz: f64, factor: usize) -> f64 
     ((factor as f64 * x).sin() / (factor as f64 * x.sin())).abs()
 }
 
+/// Outputs per block of [`decimate_fir`]: eight vectors of four, eight independent chains of
+/// additions (a multiply-add's latency of 4 cycles at 2 per cycle).
+const BLOCK: usize = 32;
+
+/// Whether [`decimate_fir`] accumulates with fused multiply-adds (`f64::mul_add`, one
+/// rounding): where the CPU has them. Both ways give the same numbers on every run of a
+/// machine.
+fn fused() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        cfg!(target_arch = "aarch64")
+    }
+}
+
+/// The taps of [`decimate_fir`] over blocks of [`BLOCK`] outputs, each output summing its
+/// taps in order (with a fused multiply-add when `FMA`); `y` gets whole blocks (the caller
+/// truncates).
+#[inline(always)]
+fn fir_blocks<const FMA: bool>(tap_phase: &[(&[f64], usize, f64)], outputs: usize, y: &mut Vec<f64>) {
+    for m in (0..outputs).step_by(BLOCK) {
+        let mut acc = [[0.0f64; 4]; BLOCK / 4];
+        for &(phase, offset, h) in tap_phase {
+            let v: &[f64; BLOCK] = phase[m + offset..m + offset + BLOCK].try_into().expect("a block of samples");
+            let (v, _) = v.as_chunks::<4>();
+            for (a, v) in acc.iter_mut().zip(v) {
+                for l in 0..4 {
+                    a[l] = if FMA { h.mul_add(v[l], a[l]) } else { a[l] + h * v[l] };
+                }
+            }
+        }
+        y.extend(acc.as_flattened());
+    }
+}
+
+/// Stop-band attenuation of the second decimation stage in dB ([`antialias_taps`]).
+pub const ANTIALIAS_STOPBAND_DB: f64 = 60.0;
+
+/// Zeroth-order modified Bessel function of the first kind, `I0(x) = sum_k ((x/2)^k / k!)^2`
+/// (the series converges for every `x`; terms are summed until they no longer change the sum).
+fn bessel_i0(x: f64) -> f64 {
+    let (mut sum, mut term, mut k) = (1.0, 1.0, 1.0);
+    loop {
+        term *= (0.5 * x / k) * (0.5 * x / k);
+        if term <= sum * 1e-17 {
+            return sum;
+        }
+        sum += term;
+        k += 1.0;
+    }
+}
+
+/// Linear-phase low-pass taps (odd length, symmetric, unit DC gain) for decimating by `factor`
+/// a signal sampled at `sample_rate_hz` whose content of interest ends at `pass_hz`.
+///
+/// After decimation, content at `f` aliases to `fs / factor - f`: the stop band starts at
+/// `stop = fs / factor - pass_hz`, where it would fold onto the pass band, and the cut-off is
+/// the middle of the transition, the output Nyquist. Windowed-sinc design with Kaiser's
+/// formulas (J. F. Kaiser, "Nonrecursive digital filter design using the I0-sinh window
+/// function", 1974; Oppenheim & Schafer, *Discrete-Time Signal Processing*, sec. 7.5.3): for an
+/// attenuation of `A` dB, `beta = 0.1102 (A - 8.7)` (A > 50) or
+/// `0.5842 (A - 21)^0.4 + 0.07886 (A - 21)` (21 <= A <= 50), and
+/// `N = (A - 8) / (2.285 dw) + 1` taps for the transition width `dw` in rad per sample.
+/// The pass band then ripples and the stop band stays below `10^(-A/20)` (about).
+/// `factor` 1 gives the identity (`[1.0]`).
+pub fn antialias_taps(sample_rate_hz: f64, factor: usize, pass_hz: f64, stopband_db: f64) -> Result<Vec<f64>> {
+    check_rate(sample_rate_hz)?;
+    if factor == 0 {
+        return Err(AnalysisError::InvalidParameter { name: "factor", reason: "decimation factor must be >= 1".into() });
+    }
+    if factor == 1 {
+        return Ok(vec![1.0]);
+    }
+    let stop_hz = sample_rate_hz / factor as f64 - pass_hz;
+    if !(pass_hz > 0.0 && stop_hz > pass_hz) {
+        return Err(AnalysisError::InvalidParameter {
+            name: "pass_hz",
+            reason: format!(
+                "a pass band to {pass_hz} Hz leaves no transition band for decimating {sample_rate_hz} Hz by {factor} (the pass band must end below the output Nyquist)"
+            ),
+        });
+    }
+    if !(stopband_db.is_finite() && stopband_db >= 21.0) {
+        return Err(AnalysisError::InvalidParameter { name: "stopband_db", reason: format!("need at least 21 dB, got {stopband_db}") });
+    }
+    let dw = 2.0 * PI * (stop_hz - pass_hz) / sample_rate_hz;
+    let len = ((stopband_db - 8.0) / (2.285 * dw)).ceil() as usize + 1;
+    let len = len | 1;
+    let a = stopband_db;
+    let beta = if a > 50.0 { 0.1102 * (a - 8.7) } else { 0.5842 * (a - 21.0).powf(0.4) + 0.07886 * (a - 21.0) };
+    let m = (len / 2) as f64;
+    // Cut-off in cycles per sample: the output Nyquist, 1 / (2 factor).
+    let fc = 0.5 / factor as f64;
+    let i0_beta = bessel_i0(beta);
+    let mut taps: Vec<f64> = (0..len)
+        .map(|k| {
+            let t = k as f64 - m;
+            let sinc = if t == 0.0 { 2.0 * fc } else { (2.0 * PI * fc * t).sin() / (PI * t) };
+            let r = t / m;
+            sinc * bessel_i0(beta * (1.0 - r * r).max(0.0).sqrt()) / i0_beta
+        })
+        .collect();
+    let dc: f64 = taps.iter().sum();
+    taps.iter_mut().for_each(|h| *h /= dc);
+    Ok(taps)
+}
+
+/// Filters `x` with the odd-length, centred (zero-delay) FIR `taps` and keeps the samples
+/// `0, factor, 2 factor, ...` (`ceil(len / factor)` of them): output `m` is the filter centred
+/// on input `factor m`. Beyond its ends the signal is continued by its first and last sample,
+/// so a constant stays that constant (no edge transient from zero padding).
+pub fn decimate_fir(x: &[f64], factor: usize, taps: &[f64]) -> Result<Vec<f64>> {
+    if factor == 0 {
+        return Err(AnalysisError::InvalidParameter { name: "factor", reason: "decimation factor must be >= 1".into() });
+    }
+    if taps.len().is_multiple_of(2) {
+        return Err(AnalysisError::InvalidParameter { name: "taps", reason: format!("need an odd number of taps, got {}", taps.len()) });
+    }
+    let n = x.len();
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let half = taps.len() / 2;
+    let outputs = n.div_ceil(factor);
+    // The signal continued by its end samples (`ext`, a block's worth past the end for the
+    // last block of outputs), split into its `factor` phases: `ext[factor m + k]` (the input
+    // under tap `k` of output `m`) is `phases[k % factor][m + k / factor]`, so each tap of a
+    // block of consecutive outputs reads consecutive samples of one phase.
+    // Phase `p` holds `ext[p], ext[p + factor], ...`, `ext[i] = x[clamp(i - half)]`.
+    let phase_len = outputs + 2 * half / factor + BLOCK;
+    let phases: Vec<Vec<f64>> = (0..factor)
+        .map(|p| {
+            let mut phase = vec![x[0]; phase_len];
+            // From `j0` on, `p + factor j - half` is inside `x`: every `factor`-th sample from `r`.
+            let j0 = half.saturating_sub(p).div_ceil(factor);
+            let r = p + factor * j0 - half;
+            let from = &x[r.min(n)..];
+            let chunks = from.chunks_exact(factor);
+            let rest = chunks.remainder().first().copied();
+            let mut end = j0;
+            for (o, c) in phase[j0..].iter_mut().zip(chunks) {
+                *o = c[0];
+                end += 1;
+            }
+            if let Some(v) = rest {
+                phase[end] = v;
+                end += 1;
+            }
+            phase[end..].fill(x[n - 1]);
+            phase
+        })
+        .collect();
+    let tap_phase: Vec<(&[f64], usize, f64)> =
+        taps.iter().enumerate().map(|(k, &h)| (phases[k % factor].as_slice(), k / factor, h)).collect();
+    let mut y = Vec::with_capacity(outputs + BLOCK);
+    if fused() {
+        crate::simd::simd(
+            #[inline(always)]
+            || fir_blocks::<true>(&tap_phase, outputs, &mut y),
+        );
+    } else {
+        crate::simd::simd(
+            #[inline(always)]
+            || fir_blocks::<false>(&tap_phase, outputs, &mut y),
+        );
+    }
+    y.truncate(outputs);
+    Ok(y)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -103,5 +281,87 @@ mod tests {
         let y = decimate_boxcar(&x, m).unwrap();
         let peak = (2.0 * y.iter().map(|v| v * v).sum::<f64>() / y.len() as f64).sqrt();
         assert!((peak - boxcar_response(f, fs, m)).abs() < 1e-3);
+    }
+
+    /// Amplitude of the tone at `f_hz` in `y` sampled at `fs_hz` (a single-bin DFT; the
+    /// record holds a whole number of its periods).
+    fn tone_amplitude(y: &[f64], f_hz: f64, fs_hz: f64) -> f64 {
+        let (mut c, mut s) = (0.0, 0.0);
+        for (i, v) in y.iter().enumerate() {
+            let ph = 2.0 * PI * f_hz * i as f64 / fs_hz;
+            c += v * ph.cos();
+            s += v * ph.sin();
+        }
+        2.0 * c.hypot(s) / y.len() as f64
+    }
+
+    #[test]
+    fn bessel_i0_known_values() {
+        assert_eq!(bessel_i0(0.0), 1.0);
+        // I0(1) = 1.2660658777520082, I0(5) = 27.239871823604442 (Abramowitz & Stegun table 9.8).
+        assert!((bessel_i0(1.0) - 1.266_065_877_752_008_2).abs() < 1e-15);
+        assert!((bessel_i0(5.0) - 27.239_871_823_604_442).abs() < 1e-12);
+    }
+
+    #[test]
+    fn antialias_taps_meet_the_design() {
+        // 333.3 Hz by 3 with a pass band to 40 Hz: stop band from 71.1 Hz, transition
+        // 31.1 Hz = 0.586 rad/sample, N = 52 / (2.285 * 0.586) + 1 = 39.8 -> 40 -> odd 41.
+        let fs = 1000.0 / 3.0;
+        let h = antialias_taps(fs, 3, 40.0, 60.0).unwrap();
+        assert_eq!(h.len(), 41);
+        assert!((h.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        for k in 0..h.len() {
+            assert_eq!(h[k], h[h.len() - 1 - k], "symmetric");
+        }
+        // A tone in the pass band keeps its amplitude; one at or past the stop edge is gone,
+        // including the tone that would alias onto the pass band's top (71.1 -> 40 Hz).
+        let n = 30000;
+        let tone = |f: f64| -> Vec<f64> { (0..n).map(|i| (2.0 * PI * f * i as f64 / fs).cos()).collect() };
+        let fs_out = fs / 3.0;
+        for f in [1.0, 10.0, 25.0, 40.0] {
+            let y = decimate_fir(&tone(f), 3, &h).unwrap();
+            assert_eq!(y.len(), 10000);
+            let a = tone_amplitude(&y[100..9900], f, fs_out);
+            assert!((a - 1.0).abs() < 2e-3, "{f} Hz: {a}");
+        }
+        for f in [fs_out - 40.0, 80.0, 100.0, 150.0] {
+            let y = decimate_fir(&tone(f), 3, &h).unwrap();
+            let alias = (f - fs_out).abs().min((f - 2.0 * fs_out).abs());
+            let a = tone_amplitude(&y[100..9900], alias, fs_out);
+            assert!(a < 1.5e-3, "{f} Hz (alias {alias} Hz): {a}");
+        }
+        assert_eq!(antialias_taps(fs, 1, 40.0, 60.0).unwrap(), vec![1.0]);
+        assert!(antialias_taps(fs, 5, 40.0, 60.0).is_err(), "66.7 Hz out: the stop edge (26.7 Hz) is below the pass band");
+        assert!(antialias_taps(fs, 0, 40.0, 60.0).is_err());
+        assert!(antialias_taps(fs, 3, 40.0, 10.0).is_err());
+        assert!(antialias_taps(-1.0, 3, 40.0, 60.0).is_err());
+    }
+
+    #[test]
+    fn fir_decimation_centres_and_continues_the_ends() {
+        let h = antialias_taps(1000.0 / 3.0, 3, 40.0, 60.0).unwrap();
+        // A constant stays that constant, ends included.
+        let y = decimate_fir(&[2.5; 100], 3, &h).unwrap();
+        assert_eq!(y.len(), 34);
+        assert!(y.iter().all(|v| (v - 2.5).abs() < 1e-14), "{y:?}");
+        // Hand-checkable case: taps [0.25, 0.5, 0.25], factor 2, ends continued.
+        let x = [4.0, 8.0, 0.0, 4.0, 12.0];
+        let y = decimate_fir(&x, 2, &[0.25, 0.5, 0.25]).unwrap();
+        assert_eq!(y, vec![0.25 * 4.0 + 0.5 * 4.0 + 0.25 * 8.0, 0.25 * 8.0 + 0.25 * 4.0, 0.25 * 4.0 + 0.5 * 12.0 + 0.25 * 12.0]);
+        // Every output is the plain sum over the taps, in order, of the continued signal.
+        let x: Vec<f64> = (0..500).map(|i| (i as f64 * 0.37).sin() + 1.0).collect();
+        let y = decimate_fir(&x, 3, &h).unwrap();
+        assert_eq!(y.len(), 167);
+        for (m, v) in y.iter().enumerate() {
+            let at = |k: usize| x[(3 * m + k).saturating_sub(20).min(499)];
+            let plain = (0..h.len()).fold(0.0, |acc, k| if fused() { h[k].mul_add(at(k), acc) } else { acc + h[k] * at(k) });
+            assert_eq!(*v, plain, "{m}");
+        }
+        assert!(decimate_fir(&x, 3, &[0.5, 0.5]).is_err());
+        assert!(decimate_fir(&x, 0, &h).is_err());
+        assert!(decimate_fir(&[], 3, &h).unwrap().is_empty());
+        // Shorter than the filter: every output by the clamped path.
+        assert_eq!(decimate_fir(&[1.0; 5], 3, &h).unwrap().len(), 2);
     }
 }

@@ -17,7 +17,7 @@
 
 use crate::compare::{FrequencyGrid, complex_mean_variance, magnitude_band, robust_level_variance, robust_noise_variance};
 use crate::control::{ControlLossConfig, control_lost_at};
-use crate::decimate::{choose_decimation_factor, decimate_boxcar};
+use crate::decimate::{ANTIALIAS_STOPBAND_DB, antialias_taps, choose_decimation_factor, decimate_boxcar, decimate_fir};
 use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
 use crate::onset::{ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks};
@@ -43,6 +43,10 @@ fn default_tail_min_snr() -> f64 {
     2.5
 }
 
+fn default_frf_headroom() -> f64 {
+    1.25
+}
+
 /// Detection thresholds and settings (all with documented defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DetectConfig {
@@ -53,8 +57,17 @@ pub struct DetectConfig {
     /// effectively independent cells, so the family-wise false-alarm rate at 8 is far below 1e-6
     /// for Gaussian noise, leaving margin for heavier tails and noise-estimate errors.
     pub min_snr: f64,
-    /// Decimated Nyquist over the highest swept frequency (default 3.5, keeps harmonics 2, 3).
+    /// Decimated Nyquist over the highest swept frequency (default 3.5, keeps harmonics 2, 3
+    /// for the harmonic ratio).
     pub decimation_headroom: f64,
+    /// Nyquist over the highest swept frequency after the second decimation stage, the rate of
+    /// everything but the harmonic ratio: FRFs, wrench, band, onsets, coherence (default 1.25;
+    /// a value at or above `decimation_headroom` skips the stage). The stage is a 60 dB
+    /// Kaiser-window FIR ([`crate::antialias_taps`]) whose stop band starts where content
+    /// would alias into the swept band. On a 2-40 Hz sweep at 1 kHz it takes the series from
+    /// 333 Hz to 111 Hz, and the analysis' time with them.
+    #[serde(default = "default_frf_headroom")]
+    pub frf_headroom: f64,
     /// Relative margin removed at both ends of the swept band (default 0.05).
     pub band_margin_rel: f64,
     /// Lag (grid points) of the coarse-scale noise estimate (default 8, 4 % in frequency).
@@ -179,6 +192,7 @@ impl Default for DetectConfig {
             max_findings: 4,
             min_snr: 8.0,
             decimation_headroom: 3.5,
+            frf_headroom: default_frf_headroom(),
             band_margin_rel: 0.05,
             min_band_fraction: 0.1,
             level_lag: 8,
@@ -475,12 +489,21 @@ struct Prepared {
     /// Decimated sample rate in Hz.
     sample_rate_hz: f64,
     driven_time: Vec<f64>,
+    /// The driven pose DOF after the first (boxcar) stage only, at `Stages::harmonic_rate`:
+    /// it keeps harmonics 2 and 3 for the harmonic ratio (empty when there is no second stage:
+    /// `driven_time` is that series).
+    harmonic_time: Vec<f64>,
     /// Wrench series in DOF order, and the actuators' axial inertia to remove from their
     /// spectra (Jacobian at the mean pose, masses), if any.
     wrench: Option<(WrenchSeries, Option<AxialInertia>)>,
 }
 
 impl Prepared {
+    /// The driven pose DOF at the rate that keeps its harmonics 2 and 3.
+    fn harmonic_series(&self) -> &[f64] {
+        if self.harmonic_time.is_empty() { &self.driven_time } else { &self.harmonic_time }
+    }
+
     /// Length of the spectra: the record's first [`fast_len_at_most`] samples (a fast FFT
     /// length; the few samples cut are the end of the sweep's fade-out).
     fn fft_len(&self) -> usize {
@@ -494,6 +517,48 @@ type WrenchSeries = [Cell<Vec<f64>>; 6];
 /// The Jacobian `J0` at the mean pose and the per-leg axial masses (kg) of
 /// [`remove_axial_inertia`].
 type AxialInertia = (nalgebra::Matrix6<f64>, [f64; 6]);
+
+/// The two decimation stages of an analysis: block averages by `boxcar` (keeping harmonics 2
+/// and 3, see `decimation_headroom`), then the FIR `taps` by `fir` (see `frf_headroom`).
+#[derive(Debug, Clone, PartialEq)]
+struct Stages {
+    boxcar: usize,
+    fir: usize,
+    taps: Vec<f64>,
+}
+
+impl Stages {
+    /// The stages for a recording at `sample_rate_hz` swept up to `fmax_hz`.
+    fn new(sample_rate_hz: f64, fmax_hz: f64, cfg: &DetectConfig) -> Result<Self> {
+        let boxcar = choose_decimation_factor(sample_rate_hz, fmax_hz, cfg.decimation_headroom)?;
+        let fs1 = sample_rate_hz / boxcar as f64;
+        let fir = if cfg.frf_headroom < cfg.decimation_headroom {
+            // At 1 the pass band would reach the output Nyquist: no transition band is left.
+            if cfg.frf_headroom.is_nan() || cfg.frf_headroom < 1.05 {
+                return Err(AnalysisError::InvalidParameter {
+                    name: "frf_headroom",
+                    reason: format!("must be at least 1.05 (the FIR needs a transition band), got {}", cfg.frf_headroom),
+                });
+            }
+            choose_decimation_factor(fs1, fmax_hz, cfg.frf_headroom)?
+        } else {
+            1
+        };
+        let taps = antialias_taps(fs1, fir, fmax_hz, ANTIALIAS_STOPBAND_DB)?;
+        Ok(Self { boxcar, fir, taps })
+    }
+
+    /// Both stages on one channel (the first checked, see [`decimate_checked`]).
+    fn apply(&self, c: &Channel) -> Result<Vec<f64>> {
+        let d = decimate_checked(c, self.boxcar)?;
+        if self.fir == 1 { Ok(d) } else { decimate_fir(&d, self.fir, &self.taps) }
+    }
+
+    /// Overall decimation factor.
+    fn factor(&self) -> usize {
+        self.boxcar * self.fir
+    }
+}
 
 /// Spectra of one [`Prepared`] recording, bins `0..bins` only (the analysed band ends below).
 struct Spectra {
@@ -681,7 +746,7 @@ pub struct PreparedBaseline {
     with_model: bool,
     reference: String,
     driven_pose: String,
-    factor: usize,
+    stages: Stages,
     /// The baseline's own loss of control, in s.
     control_loss_s: Option<f64>,
     /// Decimated series and spectra (none when the bench lost control in the baseline).
@@ -693,7 +758,7 @@ impl std::fmt::Debug for PreparedBaseline {
         f.debug_struct("PreparedBaseline")
             .field("samples", &self.raw.len())
             .field("reference", &self.reference)
-            .field("factor", &self.factor)
+            .field("factor", &self.stages.factor())
             .field("with_model", &self.with_model)
             .field("control_loss_s", &self.control_loss_s)
             .field("bins", &self.ready.as_ref().map(|r| r.bins))
@@ -766,7 +831,7 @@ impl Detector {
     fn prepare(
         &mut self,
         rec: &Recording,
-        factor: usize,
+        stages: &Stages,
         reference: &str,
         driven_pose: &str,
         model: Option<&dyn BenchModel>,
@@ -774,15 +839,31 @@ impl Detector {
     ) -> Result<Prepared> {
         let cmd = rec.command(reference).ok_or_else(|| AnalysisError::MissingChannel { channel: reference.into() })?;
         let shares_reference = run_reference.is_some_and(|samples| crate::recording::bit_identical(samples, &cmd.samples));
-        let ref_dec = if shares_reference { Vec::new() } else { decimate_boxcar(&cmd.samples, factor)? };
+        let ref_dec = if shares_reference {
+            Vec::new()
+        } else {
+            let d = decimate_boxcar(&cmd.samples, stages.boxcar)?;
+            if stages.fir == 1 { d } else { decimate_fir(&d, stages.fir, &stages.taps)? }
+        };
         let mut dec_channels = Vec::new();
         let mut driven = None;
+        let mut harmonic_time = Vec::new();
         for name in POSE_CHANNELS.iter().chain(&LEG_CHANNELS) {
             if let Some(c) = rec.channel(name) {
-                if *name == driven_pose {
+                let d = if *name == driven_pose {
                     driven = Some(dec_channels.len());
-                }
-                dec_channels.push(Channel::new(*name, c.unit.clone(), decimate_checked(c, factor)?));
+                    let d = decimate_checked(c, stages.boxcar)?;
+                    if stages.fir == 1 {
+                        d
+                    } else {
+                        let out = decimate_fir(&d, stages.fir, &stages.taps)?;
+                        harmonic_time = d;
+                        out
+                    }
+                } else {
+                    stages.apply(c)?
+                };
+                dec_channels.push(Channel::new(*name, c.unit.clone(), d));
             }
         }
         let driven = driven.ok_or_else(|| AnalysisError::MissingChannel { channel: driven_pose.into() })?;
@@ -792,9 +873,10 @@ impl Detector {
             Some(m) => {
                 for a in m.actuator_channels() {
                     let c = rec.channel(&a).ok_or_else(|| AnalysisError::MissingChannel { channel: a.clone() })?;
-                    dec_channels.push(Channel::new(a, c.unit.clone(), decimate_checked(c, factor)?));
+                    dec_channels.push(Channel::new(a, c.unit.clone(), stages.apply(c)?));
                 }
-                let sub = Recording { sample_rate_hz: rec.sample_rate_hz / factor as f64, channels: dec_channels, commands: vec![] };
+                let sub =
+                    Recording { sample_rate_hz: rec.sample_rate_hz / stages.factor() as f64, channels: dec_channels, commands: vec![] };
                 let w = wrench_series(&sub, m)?;
                 w.iter().try_for_each(|s| crate::error::check_finite(s))?;
                 let inertia = m.axial_inertia_kg();
@@ -810,8 +892,8 @@ impl Detector {
             None => (None, dec_channels),
         };
         let chans = dec_channels.into_iter().take(n_chans).map(|c| (c.name, Cell::new(c.samples))).collect();
-        let sample_rate_hz = rec.sample_rate_hz / factor as f64;
-        Ok(Prepared { ref_dec, shares_reference, chans, driven, sample_rate_hz, driven_time, wrench })
+        let sample_rate_hz = rec.sample_rate_hz / stages.factor() as f64;
+        Ok(Prepared { ref_dec, shares_reference, chans, driven, sample_rate_hz, driven_time, harmonic_time, wrench })
     }
 
     /// Spectra of `p` up to bin `bins` (exclusive), with the actuators' axial inertia removed
@@ -899,18 +981,18 @@ impl Detector {
         let control_loss_s = control_loss_of(&baseline, &reference, &driven_pose, &cfg.control_loss);
         let cmd = &baseline.command(&reference).ok_or(AnalysisError::NoExcitation)?.samples;
         let fmax = max_sweep_freq(cmd, baseline.sample_rate_hz).ok_or(AnalysisError::NoExcitation)?;
-        let factor = choose_decimation_factor(baseline.sample_rate_hz, fmax, cfg.decimation_headroom)?;
+        let stages = Stages::new(baseline.sample_rate_hz, fmax, &cfg)?;
         let ready = match control_loss_s {
             Some(_) => None,
             None => {
-                let p = self.prepare(&baseline, factor, &reference, &driven_pose, model, None)?;
+                let p = self.prepare(&baseline, &stages, &reference, &driven_pose, model, None)?;
                 let band = swept_band(&mut self.analyzer, &p, None, &cfg)?;
                 let bins = band.grid.groups.last().map_or(0, |g| g.1);
                 let spectra = self.spectra(&p, None, bins)?;
                 Some(ReadyBaseline { prepared: p, spectra, bins })
             }
         };
-        Ok(PreparedBaseline { raw: baseline, with_model: model.is_some(), reference, driven_pose, factor, control_loss_s, ready })
+        Ok(PreparedBaseline { raw: baseline, with_model: model.is_some(), reference, driven_pose, stages, control_loss_s, ready })
     }
 
     /// Full analysis: verdict plus curves. `baselines` must hold at least one recording made with
@@ -991,9 +1073,10 @@ impl Detector {
         };
         let cmd = &run.command(&reference).ok_or(AnalysisError::NoExcitation)?.samples;
         let fmax = max_sweep_freq(cmd, fs_full).ok_or(AnalysisError::NoExcitation)?;
-        let factor = choose_decimation_factor(fs_full, fmax, cfg.decimation_headroom)?;
+        let stages = Stages::new(fs_full, fmax, &cfg)?;
+        let factor = stages.factor();
         let fs = fs_full / factor as f64;
-        let runp = self.prepare(run, factor, &reference, &driven_pose, model, None)?;
+        let runp = self.prepare(run, &stages, &reference, &driven_pose, model, None)?;
         let n = runp.driven_time.len();
         if n < 64 {
             return Err(AnalysisError::TooShort { len: n, min: 64 });
@@ -1010,7 +1093,7 @@ impl Detector {
                 .map(|p| {
                     p.ready.as_ref().filter(|r| {
                         p.with_model == model.is_some()
-                            && p.factor == factor
+                            && p.stages == stages
                             && p.reference == reference
                             && p.driven_pose == driven_pose
                             && r.bins == bins
@@ -1024,7 +1107,7 @@ impl Detector {
             None => raws
                 .iter()
                 .map(|b| {
-                    let p = self.prepare(b, factor, &reference, &driven_pose, model, Some(cmd))?;
+                    let p = self.prepare(b, &stages, &reference, &driven_pose, model, Some(cmd))?;
                     let s = self.spectra(&p, Some(&runs), bins)?;
                     Ok((p, s))
                 })
@@ -1371,7 +1454,7 @@ impl Detector {
                     ));
                 }
             }
-            let harmonic_ratio = harmonic_ratio(&runp.driven_time, &basep[0].driven_time, &inst, fs, fn_hz, zeta)?;
+            let harmonic_ratio = harmonic_ratio(runp.harmonic_series(), basep[0].harmonic_series(), &inst, fs, stages.fir, fn_hz, zeta)?;
             // Both onset models assume a linear part: none for one the linear model does not fit.
             let free_decay_onset =
                 if misfit { None } else { onset(&mut self.analyzer, &residual, fs, &inst, fn_hz, zeta, cfg.onset_power_ratio)? };
@@ -1483,7 +1566,8 @@ impl Detector {
             }
         };
         let (coherence, coherence_df_hz) = if cfg.coherence {
-            let wc = WelchConfig { segment_len: 4096.min(n), ..WelchConfig::default() };
+            // Segments of 4096 samples at the first stage's rate (about 0.08 Hz resolution).
+            let wc = WelchConfig { segment_len: (4096 / stages.fir).min(n), ..WelchConfig::default() };
             let c = welch_cross(&mut self.analyzer, ref_dec, &runp.driven_time, fs, &wc)?;
             (c.coherence(), c.df_hz)
         } else {
@@ -1515,17 +1599,43 @@ impl Detector {
 }
 
 /// Harmonic (2 + 3) over fundamental tracking amplitude, run minus baseline, while the sweep is
-/// within `max(2 zeta, 0.05) fn` of `fn`.
-fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs: f64, fn_hz: f64, zeta: f64) -> Result<f64> {
+/// within `max(2 zeta, 0.05) fn` of `fn`. `run` and `base` are sampled `up` times as fast as
+/// `inst` (at `fs_hz`; sample `up m` of theirs is sample `m` of `inst`, see [`Stages`]), fast
+/// enough for harmonic 3: the reference's phase is interpolated linearly between the samples of
+/// `inst` (a sweep's phase is smooth: the error is `phi'' dt^2 / 8`, 3e-5 rad at 0.42 Hz/s
+/// and 111 Hz).
+fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs_hz: f64, up: usize, fn_hz: f64, zeta: f64) -> Result<f64> {
     let tol = (2.0 * zeta).max(0.05) * fn_hz;
-    let near: Vec<usize> = (0..inst.freq_hz.len()).filter(|&i| (inst.freq_hz[i] - fn_hz).abs() <= tol).collect();
-    let (Some(&a), Some(&b)) = (near.first(), near.last()) else {
+    let near2: Vec<usize> = (0..inst.freq_hz.len()).filter(|&i| (inst.freq_hz[i] - fn_hz).abs() <= tol).collect();
+    let (Some(&a2), Some(&b2)) = (near2.first(), near2.last()) else {
         return Ok(0.0);
     };
+    let n = run.len().min(base.len());
+    // Samples of `run` inside the tolerance: those of `inst`'s samples in it, and the `up - 1`
+    // samples after each.
+    let near: Vec<usize> = near2.iter().flat_map(|&i| up * i..up * i + up).filter(|&j| j < n).collect();
+    let (a, b) = (up * a2, (up * b2 + up - 1).min(n.saturating_sub(1)));
+    let fs = fs_hz * up as f64;
     let l = ((fs * 5.0 / fn_hz).round() as usize).max(1);
-    let (s, e) = (a.saturating_sub(2 * l), (b + 2 * l + 1).min(run.len()));
+    let (s, e) = (a.saturating_sub(2 * l), (b + 2 * l + 1).min(n));
+    if s >= e {
+        return Ok(0.0);
+    }
     // exp(-i k phase) as powers of the reference's phasor.
-    let p1 = &inst.phasor[s..e];
+    let p1: Vec<Complex64> = if up == 1 {
+        inst.phasor[s..e].to_vec()
+    } else {
+        let last = inst.phase_rad.len() - 1;
+        (s..e)
+            .map(|j| {
+                let (m, r) = ((j / up).min(last), (j % up) as f64 / up as f64);
+                let phase =
+                    if m < last { inst.phase_rad[m] + r * (inst.phase_rad[m + 1] - inst.phase_rad[m]) } else { inst.phase_rad[last] };
+                Complex64::from_polar(1.0, -phase)
+            })
+            .collect()
+    };
+    let p1 = p1.as_slice();
     let p2: Vec<Complex64> = p1.iter().map(|z| z * z).collect();
     let p3: Vec<Complex64> = p1.iter().zip(&p2).map(|(a, b)| a * b).collect();
     let phasors = [p1, p2.as_slice(), p3.as_slice()];
@@ -1654,10 +1764,64 @@ mod tests {
         assert_eq!(combine_onsets(&blocks(0.0), None, 20.0), None);
     }
 
+    /// A 2-40 Hz linear sweep's phase at `fs` Hz, `secs` long.
+    fn sweep_phase(fs: f64, secs: f64) -> Vec<f64> {
+        (0..(fs * secs) as usize).map(|i| i as f64 / fs).map(|t| 2.0 * PI * (2.0 * t + 0.5 * (38.0 / secs) * t * t)).collect()
+    }
+
+    /// The instantaneous quantities of an ideal sweep of phase `phase` at `fs`.
+    fn ideal(phase: &[f64], fs: f64) -> Instantaneous {
+        let n = phase.len();
+        let freq_hz = (0..n)
+            .map(|i| {
+                let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+                (phase[b] - phase[a]) / (b - a) as f64 * fs / (2.0 * PI)
+            })
+            .collect();
+        Instantaneous {
+            envelope: vec![1.0; n],
+            phase_rad: phase.to_vec(),
+            freq_hz,
+            phasor: phase.iter().map(|p| Complex64::from_polar(1.0, -p)).collect(),
+        }
+    }
+
+    #[test]
+    fn harmonic_ratio_from_the_slower_reference() {
+        // Response cos(phi) + 0.1 cos(2 phi + 1) + 0.05 cos(3 phi) at 333 Hz against a pure
+        // cosine: the ratio is 0.15 around any frequency of the sweep, whether the reference's
+        // phase comes at the same rate or at a third of it (interpolated).
+        let (fs, secs) = (1000.0 / 3.0, 90.0);
+        let phase = sweep_phase(fs, secs);
+        let run: Vec<f64> = phase.iter().map(|p| p.cos() + 0.1 * (2.0 * p + 1.0).cos() + 0.05 * (3.0 * p).cos()).collect();
+        let base: Vec<f64> = phase.iter().map(|p| p.cos()).collect();
+        let same = harmonic_ratio(&run, &base, &ideal(&phase, fs), fs, 1, 11.0, 0.02).unwrap();
+        let slow: Vec<f64> = phase.iter().step_by(3).copied().collect();
+        let third = harmonic_ratio(&run, &base, &ideal(&slow, fs / 3.0), fs / 3.0, 3, 11.0, 0.02).unwrap();
+        assert!((same - 0.15).abs() < 2e-3, "{same}");
+        assert!((third - same).abs() < 1e-4, "{third} vs {same}");
+        // No sample of the sweep near the frequency: 0.
+        assert_eq!(harmonic_ratio(&run, &base, &ideal(&slow, fs / 3.0), fs / 3.0, 3, 70.0, 0.02).unwrap(), 0.0);
+    }
+
+    #[test]
+    fn stages_of_a_2_to_40_hz_sweep_at_1_khz() {
+        let cfg = DetectConfig::default();
+        let st = Stages::new(1000.0, 40.0, &cfg).unwrap();
+        // Boxcar by 3 (Nyquist 167 Hz = 4.2 x 40 Hz >= 3.5), then the FIR by 3 (55.6 Hz = 1.39 x 40 Hz >= 1.25).
+        assert_eq!((st.boxcar, st.fir, st.factor(), st.taps.len()), (3, 3, 9, 41));
+        // A headroom at or above the first stage's skips the second.
+        let one = Stages::new(1000.0, 40.0, &DetectConfig { frf_headroom: 3.5, ..cfg }).unwrap();
+        assert_eq!((one.boxcar, one.fir, one.taps), (3, 1, vec![1.0]));
+        let err = Stages::new(1000.0, 40.0, &DetectConfig { frf_headroom: 1.0, ..cfg }).unwrap_err();
+        assert!(err.to_string().contains("frf_headroom"), "{err}");
+    }
+
     #[test]
     fn a_stored_config_without_the_change_point_settings_still_decodes() {
         let mut v = serde_json::to_value(DetectConfig::default()).unwrap();
         v.as_object_mut().unwrap().remove("onset_change");
+        v.as_object_mut().unwrap().remove("frf_headroom");
         let back: DetectConfig = serde_json::from_value(v).unwrap();
         assert_eq!(back, DetectConfig::default());
         let partial: ChangePointConfig = serde_json::from_str(r#"{"min_llr": 30.0}"#).unwrap();

@@ -19,6 +19,7 @@
 //! per channel), and `snr = (glrt - dof) / sqrt(2 dof)` is its z-score.
 
 use crate::error::{AnalysisError, Result};
+use crate::simd::simd;
 use nalgebra::{Cholesky, SMatrix, SVector};
 use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -720,15 +721,6 @@ pub fn fit_resonance(
     let range = window_range(freq_hz, fr, cfg.half_width_rel(zr));
     let range = if range.len() >= cfg.min_bins { range } else { window_range(freq_hz, f0, cfg.half_width_rel(z0)) };
     fit_at(freq_hz, channels, fr, zr, range)
-}
-
-/// Runs `f` compiled for the best instruction set the CPU offers (AVX2 where present, found
-/// at run time by `pulp`; the code inlined into `f` is vectorised for it). The per-bin sums
-/// keep their order, and no multiply-add is fused (Rust never contracts `a * b + c`), so the
-/// results are bit for bit those of the baseline x86-64 build.
-#[inline(always)]
-fn simd<R>(f: impl FnOnce() -> R) -> R {
-    pulp::Arch::new().dispatch(f)
 }
 
 /// The refinement's objective: minus [`glrt_at`] at `(e^lf, e^lz)` (`+inf` where it is undefined).
