@@ -3,7 +3,9 @@
 //! Algorithm (see the crate docs for the overview):
 //! 1. Refuse incompatible comparisons (sample rate, length, channel set, excitation).
 //! 2. Reference = command with the largest RMS; boxcar-decimate every needed channel so the
-//!    decimated Nyquist is >= `decimation_headroom` x the highest swept frequency.
+//!    decimated Nyquist is >= `decimation_headroom` x the highest swept frequency (the driven
+//!    pose at this rate serves the harmonic ratio), then low-pass (FIR) and decimate again to
+//!    a Nyquist >= `frf_headroom` x that frequency for everything else.
 //! 3. Swept band from the reference's Hilbert instantaneous frequency where the envelope is
 //!    >= `envelope_threshold` of its maximum, shrunk by `band_margin_rel`.
 //! 4. Per channel, FRF vs the reference by one full-record FFT, averaged on a log grid
@@ -98,7 +100,8 @@ pub struct DetectConfig {
     /// search over the grid. The tails of parts at 10x sensor noise (seed 001 configs 1-3)
     /// add -2.4..1.3 (48 tests). A true 7 Hz part (zeta 0.08, 0.5 kg) 1 Hz from a 6 Hz one is
     /// the hard case: it adds -0.2..5.6 on 16 seeds (6.2 on the catalog's
-    /// two-parts-6-7-damped) and is reported on 8 of them (10 without this rule).
+    /// two-parts-6-7-damped) and is reported on 8 of them (10 without this rule; measured
+    /// before the second decimation stage, which reports it on 22 of 48 seeds).
     #[serde(default = "default_tail_min_snr")]
     pub tail_min_snr: f64,
     /// Lowest analysed frequency as a fraction of the highest (default 0.1): below it the
