@@ -78,6 +78,22 @@ pub fn boxcar_response(freq_hz: f64, sample_rate_hz: f64, factor: usize) -> f64 
     ((factor as f64 * x).sin() / (factor as f64 * x.sin())).abs()
 }
 
+/// Copies `from[0], from[F], from[2 F], ...` into `out` while both last; returns how many.
+fn every_nth<const F: usize>(from: &[f64], out: &mut [f64]) -> usize {
+    let (chunks, rest) = from.as_chunks::<F>();
+    let k = chunks.len().min(out.len());
+    for (o, c) in out[..k].iter_mut().zip(chunks) {
+        *o = c[0];
+    }
+    match rest.first() {
+        Some(&v) if k == chunks.len() && k < out.len() => {
+            out[k] = v;
+            k + 1
+        }
+        _ => k,
+    }
+}
+
 /// Outputs per block of [`decimate_fir`]: eight vectors of four, eight independent chains of
 /// additions (a multiply-add's latency of 4 cycles at 2 per cycle).
 const BLOCK: usize = 32;
@@ -218,18 +234,21 @@ pub fn decimate_fir(x: &[f64], factor: usize, taps: &[f64]) -> Result<Vec<f64>> 
             let j0 = half.saturating_sub(p).div_ceil(factor);
             let r = p + factor * j0 - half;
             let from = &x[r.min(n)..];
-            let chunks = from.chunks_exact(factor);
-            let rest = chunks.remainder().first().copied();
-            let mut end = j0;
-            for (o, c) in phase[j0..].iter_mut().zip(chunks) {
-                *o = c[0];
-                end += 1;
-            }
-            if let Some(v) = rest {
-                phase[end] = v;
-                end += 1;
-            }
-            phase[end..].fill(x[n - 1]);
+            let out = &mut phase[j0..];
+            let copied = match factor {
+                2 => every_nth::<2>(from, out),
+                3 => every_nth::<3>(from, out),
+                4 => every_nth::<4>(from, out),
+                _ => {
+                    let mut k = 0;
+                    for (o, v) in out.iter_mut().zip(from.iter().step_by(factor)) {
+                        *o = *v;
+                        k += 1;
+                    }
+                    k
+                }
+            };
+            phase[j0 + copied..].fill(x[n - 1]);
             phase
         })
         .collect();
@@ -357,6 +376,18 @@ mod tests {
             let at = |k: usize| x[(3 * m + k).saturating_sub(20).min(499)];
             let plain = (0..h.len()).fold(0.0, |acc, k| if fused() { h[k].mul_add(at(k), acc) } else { acc + h[k] * at(k) });
             assert_eq!(*v, plain, "{m}");
+        }
+        // The generic path (factor 5) and the fixed ones (2, 4) alike.
+        for factor in [2, 4, 5] {
+            let h = antialias_taps(1000.0, factor, 40.0, 60.0).unwrap();
+            let half = h.len() / 2;
+            let y = decimate_fir(&x, factor, &h).unwrap();
+            assert_eq!(y.len(), x.len().div_ceil(factor));
+            for (m, v) in y.iter().enumerate() {
+                let at = |k: usize| x[(factor * m + k).saturating_sub(half).min(499)];
+                let plain = (0..h.len()).fold(0.0, |acc, k| if fused() { h[k].mul_add(at(k), acc) } else { acc + h[k] * at(k) });
+                assert_eq!(*v, plain, "factor {factor}, output {m}");
+            }
         }
         assert!(decimate_fir(&x, 3, &[0.5, 0.5]).is_err());
         assert!(decimate_fir(&x, 0, &h).is_err());

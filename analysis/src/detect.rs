@@ -492,9 +492,9 @@ struct Prepared {
     /// Decimated sample rate in Hz.
     sample_rate_hz: f64,
     driven_time: Vec<f64>,
-    /// The driven pose DOF after the first (boxcar) stage only, at `Stages::harmonic_rate`:
-    /// it keeps harmonics 2 and 3 for the harmonic ratio (empty when there is no second stage:
-    /// `driven_time` is that series).
+    /// The driven pose DOF after the first (boxcar) stage only, at `Stages::fir` times
+    /// `sample_rate_hz`: it keeps harmonics 2 and 3 for the harmonic ratio (empty when there
+    /// is no second stage: `driven_time` is that series).
     harmonic_time: Vec<f64>,
     /// Wrench series in DOF order, and the actuators' axial inertia to remove from their
     /// spectra (Jacobian at the mean pose, masses), if any.
@@ -594,10 +594,10 @@ fn max_sweep_freq(x: &[f64], fs: f64) -> Option<f64> {
     let mean = x.iter().sum::<f64>() / x.len() as f64;
     let mut last: Option<f64> = None;
     let mut rates = Vec::new();
-    for i in 1..x.len() {
-        let (a, b) = (x[i - 1] - mean, x[i] - mean);
+    for (i, (&p, &q)) in x.iter().zip(x.iter().skip(1)).enumerate() {
+        let (a, b) = (p - mean, q - mean);
         if (a < 0.0) != (b < 0.0) && a != b {
-            let t = (i - 1) as f64 + a / (a - b);
+            let t = i as f64 + a / (a - b);
             if let Some(l) = last {
                 rates.push(fs / (2.0 * (t - l)));
             }
