@@ -273,6 +273,32 @@ pub fn decimate_fir(x: &[f64], factor: usize, taps: &[f64]) -> Result<Vec<f64>> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The FIR stage is linear, keeps a constant (offset) exactly up to rounding, and gives
+        /// `ceil(n / factor)` samples, whatever the signal and the factor.
+        #[test]
+        fn fir_decimation_is_linear_and_keeps_offsets(
+            x in proptest::collection::vec(-10.0f64..10.0, 1..400),
+            y in proptest::collection::vec(-10.0f64..10.0, 400),
+            a in -3.0f64..3.0,
+            offset in -1e3f64..1e3,
+            factor in 2usize..6,
+        ) {
+            let h = antialias_taps(1000.0, factor, 0.2 * 1000.0 / factor as f64, 60.0).unwrap();
+            let y = &y[..x.len()];
+            let dx = decimate_fir(&x, factor, &h).unwrap();
+            let dy = decimate_fir(y, factor, &h).unwrap();
+            prop_assert_eq!(dx.len(), x.len().div_ceil(factor));
+            let mix: Vec<f64> = x.iter().zip(y).map(|(u, v)| a * u + v + offset).collect();
+            let dm = decimate_fir(&mix, factor, &h).unwrap();
+            for k in 0..dm.len() {
+                let want = a * dx[k] + dy[k] + offset;
+                prop_assert!((dm[k] - want).abs() < 1e-9 * (1.0 + offset.abs()), "{k}: {} vs {want}", dm[k]);
+            }
+        }
+    }
 
     #[test]
     fn averages_and_response() {
