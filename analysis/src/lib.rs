@@ -6,7 +6,8 @@
 //! # Overview
 //! - Building blocks: [`Window`] scaling, [`SpectrumAnalyzer`] (cached realfft/rustfft plans,
 //!   amplitude spectra with sub-bin [`interpolate_peak`]), [`welch_cross`] (PSD, CSD, H1,
-//!   coherence), [`stft()`], [`instantaneous`] (Hilbert phase/frequency), [`decimate_boxcar`],
+//!   coherence), [`stft()`], [`instantaneous`] (Hilbert phase/frequency), [`decimate_boxcar`] and
+//!   [`decimate_fir`] with [`antialias_taps`],
 //!   [`track_harmonic`] (tracking filter), [`find_peaks`] / [`half_power_band`],
 //!   [`fit_resonance`] (variable projection), [`wrench_series`] via a [`BenchModel`].
 //! - Detection: [`Detector::analyze`] / [`detect()`] compare a run against baselines and return a
