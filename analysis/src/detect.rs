@@ -553,8 +553,12 @@ impl Stages {
 
     /// Both stages on one channel (the first checked, see [`decimate_checked`]).
     fn apply(&self, c: &Channel) -> Result<Vec<f64>> {
-        let d = decimate_checked(c, self.boxcar)?;
-        if self.fir == 1 { Ok(d) } else { decimate_fir(&d, self.fir, &self.taps) }
+        self.second(decimate_checked(c, self.boxcar)?)
+    }
+
+    /// The second stage on the output of the first.
+    fn second(&self, first: Vec<f64>) -> Result<Vec<f64>> {
+        if self.fir == 1 { Ok(first) } else { decimate_fir(&first, self.fir, &self.taps) }
     }
 
     /// Overall decimation factor.
@@ -842,12 +846,7 @@ impl Detector {
     ) -> Result<Prepared> {
         let cmd = rec.command(reference).ok_or_else(|| AnalysisError::MissingChannel { channel: reference.into() })?;
         let shares_reference = run_reference.is_some_and(|samples| crate::recording::bit_identical(samples, &cmd.samples));
-        let ref_dec = if shares_reference {
-            Vec::new()
-        } else {
-            let d = decimate_boxcar(&cmd.samples, stages.boxcar)?;
-            if stages.fir == 1 { d } else { decimate_fir(&d, stages.fir, &stages.taps)? }
-        };
+        let ref_dec = if shares_reference { Vec::new() } else { stages.second(decimate_boxcar(&cmd.samples, stages.boxcar)?)? };
         let mut dec_channels = Vec::new();
         let mut driven = None;
         let mut harmonic_time = Vec::new();
@@ -855,14 +854,11 @@ impl Detector {
             if let Some(c) = rec.channel(name) {
                 let d = if *name == driven_pose {
                     driven = Some(dec_channels.len());
-                    let d = decimate_checked(c, stages.boxcar)?;
-                    if stages.fir == 1 {
-                        d
-                    } else {
-                        let out = decimate_fir(&d, stages.fir, &stages.taps)?;
-                        harmonic_time = d;
-                        out
+                    let first = decimate_checked(c, stages.boxcar)?;
+                    if stages.fir > 1 {
+                        harmonic_time = first.clone();
                     }
+                    stages.second(first)?
                 } else {
                     stages.apply(c)?
                 };
