@@ -157,8 +157,7 @@ fn bessel_i0(x: f64) -> f64 {
 /// the middle of the transition, the output Nyquist. Windowed-sinc design with Kaiser's
 /// formulas (J. F. Kaiser, "Nonrecursive digital filter design using the I0-sinh window
 /// function", 1974; Oppenheim & Schafer, *Discrete-Time Signal Processing*, the Kaiser window
-/// method): for an
-/// attenuation of `A` dB, `beta = 0.1102 (A - 8.7)` (A > 50) or
+/// method): for an attenuation of `A` dB, `beta = 0.1102 (A - 8.7)` (A > 50) or
 /// `0.5842 (A - 21)^0.4 + 0.07886 (A - 21)` (21 <= A <= 50), and
 /// `N = (A - 8) / (2.285 dw) + 1` taps for the transition width `dw` in rad per sample.
 /// The pass band then ripples and the stop band stays below `10^(-A/20)` (about).
