@@ -1621,8 +1621,8 @@ fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs_hz: f64, u
         return Ok(0.0);
     }
     // exp(-i k phase) as powers of the reference's phasor.
-    let p1: Vec<Complex64> = if up == 1 {
-        inst.phasor[s..e].to_vec()
+    let p1: std::borrow::Cow<[Complex64]> = if up == 1 {
+        std::borrow::Cow::Borrowed(&inst.phasor[s..e])
     } else {
         let last = inst.phase_rad.len() - 1;
         (s..e)
@@ -1634,7 +1634,7 @@ fn harmonic_ratio(run: &[f64], base: &[f64], inst: &Instantaneous, fs_hz: f64, u
             })
             .collect()
     };
-    let p1 = p1.as_slice();
+    let p1 = p1.as_ref();
     let p2: Vec<Complex64> = p1.iter().map(|z| z * z).collect();
     let p3: Vec<Complex64> = p1.iter().zip(&p2).map(|(a, b)| a * b).collect();
     let phasors = [p1, p2.as_slice(), p3.as_slice()];
