@@ -512,12 +512,13 @@ fn channel_groups(prepared: &[Prepared]) -> Vec<ChannelGroup> {
         .chunks(GROUP)
         .map(|g| {
             let n = g[0].w.len();
-            (0..n)
-                .map(|j| {
-                    let lane = |f: &dyn Fn(&Prepared) -> f64| -> [f64; GROUP] { std::array::from_fn(|l| g.get(l).map_or(0.0, f)) };
-                    (lane(&|p| p.w[j]), lane(&|p| p.wy_re[j]), lane(&|p| p.wy_im[j]))
-                })
-                .collect()
+            let mut out = vec![([0.0; GROUP], [0.0; GROUP], [0.0; GROUP]); n];
+            for (l, p) in g.iter().enumerate() {
+                for (o, ((w, yr), yi)) in out.iter_mut().zip(p.w.iter().zip(&p.wy_re).zip(&p.wy_im)) {
+                    (o.0[l], o.1[l], o.2[l]) = (*w, *yr, *yi);
+                }
+            }
+            out
         })
         .collect()
 }
@@ -630,15 +631,20 @@ pub fn fit_resonance(
         })
         .collect();
     let mut shape = Shape::default();
-    // Cells in scan order (fn ascending, then zeta) with their upper bounds.
+    // Cells in scan order (fn ascending, then zeta) with their upper bounds: the total, and
+    // per channel `rest[c]` for channels `c..` (`cell_rest`, `n_channels + 1` per cell), so a
+    // visited cell stops once it cannot reach the best.
     let slack = 1e-9 * prefix_yy.iter().map(|p| p[p.len() - 1]).sum::<f64>();
+    let nc = channels.len();
     let mut cells: Vec<(f64, f64, Range<usize>, f64)> = Vec::new();
+    let mut cell_rest: Vec<f64> = Vec::new();
     let channel_bound = |range: &Range<usize>, c: usize| {
         let ((pw, pwy), pyy) = (&prefix[c], &prefix_yy[c]);
         let g00 = pw[range.end] - pw[range.start];
         let yy = pyy[range.end] - pyy[range.start];
         if g00 > 0.0 { (yy - (pwy[range.end] - pwy[range.start]).norm_sqr() / g00).max(0.0) } else { 0.0 }
     };
+    let mut bounds = vec![0.0; nc];
     let mut fn_hz = fn_min_hz;
     while fn_hz <= fn_max_hz {
         for &z in &zetas {
@@ -646,36 +652,40 @@ pub fn fit_resonance(
             if range.len() < cfg.min_bins {
                 continue;
             }
-            let bound: f64 = (0..channels.len()).map(|c| channel_bound(&range, c)).sum();
+            for (c, b) in bounds.iter_mut().enumerate() {
+                *b = channel_bound(&range, c);
+            }
+            let bound: f64 = bounds.iter().sum();
             // Generous margin for rounding of the prefix differences.
             cells.push((fn_hz, z, range, bound * (1.0 + 1e-6) + slack));
+            let at = cell_rest.len();
+            cell_rest.resize(at + nc + 1, slack);
+            for c in (0..nc).rev() {
+                cell_rest[at + c] = cell_rest[at + c + 1] + bounds[c] * (1.0 + 1e-6);
+            }
         }
         fn_hz *= 1.0 + cfg.fn_step_rel;
     }
     // Best cell = the first maximum in scan order. Visiting cells by decreasing bound finds it
     // while skipping every cell whose bound is below the best statistic already found.
-    let mut order: Vec<usize> = (0..cells.len()).collect();
-    order.sort_by(|&a, &b| cells[b].3.total_cmp(&cells[a].3).then(a.cmp(&b)));
+    // Bounds are positive: their bit patterns order as the values do, so the sort key is the
+    // complement of the bits (decreasing bound), then the index.
+    let mut order: Vec<(u64, usize)> = cells.iter().enumerate().map(|(i, c)| (!c.3.to_bits(), i)).collect();
+    order.sort_unstable();
     let mut best: Option<(f64, usize)> = None;
-    // Per cell, the same bound split by channel: `rest[c]` for channels `c..` (with the
-    // margins of the cell bound), so a visited cell stops once it cannot reach the best.
-    let mut rest = vec![0.0; channels.len() + 1];
     // The visit runs with the best instruction set the CPU has (see [`simd`]).
     simd(
         #[inline(always)]
         || {
-            for &i in &order {
+            for &(_, i) in &order {
                 let (fn_hz, z, ref range, bound) = cells[i];
                 if best.is_some_and(|b| bound < b.0) {
                     break;
                 }
-                rest[channels.len()] = slack;
-                for c in (0..channels.len()).rev() {
-                    rest[c] = rest[c + 1] + channel_bound(range, c) * (1.0 + 1e-6);
-                }
+                let rest = &cell_rest[i * (nc + 1)..(i + 1) * (nc + 1)];
                 shape.fill(&freq_hz[range.clone()], fn_hz, z, false);
                 let beat = best.map_or(f64::NEG_INFINITY, |b| b.0);
-                let Some(s) = scan_stat(&groups, &prefix, range.clone(), &shape, &rest, beat) else {
+                let Some(s) = scan_stat(&groups, &prefix, range.clone(), &shape, rest, beat) else {
                     continue;
                 };
                 if best.is_none_or(|b| s > b.0 || (s == b.0 && i < b.1)) {

@@ -46,21 +46,31 @@ impl<'a> SlidingMinMax<'a> {
     }
 }
 
+/// The integer whose signed order is `f64::total_cmp`'s order (the transform `total_cmp`
+/// itself applies): the sign bit stays, and the other bits of a negative value are flipped.
+/// It is its own inverse.
+#[inline]
+fn total_order_key(bits: u64) -> i64 {
+    let k = bits as i64;
+    k ^ (((k >> 63) as u64) >> 1) as i64
+}
+
 /// Median (the element at index `len / 2` in `total_cmp` order, as `select_nth_unstable_by`
 /// would pick) of `x[a..b]` for a sequence of windows with non-decreasing `a` and `b`. The
 /// window is kept sorted and updated incrementally (binary search plus a short move per sample
-/// entering or leaving), instead of a selection over the whole window per call.
+/// entering or leaving), instead of a selection over the whole window per call. The window
+/// holds [`total_order_key`]s: integer comparisons, in the order of `total_cmp`.
 #[derive(Debug)]
-pub(crate) struct SlidingMedian<'a> {
-    x: &'a [f64],
+pub(crate) struct SlidingMedian {
+    keys: Vec<i64>,
     lo: usize,
     hi: usize,
-    sorted: Vec<f64>,
+    sorted: Vec<i64>,
 }
 
-impl<'a> SlidingMedian<'a> {
-    pub(crate) fn new(x: &'a [f64]) -> Self {
-        Self { x, lo: 0, hi: 0, sorted: Vec::new() }
+impl SlidingMedian {
+    pub(crate) fn new(x: &[f64]) -> Self {
+        Self { keys: x.iter().map(|v| total_order_key(v.to_bits())).collect(), lo: 0, hi: 0, sorted: Vec::new() }
     }
 
     /// Median of `x[a..b]` (`a < b <= x.len()`); `a` and `b` must not decrease between calls.
@@ -68,7 +78,7 @@ impl<'a> SlidingMedian<'a> {
     /// # Panics
     /// If the window is empty or out of range.
     pub(crate) fn median(&mut self, a: usize, b: usize) -> f64 {
-        assert!(a < b && b <= self.x.len(), "bad window {a}..{b}");
+        assert!(a < b && b <= self.keys.len(), "bad window {a}..{b}");
         if a >= self.hi {
             self.sorted.clear();
             self.lo = a;
@@ -76,9 +86,9 @@ impl<'a> SlidingMedian<'a> {
         }
         // A value leaving and one entering together: one shift between their positions.
         while self.hi < b && self.lo < a {
-            let (old, new) = (self.x[self.lo], self.x[self.hi]);
-            let p = self.sorted.partition_point(|x| x.total_cmp(&old).is_lt());
-            let q = self.sorted.partition_point(|x| x.total_cmp(&new).is_lt());
+            let (old, new) = (self.keys[self.lo], self.keys[self.hi]);
+            let p = self.sorted.partition_point(|&k| k < old);
+            let q = self.sorted.partition_point(|&k| k < new);
             if q <= p {
                 self.sorted.copy_within(q..p, q + 1);
                 self.sorted[q] = new;
@@ -90,18 +100,18 @@ impl<'a> SlidingMedian<'a> {
             self.hi += 1;
         }
         while self.hi < b {
-            let v = self.x[self.hi];
-            let pos = self.sorted.partition_point(|x| x.total_cmp(&v).is_lt());
+            let v = self.keys[self.hi];
+            let pos = self.sorted.partition_point(|&k| k < v);
             self.sorted.insert(pos, v);
             self.hi += 1;
         }
         while self.lo < a {
-            let v = self.x[self.lo];
-            let pos = self.sorted.partition_point(|x| x.total_cmp(&v).is_lt());
+            let v = self.keys[self.lo];
+            let pos = self.sorted.partition_point(|&k| k < v);
             self.sorted.remove(pos);
             self.lo += 1;
         }
-        self.sorted[self.sorted.len() / 2]
+        f64::from_bits(total_order_key(self.sorted[self.sorted.len() / 2] as u64) as u64)
     }
 }
 
@@ -123,6 +133,22 @@ mod tests {
             let (_, med, _) = w.select_nth_unstable_by(mid, f64::total_cmp);
             assert_eq!(m.median(a, b).to_bits(), med.to_bits(), "{a}..{b}");
         }
+    }
+
+    /// The keys order values as `total_cmp` does (signed zeros, infinities, NaNs of both signs,
+    /// subnormals) and give the value back bit for bit.
+    #[test]
+    fn total_order_keys() {
+        let v = [f64::NEG_INFINITY, -1e300, -2.5, -f64::MIN_POSITIVE, -5e-324, -0.0, 0.0, 5e-324, 1.0, 3e8, f64::INFINITY];
+        let mut all: Vec<f64> = v.to_vec();
+        all.extend([f64::NAN, -f64::NAN]);
+        for a in &all {
+            assert_eq!(total_order_key(total_order_key(a.to_bits()) as u64) as u64, a.to_bits());
+            for b in &all {
+                assert_eq!(total_order_key(a.to_bits()).cmp(&total_order_key(b.to_bits())), a.total_cmp(b), "{a} {b}");
+            }
+        }
+        assert!(v.windows(2).all(|w| total_order_key(w[0].to_bits()) < total_order_key(w[1].to_bits())));
     }
 
     #[test]
