@@ -98,20 +98,6 @@ fn every_nth<const F: usize>(from: &[f64], out: &mut [f64]) -> usize {
 /// additions (a multiply-add's latency of 4 cycles at 2 per cycle).
 const BLOCK: usize = 32;
 
-/// Whether [`decimate_fir`] accumulates with fused multiply-adds (`f64::mul_add`, one
-/// rounding): where the CPU has them. Both ways give the same numbers on every run of a
-/// machine.
-fn fused() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        cfg!(target_arch = "aarch64")
-    }
-}
-
 /// The taps of [`decimate_fir`] over blocks of [`BLOCK`] outputs, each output summing its
 /// taps in order (with a fused multiply-add when `FMA`); `y` gets whole blocks (the caller
 /// truncates).
@@ -255,7 +241,7 @@ pub fn decimate_fir(x: &[f64], factor: usize, taps: &[f64]) -> Result<Vec<f64>> 
     let tap_phase: Vec<(&[f64], usize, f64)> =
         taps.iter().enumerate().map(|(k, &h)| (phases[k % factor].as_slice(), k / factor, h)).collect();
     let mut y = Vec::with_capacity(outputs + BLOCK);
-    if fused() {
+    if crate::simd::fused() {
         crate::simd::simd(
             #[inline(always)]
             || fir_blocks::<true>(&tap_phase, outputs, &mut y),
@@ -400,7 +386,7 @@ mod tests {
         assert_eq!(y.len(), 167);
         for (m, v) in y.iter().enumerate() {
             let at = |k: usize| x[(3 * m + k).saturating_sub(20).min(499)];
-            let plain = (0..h.len()).fold(0.0, |acc, k| if fused() { h[k].mul_add(at(k), acc) } else { acc + h[k] * at(k) });
+            let plain = (0..h.len()).fold(0.0, |acc, k| if crate::simd::fused() { h[k].mul_add(at(k), acc) } else { acc + h[k] * at(k) });
             assert_eq!(*v, plain, "{m}");
         }
         // The generic path (factor 5) and the fixed ones (2, 4) alike.
@@ -411,7 +397,8 @@ mod tests {
             assert_eq!(y.len(), x.len().div_ceil(factor));
             for (m, v) in y.iter().enumerate() {
                 let at = |k: usize| x[(factor * m + k).saturating_sub(half).min(499)];
-                let plain = (0..h.len()).fold(0.0, |acc, k| if fused() { h[k].mul_add(at(k), acc) } else { acc + h[k] * at(k) });
+                let plain =
+                    (0..h.len()).fold(0.0, |acc, k| if crate::simd::fused() { h[k].mul_add(at(k), acc) } else { acc + h[k] * at(k) });
                 assert_eq!(*v, plain, "factor {factor}, output {m}");
             }
         }

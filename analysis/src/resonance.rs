@@ -19,7 +19,7 @@
 //! per channel), and `snr = (glrt - dof) / sqrt(2 dof)` is its z-score.
 
 use crate::error::{AnalysisError, Result};
-use crate::simd::simd;
+use crate::simd::{fused, simd};
 use nalgebra::{Cholesky, SMatrix, SVector};
 use rustfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -532,7 +532,7 @@ fn channel_groups(prepared: &[Prepared]) -> Vec<ChannelGroup> {
 /// complete (channels in order, same value).
 #[allow(clippy::needless_range_loop)] // lane-indexed accumulators (vectorise)
 #[inline(always)]
-fn scan_stat(
+fn scan_stat<const FMA: bool>(
     groups: &[ChannelGroup],
     prefix: &[(Vec<f64>, Vec<Complex64>)],
     range: Range<usize>,
@@ -551,11 +551,19 @@ fn scan_stat(
         let mut a = [[0.0f64; GROUP]; 5];
         for ((&(w, yr, yi), &dr), (&di, &dn)) in g[range.start..range.start + n].iter().zip(dr).zip(di.iter().zip(dn)) {
             for l in 0..GROUP {
-                a[0][l] += w[l] * dr;
-                a[1][l] += w[l] * di;
-                a[2][l] += w[l] * dn;
-                a[3][l] += dr * yr[l] + di * yi[l];
-                a[4][l] += dr * yi[l] - di * yr[l];
+                if FMA {
+                    a[0][l] = w[l].mul_add(dr, a[0][l]);
+                    a[1][l] = w[l].mul_add(di, a[1][l]);
+                    a[2][l] = w[l].mul_add(dn, a[2][l]);
+                    a[3][l] = dr.mul_add(yr[l], di.mul_add(yi[l], a[3][l]));
+                    a[4][l] = dr.mul_add(yi[l], (-di).mul_add(yr[l], a[4][l]));
+                } else {
+                    a[0][l] += w[l] * dr;
+                    a[1][l] += w[l] * di;
+                    a[2][l] += w[l] * dn;
+                    a[3][l] += dr * yr[l] + di * yi[l];
+                    a[4][l] += dr * yi[l] - di * yr[l];
+                }
             }
         }
         for l in 0..GROUP.min(prefix.len() - first) {
@@ -672,27 +680,13 @@ pub fn fit_resonance(
     // complement of the bits (decreasing bound), then the index.
     let mut order: Vec<(u64, usize)> = cells.iter().enumerate().map(|(i, c)| (!c.3.to_bits(), i)).collect();
     order.sort_unstable();
-    let mut best: Option<(f64, usize)> = None;
-    // The visit runs with the best instruction set the CPU has (see [`simd`]).
-    simd(
+    // The visit runs with the best instruction set the CPU has (see [`simd`]), with fused
+    // multiply-adds where it has them ([`fused`]).
+    let fma = fused();
+    let visit = Visit { order: &order, cells: &cells, cell_rest: &cell_rest, freq_hz, groups: &groups, prefix: &prefix };
+    let best = simd(
         #[inline(always)]
-        || {
-            for &(_, i) in &order {
-                let (fn_hz, z, ref range, bound) = cells[i];
-                if best.is_some_and(|b| bound < b.0) {
-                    break;
-                }
-                let rest = &cell_rest[i * (nc + 1)..(i + 1) * (nc + 1)];
-                shape.fill(&freq_hz[range.clone()], fn_hz, z, false);
-                let beat = best.map_or(f64::NEG_INFINITY, |b| b.0);
-                let Some(s) = scan_stat(&groups, &prefix, range.clone(), &shape, rest, beat) else {
-                    continue;
-                };
-                if best.is_none_or(|b| s > b.0 || (s == b.0 && i < b.1)) {
-                    best = Some((s, i));
-                }
-            }
-        },
+        || if fma { visit.best::<true>(&mut shape) } else { visit.best::<false>(&mut shape) },
     );
     let best = best.map(|(s, i)| (s, cells[i].0, cells[i].1));
     let Some((_, f0, z0)) = best else {
@@ -706,26 +700,10 @@ pub fn fit_resonance(
     let dz = zeta_ratio.ln();
     let (zlo, zhi) = ((0.5 * cfg.zeta_min).ln(), cfg.zeta_max.ln());
     let iters = cfg.refine_iterations;
-    simd(
+    let refine = Refine { freq_hz, prepared: &prepared, range: &range, iters, df, dz, zlo, zhi };
+    (lf, lz) = simd(
         #[inline(always)]
-        || {
-            for _ in 0..2 {
-                lf = golden(
-                    lf - df,
-                    lf + df,
-                    iters,
-                    #[inline(always)]
-                    |x| neg_glrt_ln(freq_hz, &prepared, x, lz, &range, &mut shape),
-                );
-                lz = golden(
-                    (lz - dz).max(zlo),
-                    (lz + dz).min(zhi),
-                    iters,
-                    #[inline(always)]
-                    |x| neg_glrt_ln(freq_hz, &prepared, lf, x, &range, &mut shape),
-                );
-            }
-        },
+        || refine.run(lf, lz, &mut shape),
     );
     let (fr, zr) = (lf.exp(), lz.exp());
     let range = window_range(freq_hz, fr, cfg.half_width_rel(zr));
@@ -733,10 +711,85 @@ pub fn fit_resonance(
     fit_at(freq_hz, channels, fr, zr, range)
 }
 
-/// The refinement's objective: minus [`glrt_at`] at `(e^lf, e^lz)` (`+inf` where it is undefined).
-#[inline(always)]
-fn neg_glrt_ln(freq_hz: &[f64], prepared: &[Prepared], lf: f64, lz: f64, range: &Range<usize>, shape: &mut Shape) -> f64 {
-    glrt_at(freq_hz, prepared, lf.exp(), lz.exp(), range.clone(), shape).map_or(f64::INFINITY, |g| -g)
+/// The scan's visit of the cells (see [`fit_resonance`]).
+struct Visit<'a> {
+    /// Cells by decreasing bound (sort key, index).
+    order: &'a [(u64, usize)],
+    /// `(fn, zeta, window, bound)` per cell, in scan order.
+    cells: &'a [(f64, f64, Range<usize>, f64)],
+    /// Per cell, `rest[c]` for channels `c..` (`n_channels + 1` values).
+    cell_rest: &'a [f64],
+    freq_hz: &'a [f64],
+    groups: &'a [ChannelGroup],
+    prefix: &'a [(Vec<f64>, Vec<Complex64>)],
+}
+
+impl Visit<'_> {
+    /// The best cell `(statistic, index)`: the first maximum in scan order.
+    #[inline(always)]
+    fn best<const FMA: bool>(&self, shape: &mut Shape) -> Option<(f64, usize)> {
+        let nc = self.prefix.len();
+        let mut best: Option<(f64, usize)> = None;
+        for &(_, i) in self.order {
+            let (fn_hz, z, ref range, bound) = self.cells[i];
+            if best.is_some_and(|b| bound < b.0) {
+                break;
+            }
+            let rest = &self.cell_rest[i * (nc + 1)..(i + 1) * (nc + 1)];
+            shape.fill(&self.freq_hz[range.clone()], fn_hz, z, false);
+            let beat = best.map_or(f64::NEG_INFINITY, |b| b.0);
+            let Some(s) = scan_stat::<FMA>(self.groups, self.prefix, range.clone(), shape, rest, beat) else {
+                continue;
+            };
+            if best.is_none_or(|b| s > b.0 || (s == b.0 && i < b.1)) {
+                best = Some((s, i));
+            }
+        }
+        best
+    }
+}
+
+/// The refinement of the scan's best cell: golden sections in `ln fn` (half width `df`) and
+/// `ln zeta` (`dz`, within `zlo..zhi`), two rounds, on the fixed window `range`.
+struct Refine<'a> {
+    freq_hz: &'a [f64],
+    prepared: &'a [Prepared],
+    range: &'a Range<usize>,
+    iters: usize,
+    df: f64,
+    dz: f64,
+    zlo: f64,
+    zhi: f64,
+}
+
+impl Refine<'_> {
+    /// The refined `(ln fn, ln zeta)` from `(lf, lz)`.
+    #[inline(always)]
+    fn run(&self, mut lf: f64, mut lz: f64, shape: &mut Shape) -> (f64, f64) {
+        for _ in 0..2 {
+            lf = golden(
+                lf - self.df,
+                lf + self.df,
+                self.iters,
+                #[inline(always)]
+                |x| self.neg_glrt_ln(x, lz, shape),
+            );
+            lz = golden(
+                (lz - self.dz).max(self.zlo),
+                (lz + self.dz).min(self.zhi),
+                self.iters,
+                #[inline(always)]
+                |x| self.neg_glrt_ln(lf, x, shape),
+            );
+        }
+        (lf, lz)
+    }
+
+    /// The objective: minus [`glrt_at`] at `(e^lf, e^lz)` (`+inf` where it is undefined).
+    #[inline(always)]
+    fn neg_glrt_ln(&self, lf: f64, lz: f64, shape: &mut Shape) -> f64 {
+        glrt_at(self.freq_hz, self.prepared, lf.exp(), lz.exp(), self.range.clone(), shape).map_or(f64::INFINITY, |g| -g)
+    }
 }
 
 /// Golden-section minimisation of `f` on `[a, b]`.
@@ -886,6 +939,57 @@ mod tests {
         };
         let (before, after) = (at(&y), at(&left));
         assert!((before - after).abs() < 1e-6 * before.abs().max(1.0), "{before} {after}");
+    }
+
+    /// The scan's statistic with fused multiply-adds equals the plain one to rounding, and
+    /// both equal the reduced model's explained sum of squares from [`shape_coefficient`].
+    #[test]
+    fn scan_statistic_with_and_without_fused_multiply_adds() {
+        let f = grid();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let nd = Normal::new(0.0, 0.05).unwrap();
+        let ys: Vec<Vec<Complex64>> = (0..7)
+            .map(|c| {
+                f.iter()
+                    .map(|&fi| {
+                        Complex64::new(0.1 * c as f64, 0.02) * resonance_shape(fi, 9.0, 0.03)
+                            + Complex64::new(nd.sample(&mut rng), nd.sample(&mut rng))
+                    })
+                    .collect()
+            })
+            .collect();
+        let ws: Vec<Vec<f64>> = (0..7).map(|c| f.iter().map(|&fi| 100.0 + c as f64 * fi).collect()).collect();
+        let chans: Vec<FitChannel> = ys.iter().zip(&ws).map(|(y, weight)| FitChannel { y, weight }).collect();
+        let prepared: Vec<Prepared> = chans.iter().map(Prepared::new).collect();
+        let groups = channel_groups(&prepared);
+        let prefix: Vec<(Vec<f64>, Vec<Complex64>)> = chans
+            .iter()
+            .map(|ch| {
+                let (mut pw, mut pwy) = (vec![0.0], vec![ZERO]);
+                for (w, y) in ch.weight.iter().zip(ch.y) {
+                    pw.push(pw[pw.len() - 1] + w);
+                    pwy.push(pwy[pwy.len() - 1] + y * w);
+                }
+                (pw, pwy)
+            })
+            .collect();
+        let rest = vec![0.0; chans.len() + 1];
+        let mut shape = Shape::default();
+        for (fn_hz, zeta) in [(9.0, 0.03), (8.7, 0.005), (20.0, 0.2)] {
+            let range = window_range(&f, fn_hz, ResonanceFitConfig::default().half_width_rel(zeta));
+            shape.fill(&f[range.clone()], fn_hz, zeta, false);
+            let plain = scan_stat::<false>(&groups, &prefix, range.clone(), &shape, &rest, f64::NEG_INFINITY).unwrap();
+            let fused = scan_stat::<true>(&groups, &prefix, range.clone(), &shape, &rest, f64::NEG_INFINITY).unwrap();
+            let reduced: f64 = chans
+                .iter()
+                .map(|ch| {
+                    let (c, se) = shape_coefficient(&f, ch, fn_hz, zeta, range.clone()).unwrap().unwrap();
+                    (c.norm() / se).powi(2)
+                })
+                .sum();
+            assert!((plain - fused).abs() <= 1e-10 * plain, "{fn_hz} {zeta}: {plain} {fused}");
+            assert!((plain - reduced).abs() <= 1e-8 * plain, "{fn_hz} {zeta}: {plain} {reduced}");
+        }
     }
 
     #[test]
