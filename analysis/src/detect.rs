@@ -25,7 +25,9 @@ use crate::hilbert::{Instantaneous, instantaneous};
 use crate::onset::{ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks};
 use crate::peaks::half_power_band;
 use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
-use crate::resonance::{FitChannel, ResonanceFit, ResonanceFitConfig, added_resonance_snr, fit_at, fit_resonance, shape_significance};
+use crate::resonance::{
+    FitChannel, ResonanceFit, ResonanceFitConfig, added_resonance_snr, fit_at, fit_resonance, shape_coefficient, shape_significance,
+};
 use crate::spectrum::{SpectrumAnalyzer, fast_len, fast_len_at_most};
 use crate::stft::stft;
 use crate::tracking::track_with_phasor;
@@ -288,8 +290,14 @@ pub struct Finding {
     pub damping_ratio: f64,
     /// Half-power damping ratio of the deviation peak on the strongest channel, if resolvable.
     pub half_power_damping_ratio: Option<f64>,
-    /// Estimated part mass in kg from the apparent-mass fit (None without a bench model).
+    /// Estimated part mass in kg (None without a bench model, or for a rotational sweep): the
+    /// coefficient `m` of the driven DOF's apparent-mass difference `m D(f)` (the shape an
+    /// ideal part on a spring gives), fitted at the finding's frequency and damping.
     pub mass_kg: Option<f64>,
+    /// Standard error of `mass_kg` in kg, from the noise model, at the fitted frequency and
+    /// damping (their own uncertainty not included).
+    #[serde(default)]
+    pub mass_std_err_kg: Option<f64>,
     /// Pose DOFs with a significant coefficient ("x".."yaw").
     pub dofs: Vec<String>,
     /// 1-based legs with a significant coefficient.
@@ -1460,13 +1468,29 @@ impl Detector {
             // The driven wrench's coefficient is the part's mass for a translational sweep (an
             // apparent inertia, kg m^2, for a rotational one: not reported as a mass).
             let translational = ["x", "y", "z"].contains(&driven_pose.as_str());
-            let mass_kg = driven_wrench.filter(|_| translational).map(|i| full.channels[i].c0.re.abs());
+            let driven_mass = driven_wrench.filter(|_| translational);
             let _ = driven_idx;
             // Plausibility: a best fit at the edge of the damping search is a broad trend, not
-            // a resonance; an apparent mass below the bench's resolution is not a part.
-            if zeta >= cfg.fit.zeta_max * 0.95 || mass_kg.is_some_and(|m| m < cfg.min_part_mass_kg) {
+            // a resonance; an apparent mass below the bench's resolution is not a part (the
+            // full model's coefficient: it also absorbs a slope the part's shape lacks).
+            if zeta >= cfg.fit.zeta_max * 0.95 || driven_mass.is_some_and(|i| full.channels[i].c0.re.abs() < cfg.min_part_mass_kg) {
                 continue;
             }
+            // The reported mass: the part's own shape alone (`b0 + m D`; see
+            // [`shape_coefficient`]). The full model's `c0` trades against its slope term and
+            // scatters several times more (at 10x sensor noise, 0.1-0.6 kg for 0.5 kg at 6 Hz,
+            // against 0.41-0.51 kg). Its standard error is complex (`E |m - m^|^2`); the real
+            // part carries half of it.
+            let mass = match driven_mass {
+                Some(i) => {
+                    shape_coefficient(&freq, &FitChannel { y: pick(&devs[i]), weight: &devs[i].weight }, fn_hz, zeta, window.clone())?
+                }
+                None => None,
+            };
+            let (mass_kg, mass_std_err_kg) = match mass {
+                Some((c, se)) => (Some(c.re.abs()), Some(se / std::f64::consts::SQRT_2)),
+                None => (None, None),
+            };
             misfits.push(misfit);
             signatures.push(driven_wrench.filter(|_| !vanished).map(|dw| PartSignature { fn_hz, zeta, c0: full.channels[dw].c0 }));
             findings.push(Finding {
@@ -1475,6 +1499,7 @@ impl Detector {
                 damping_ratio: zeta,
                 half_power_damping_ratio: hp,
                 mass_kg,
+                mass_std_err_kg,
                 dofs,
                 legs,
                 location,

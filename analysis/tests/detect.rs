@@ -27,7 +27,9 @@ fn loose_part_11hz_fit_is_accurate() {
     assert!(f.dofs.contains(&"z".to_string()));
     assert_eq!(f.location.region, Region::Centre, "{f:?}");
     let m = f.mass_kg.unwrap();
-    assert!((m - 0.5).abs() < 0.1, "{m}");
+    assert!((m - 0.5).abs() < 0.03, "{m}");
+    let se = f.mass_std_err_kg.unwrap();
+    assert!(se > 0.0 && se < 0.02, "{se}");
 }
 
 #[test]

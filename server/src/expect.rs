@@ -5,7 +5,8 @@
 //!   "verdict": "loose_part",
 //!   "findings": [{"frequency_hz": 11.0, "tolerance_rel": 0.02, "region": "offset",
 //!                 "azimuth_deg": 0.0, "azimuth_tolerance_deg": 45.0,
-//!                 "onset_s": 45.0, "onset_tolerance_s": 5.0, "nonlinear": true}]
+//!                 "onset_s": 45.0, "onset_tolerance_s": 5.0, "nonlinear": true,
+//!                 "mass_kg": 0.5, "mass_tolerance_rel": 0.1}]
 //! }
 //! ```
 //! Every expected finding must be matched by a distinct reported finding within its
@@ -23,6 +24,9 @@ fn default_az_tol() -> f64 {
 }
 fn default_onset_tol() -> f64 {
     5.0
+}
+fn default_mass_tol() -> f64 {
+    0.1
 }
 fn default_true() -> bool {
     true
@@ -55,6 +59,12 @@ pub struct ExpectedFinding {
     /// Whether the finding must (or must not) be flagged non-linear (default: not checked).
     #[serde(default)]
     pub nonlinear: Option<bool>,
+    /// The part's mass, in kg (default: not checked).
+    #[serde(default)]
+    pub mass_kg: Option<f64>,
+    /// Relative tolerance on the mass (default: `0.1`).
+    #[serde(default = "default_mass_tol")]
+    pub mass_tolerance_rel: f64,
 }
 
 /// What a case expects.
@@ -116,6 +126,13 @@ impl ExpectedFinding {
         {
             return Some(format!("nonlinear = {}, expected {n}", f.nonlinear));
         }
+        if let Some(m) = self.mass_kg {
+            match f.mass_kg {
+                Some(got) if (got - m).abs() <= self.mass_tolerance_rel * m => {}
+                Some(got) => return Some(format!("mass {got:.3} kg is {:.1} % off {m} kg", (got - m).abs() / m * 100.0)),
+                None => return Some(format!("no mass estimate, expected {m} kg")),
+            }
+        }
         None
     }
 }
@@ -150,5 +167,55 @@ impl Expectation {
             }
         }
         if why.is_empty() { Ok(()) } else { Err(why) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hexbench_analysis::{FindingKind, Location};
+
+    fn finding(mass_kg: Option<f64>) -> Finding {
+        Finding {
+            frequency_hz: 11.05,
+            strength_db: 3.0,
+            damping_ratio: 0.02,
+            half_power_damping_ratio: None,
+            mass_kg,
+            mass_std_err_kg: mass_kg.map(|_| 0.005),
+            dofs: vec!["z".into()],
+            legs: vec![],
+            location: Location { region: Region::Centre, azimuth_deg: 0.0, offset_m: Some(0.0) },
+            onset_s: None,
+            harmonic_ratio: 0.0,
+            nonlinear: false,
+            kind: FindingKind::New,
+            confidence: 1.0,
+            snr: 100.0,
+            strongest_channel: "wrench_z".into(),
+            warnings: vec![],
+        }
+    }
+
+    /// The mass is checked only when the case gives one, within its relative tolerance.
+    #[test]
+    fn mass_expectation() {
+        let e: Expectation =
+            serde_json::from_str(r#"{"verdict": "loose_part", "findings": [{"frequency_hz": 11.0, "mass_kg": 0.5}]}"#).unwrap();
+        assert_eq!(e.findings[0].mass_tolerance_rel, 0.1);
+        let verdict = |m| Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![finding(m)], warnings: vec![] };
+        assert!(e.check(&verdict(Some(0.54))).is_ok());
+        assert!(e.check(&verdict(Some(0.46))).is_ok());
+        let why = e.check(&verdict(Some(0.6))).unwrap_err().join("; ");
+        assert!(why.contains("mass 0.600 kg is 20.0 % off 0.5 kg"), "{why}");
+        let why = e.check(&verdict(None)).unwrap_err().join("; ");
+        assert!(why.contains("no mass estimate, expected 0.5 kg"), "{why}");
+        let unchecked: Expectation = serde_json::from_str(r#"{"verdict": "loose_part", "findings": [{"frequency_hz": 11.0}]}"#).unwrap();
+        assert!(unchecked.check(&verdict(None)).is_ok());
+        let tight: Expectation = serde_json::from_str(
+            r#"{"verdict": "loose_part", "findings": [{"frequency_hz": 11.0, "mass_kg": 0.5, "mass_tolerance_rel": 0.05}]}"#,
+        )
+        .unwrap();
+        assert!(tight.check(&verdict(Some(0.54))).is_err());
     }
 }

@@ -445,6 +445,7 @@ mod tests {
             damping_ratio: 0.02,
             half_power_damping_ratio: None,
             mass_kg: Some(0.5),
+            mass_std_err_kg: Some(0.01),
             dofs: vec!["z".into()],
             legs: vec![],
             location: Location { region: hexbench_analysis::Region::Centre, azimuth_deg: 0.0, offset_m: Some(0.0) },

@@ -161,6 +161,13 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     // 5a. The findings table shows a finding within 2 % of 11 Hz.
     let freqs: Vec<f64> = s.find_all("#findings td.freq").iter().map(|e| s.text(e).parse::<f64>().unwrap()).collect();
     assert!(freqs.iter().any(|f| (f - 11.0).abs() <= 0.02 * 11.0), "findings: {freqs:?}");
+    // ... with the part's mass and its standard error ("0.499 ± 0.005").
+    let masses: Vec<String> = s.find_all("#findings td.mass").iter().map(|e| s.text(e)).collect();
+    let mass_ok = |m: &String| {
+        let mut it = m.split(" ± ").map(|v| v.trim().parse::<f64>().ok());
+        matches!((it.next().flatten(), it.next().flatten()), (Some(v), Some(se)) if (v - 0.5).abs() < 0.05 && se > 0.0 && se < 0.05)
+    };
+    assert!(masses.iter().any(mass_ok), "masses: {masses:?}");
     // 5b. The spectrum canvas has drawn non-background pixels.
     let drawn = s.exec(
         "const c = document.querySelector('#spectra .chart canvas'); const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; \

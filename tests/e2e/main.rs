@@ -147,6 +147,8 @@ fn config1_over_http_is_a_loose_part_at_11_hz() {
     let hz = f[0]["frequency_hz"].as_f64().unwrap();
     assert!((hz - 11.0).abs() <= 0.02 * 11.0, "{hz}");
     assert_eq!(f[0]["region"], "centre");
+    let (m, se) = (f[0]["mass_kg"].as_f64().unwrap(), f[0]["mass_std_err_kg"].as_f64().unwrap());
+    assert!((m - 0.5).abs() < 0.05 && se > 0.0 && se < 0.05, "{m} +- {se}");
     let run = s.get_json(&format!("/api/runs/{run_id}"));
     assert_eq!(run["completed"], true);
     assert_eq!(run["samples"], 90001);

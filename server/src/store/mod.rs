@@ -848,6 +848,8 @@ pub struct FindingRow {
     pub onset_s: Option<f64>,
     /// Estimated part mass in kg.
     pub mass_kg: Option<f64>,
+    /// Standard error of `mass_kg` in kg.
+    pub mass_std_err_kg: Option<f64>,
     /// `new` / `shifted` / `vanished`.
     pub kind: String,
     /// Confidence in [0, 1].
@@ -913,6 +915,9 @@ pub async fn finding(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<FindingR
 fn finding_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<FindingRow> {
     let dofs: String = r.try_get("dofs")?;
     let legs: String = r.try_get("legs")?;
+    // Fields added after the findings table: from the stored finding itself.
+    let detail: Option<String> = r.try_get("detail_json")?;
+    let detail: serde_json::Value = detail.and_then(|d| serde_json::from_str(&d).ok()).unwrap_or_default();
     Ok(FindingRow {
         id: r.try_get("id")?,
         run_id: r.try_get("run_id")?,
@@ -926,6 +931,7 @@ fn finding_of(r: &sqlx::sqlite::SqliteRow) -> sqlx::Result<FindingRow> {
         offset_m: r.try_get("offset_m")?,
         onset_s: r.try_get("onset_s")?,
         mass_kg: r.try_get("mass_kg")?,
+        mass_std_err_kg: detail.get("mass_std_err_kg").and_then(serde_json::Value::as_f64),
         kind: r.try_get("kind")?,
         confidence: r.try_get("confidence")?,
         signature: None,
