@@ -1478,7 +1478,7 @@ impl Detector {
             }
             // The reported mass: the part's own shape alone (`b0 + m D`; see
             // [`shape_coefficient`]). The full model's `c0` trades against its slope term and
-            // scatters several times more (at 10x sensor noise, 0.1-0.6 kg for 0.5 kg at 6 Hz,
+            // scatters several times more (at 10x sensor noise, 0.10-0.67 kg for 0.5 kg at 6 Hz,
             // against 0.41-0.51 kg). Its standard error is complex (`E |m - m^|^2`); the real
             // part carries half of it.
             let mass = match driven_mass {
