@@ -171,18 +171,19 @@ impl Expectation {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use hexbench_analysis::{FindingKind, Location};
 
-    fn finding(mass_kg: Option<f64>) -> Finding {
+    /// A plain reported finding: 0.5 kg at 11 Hz at the centre, loose from the start.
+    pub(crate) fn finding() -> Finding {
         Finding {
-            frequency_hz: 11.05,
+            frequency_hz: 11.0,
             strength_db: 3.0,
             damping_ratio: 0.02,
             half_power_damping_ratio: None,
-            mass_kg,
-            mass_std_err_kg: mass_kg.map(|_| 0.005),
+            mass_kg: Some(0.5),
+            mass_std_err_kg: Some(0.005),
             dofs: vec!["z".into()],
             legs: vec![],
             location: Location { region: Region::Centre, azimuth_deg: 0.0, offset_m: Some(0.0) },
@@ -203,7 +204,12 @@ mod tests {
         let e: Expectation =
             serde_json::from_str(r#"{"verdict": "loose_part", "findings": [{"frequency_hz": 11.0, "mass_kg": 0.5}]}"#).unwrap();
         assert_eq!(e.findings[0].mass_tolerance_rel, 0.1);
-        let verdict = |m| Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![finding(m)], warnings: vec![] };
+        let verdict = |mass_kg| Verdict {
+            verdict: VerdictKind::LoosePart,
+            confidence: 1.0,
+            findings: vec![Finding { mass_kg, ..finding() }],
+            warnings: vec![],
+        };
         assert!(e.check(&verdict(Some(0.54))).is_ok());
         assert!(e.check(&verdict(Some(0.46))).is_ok());
         let why = e.check(&verdict(Some(0.6))).unwrap_err().join("; ");

@@ -438,26 +438,8 @@ mod tests {
     /// Issue 3: an onset reported on a part loose from the start is a false statement.
     #[test]
     fn issue3_an_onset_without_a_part_working_loose_fails() {
-        use hexbench_analysis::{Finding, FindingKind, Location};
-        let finding = |onset_s| Finding {
-            frequency_hz: 11.0,
-            strength_db: 3.0,
-            damping_ratio: 0.02,
-            half_power_damping_ratio: None,
-            mass_kg: Some(0.5),
-            mass_std_err_kg: Some(0.01),
-            dofs: vec!["z".into()],
-            legs: vec![],
-            location: Location { region: hexbench_analysis::Region::Centre, azimuth_deg: 0.0, offset_m: Some(0.0) },
-            onset_s,
-            harmonic_ratio: 0.0,
-            nonlinear: false,
-            kind: FindingKind::New,
-            confidence: 1.0,
-            snr: 100.0,
-            strongest_channel: "wrench_z".into(),
-            warnings: vec![],
-        };
+        use hexbench_analysis::Finding;
+        let finding = |onset_s| Finding { onset_s, ..crate::expect::tests::finding() };
         let verdict =
             |onset_s| Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![finding(onset_s)], warnings: vec![] };
         let c = cases(&["seed001-config1", "onset-45s"]);
