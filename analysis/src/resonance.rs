@@ -700,10 +700,26 @@ pub fn fit_resonance(
     let dz = zeta_ratio.ln();
     let (zlo, zhi) = ((0.5 * cfg.zeta_min).ln(), cfg.zeta_max.ln());
     let iters = cfg.refine_iterations;
-    let refine = Refine { freq_hz, prepared: &prepared, range: &range, iters, df, dz, zlo, zhi };
-    (lf, lz) = simd(
+    simd(
         #[inline(always)]
-        || refine.run(lf, lz, &mut shape),
+        || {
+            for _ in 0..2 {
+                lf = golden(
+                    lf - df,
+                    lf + df,
+                    iters,
+                    #[inline(always)]
+                    |x| neg_glrt_ln(freq_hz, &prepared, x, lz, &range, &mut shape),
+                );
+                lz = golden(
+                    (lz - dz).max(zlo),
+                    (lz + dz).min(zhi),
+                    iters,
+                    #[inline(always)]
+                    |x| neg_glrt_ln(freq_hz, &prepared, lf, x, &range, &mut shape),
+                );
+            }
+        },
     );
     let (fr, zr) = (lf.exp(), lz.exp());
     let range = window_range(freq_hz, fr, cfg.half_width_rel(zr));
@@ -749,47 +765,10 @@ impl Visit<'_> {
     }
 }
 
-/// The refinement of the scan's best cell: golden sections in `ln fn` (half width `df`) and
-/// `ln zeta` (`dz`, within `zlo..zhi`), two rounds, on the fixed window `range`.
-struct Refine<'a> {
-    freq_hz: &'a [f64],
-    prepared: &'a [Prepared],
-    range: &'a Range<usize>,
-    iters: usize,
-    df: f64,
-    dz: f64,
-    zlo: f64,
-    zhi: f64,
-}
-
-impl Refine<'_> {
-    /// The refined `(ln fn, ln zeta)` from `(lf, lz)`.
-    #[inline(always)]
-    fn run(&self, mut lf: f64, mut lz: f64, shape: &mut Shape) -> (f64, f64) {
-        for _ in 0..2 {
-            lf = golden(
-                lf - self.df,
-                lf + self.df,
-                self.iters,
-                #[inline(always)]
-                |x| self.neg_glrt_ln(x, lz, shape),
-            );
-            lz = golden(
-                (lz - self.dz).max(self.zlo),
-                (lz + self.dz).min(self.zhi),
-                self.iters,
-                #[inline(always)]
-                |x| self.neg_glrt_ln(lf, x, shape),
-            );
-        }
-        (lf, lz)
-    }
-
-    /// The objective: minus [`glrt_at`] at `(e^lf, e^lz)` (`+inf` where it is undefined).
-    #[inline(always)]
-    fn neg_glrt_ln(&self, lf: f64, lz: f64, shape: &mut Shape) -> f64 {
-        glrt_at(self.freq_hz, self.prepared, lf.exp(), lz.exp(), self.range.clone(), shape).map_or(f64::INFINITY, |g| -g)
-    }
+/// The refinement's objective: minus [`glrt_at`] at `(e^lf, e^lz)` (`+inf` where it is undefined).
+#[inline(always)]
+fn neg_glrt_ln(freq_hz: &[f64], prepared: &[Prepared], lf: f64, lz: f64, range: &Range<usize>, shape: &mut Shape) -> f64 {
+    glrt_at(freq_hz, prepared, lf.exp(), lz.exp(), range.clone(), shape).map_or(f64::INFINITY, |g| -g)
 }
 
 /// Golden-section minimisation of `f` on `[a, b]`.
