@@ -552,11 +552,13 @@ fn scan_stat<const FMA: bool>(
         for ((&(w, yr, yi), &dr), (&di, &dn)) in g[range.start..range.start + n].iter().zip(dr).zip(di.iter().zip(dn)) {
             for l in 0..GROUP {
                 if FMA {
-                    a[0][l] = w[l].mul_add(dr, a[0][l]);
-                    a[1][l] = w[l].mul_add(di, a[1][l]);
-                    a[2][l] = w[l].mul_add(dn, a[2][l]);
-                    a[3][l] = dr.mul_add(yr[l], di.mul_add(yi[l], a[3][l]));
-                    a[4][l] = dr.mul_add(yi[l], (-di).mul_add(yr[l], a[4][l]));
+                    // Each sum's chain stays one addition per bin (a fused multiply-add on it
+                    // would lengthen the loop-carried latency): only the pairs are fused.
+                    a[0][l] += w[l] * dr;
+                    a[1][l] += w[l] * di;
+                    a[2][l] += w[l] * dn;
+                    a[3][l] += dr.mul_add(yr[l], di * yi[l]);
+                    a[4][l] += dr.mul_add(yi[l], -(di * yr[l]));
                 } else {
                     a[0][l] += w[l] * dr;
                     a[1][l] += w[l] * di;
