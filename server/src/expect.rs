@@ -138,6 +138,34 @@ impl ExpectedFinding {
 }
 
 impl Expectation {
+    /// The first value out of its range, as `(field path under expect, reason)`: frequencies
+    /// and masses must be positive, tolerances not negative (all finite).
+    pub fn invalid_field(&self) -> Option<(String, String)> {
+        for (i, f) in self.findings.iter().enumerate() {
+            let field = |name: &str| format!("findings[{i}].{name}");
+            let positive = [("frequency_hz", Some(f.frequency_hz)), ("mass_kg", f.mass_kg)];
+            for (name, v) in positive {
+                if let Some(v) = v
+                    && !(v.is_finite() && v > 0.0)
+                {
+                    return Some((field(name), format!("must be positive, got {v}")));
+                }
+            }
+            let tolerances = [
+                ("tolerance_rel", f.tolerance_rel),
+                ("azimuth_tolerance_deg", f.azimuth_tolerance_deg),
+                ("onset_tolerance_s", f.onset_tolerance_s),
+                ("mass_tolerance_rel", f.mass_tolerance_rel),
+            ];
+            for (name, v) in tolerances {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Some((field(name), format!("must be a tolerance >= 0, got {v}")));
+                }
+            }
+        }
+        None
+    }
+
     /// Checks a verdict; `Err` lists every reason it fails.
     pub fn check(&self, v: &Verdict) -> Result<(), Vec<String>> {
         let mut why = Vec::new();
@@ -223,5 +251,19 @@ pub(crate) mod tests {
         )
         .unwrap();
         assert!(tight.check(&verdict(Some(0.54))).is_err());
+    }
+
+    /// Out-of-range values name their field.
+    #[test]
+    fn invalid_fields_are_named() {
+        let parse =
+            |f: &str| serde_json::from_str::<Expectation>(&format!(r#"{{"verdict": "loose_part", "findings": [{{{f}}}]}}"#)).unwrap();
+        assert_eq!(parse(r#""frequency_hz": 11.0, "mass_kg": 0.5"#).invalid_field(), None);
+        let (field, why) = parse(r#""frequency_hz": 11.0, "mass_kg": -0.5"#).invalid_field().unwrap();
+        assert_eq!((field.as_str(), why.as_str()), ("findings[0].mass_kg", "must be positive, got -0.5"));
+        let (field, _) = parse(r#""frequency_hz": 0.0"#).invalid_field().unwrap();
+        assert_eq!(field, "findings[0].frequency_hz");
+        let (field, why) = parse(r#""frequency_hz": 11.0, "mass_kg": 0.5, "mass_tolerance_rel": -0.1"#).invalid_field().unwrap();
+        assert_eq!((field.as_str(), why.as_str()), ("findings[0].mass_tolerance_rel", "must be a tolerance >= 0, got -0.1"));
     }
 }

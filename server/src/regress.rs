@@ -115,7 +115,10 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         Err(e) => return fail(description, None, format!("invalid case: {e}")),
     };
     let expected: Expectation = match doc.expect.map(serde_path_to_error::deserialize::<_, Expectation>) {
-        Some(Ok(e)) => e,
+        Some(Ok(e)) => match e.invalid_field() {
+            None => e,
+            Some((field, why)) => return fail(description, None, format!("expect.{field}: {why}")),
+        },
         Some(Err(e)) => return fail(description, None, format!("expect.{}: {}", e.path(), e.inner())),
         None => return fail(description, None, "a case file needs an `expect` object".into()),
     };
@@ -448,6 +451,18 @@ mod tests {
         assert_eq!(spurious_onsets(&from_start, &verdict(Some(30.0))).len(), 1);
         assert!(spurious_onsets(&from_start, &verdict(None)).is_empty());
         assert!(spurious_onsets(&mid_run, &verdict(Some(45.0))).is_empty());
+    }
+
+    /// An expectation out of range fails its case before anything runs, naming the field.
+    #[test]
+    fn an_invalid_expectation_names_its_field() {
+        let mut case = cases(&["seed001-config1"]).remove(0);
+        let mut doc: serde_json::Value = serde_json::from_str(&case.text).unwrap();
+        doc["expect"]["findings"][0]["mass_kg"] = serde_json::json!(-0.5);
+        case.text = doc.to_string();
+        let r = run(&[case], &DetectConfig::default());
+        assert!(!r[0].pass && r[0].found.is_none(), "{:?}", r[0]);
+        assert_eq!(r[0].reasons, vec!["expect.findings[0].mass_kg: must be positive, got -0.5".to_string()]);
     }
 
     #[test]
