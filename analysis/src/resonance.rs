@@ -551,18 +551,15 @@ fn scan_stat<const FMA: bool>(
         let mut a = [[0.0f64; GROUP]; 5];
         for ((&(w, yr, yi), &dr), (&di, &dn)) in g[range.start..range.start + n].iter().zip(dr).zip(di.iter().zip(dn)) {
             for l in 0..GROUP {
+                a[0][l] += w[l] * dr;
+                a[1][l] += w[l] * di;
+                a[2][l] += w[l] * dn;
+                // Each sum's chain stays one addition per bin (a fused multiply-add on it
+                // would lengthen the loop-carried latency): only the pairs are fused.
                 if FMA {
-                    // Each sum's chain stays one addition per bin (a fused multiply-add on it
-                    // would lengthen the loop-carried latency): only the pairs are fused.
-                    a[0][l] += w[l] * dr;
-                    a[1][l] += w[l] * di;
-                    a[2][l] += w[l] * dn;
                     a[3][l] += dr.mul_add(yr[l], di * yi[l]);
                     a[4][l] += dr.mul_add(yi[l], -(di * yr[l]));
                 } else {
-                    a[0][l] += w[l] * dr;
-                    a[1][l] += w[l] * di;
-                    a[2][l] += w[l] * dn;
                     a[3][l] += dr * yr[l] + di * yi[l];
                     a[4][l] += dr * yi[l] - di * yr[l];
                 }
