@@ -5,6 +5,7 @@
 //! [`write_csv`] followed by [`read_csv`] is bit-exact. Columns whose name starts with `cmd_`
 //! are commands; the sample rate is derived from the (uniform) time column.
 
+use crate::channels::is_command;
 use crate::error::{CsvError, Result};
 use crate::recording::{Channel, Recording};
 use std::fmt::Write as _;
@@ -101,7 +102,7 @@ pub fn read_csv(text: &str) -> Result<Recording> {
             return Err(err(row_lines[i], format!("non-uniform time step at t = {} s", times[i])).into());
         }
     }
-    let (commands, channels): (Vec<_>, Vec<_>) = cols.into_iter().partition(|c| c.name.starts_with("cmd_"));
+    let (commands, channels): (Vec<_>, Vec<_>) = cols.into_iter().partition(|c| is_command(&c.name));
     let rec = Recording { sample_rate_hz: fs, channels, commands };
     rec.validate()?;
     Ok(rec)

@@ -24,7 +24,8 @@ use crate::error::{AnalysisError, Result};
 use crate::hilbert::{Instantaneous, instantaneous};
 use crate::onset::{ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks};
 use crate::peaks::half_power_band;
-use crate::recording::{Channel, Recording, all_finite, rms_and_difference_rms};
+use crate::finite::all_finite;
+use crate::recording::{Channel, Recording, rms_and_difference_rms};
 use crate::resonance::{
     FitChannel, ResonanceFit, ResonanceFitConfig, added_resonance_snr, fit_at, fit_resonance, shape_coefficient, shape_significance,
 };
@@ -885,7 +886,7 @@ impl Detector {
                 let sub =
                     Recording { sample_rate_hz: rec.sample_rate_hz / stages.factor() as f64, channels: dec_channels, commands: vec![] };
                 let w = wrench_series(&sub, m)?;
-                w.iter().try_for_each(|s| crate::error::check_finite(s))?;
+                w.iter().try_for_each(|s| crate::finite::check_finite(s))?;
                 let inertia = m.axial_inertia_kg();
                 let removal = if inertia.iter().any(|v| *v != 0.0) {
                     let mean = |name: &str| sub.channel(name).map(|c| c.samples.iter().sum::<f64>() / c.samples.len().max(1) as f64);

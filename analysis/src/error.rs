@@ -131,17 +131,6 @@ pub enum AnalysisError {
 /// Crate result alias.
 pub type Result<T> = std::result::Result<T, AnalysisError>;
 
-/// Checks that every value of `x` is finite.
-pub(crate) fn check_finite(x: &[f64]) -> Result<()> {
-    if crate::recording::all_finite(x) {
-        return Ok(());
-    }
-    match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(AnalysisError::NonFinite { channel: "input".into(), index }),
-        None => Ok(()),
-    }
-}
-
 /// Checks a sample rate.
 pub(crate) fn check_rate(sample_rate_hz: f64) -> Result<()> {
     if sample_rate_hz.is_finite() && sample_rate_hz > 0.0 { Ok(()) } else { Err(AnalysisError::InvalidSampleRate { sample_rate_hz }) }

@@ -16,11 +16,13 @@
 //! - Text I/O: [`write_csv`] / [`read_csv`] (bit-exact round trip).
 #![deny(missing_docs)]
 
+pub mod channels;
 pub mod compare;
 pub mod control;
 pub mod csv;
 pub mod decimate;
 pub mod error;
+mod finite;
 pub mod hilbert;
 pub mod onset;
 pub mod peaks;
@@ -35,6 +37,7 @@ pub mod welch;
 pub mod window;
 pub mod wrench;
 
+pub use channels::{COMMAND_PREFIX, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, WRENCH_PREFIX};
 pub use compare::{Band, FrequencyGrid, complex_mean_variance, magnitude_band, robust_noise_variance};
 pub use control::{ControlLossConfig, control_lost_at};
 pub use csv::{read_csv, write_csv};
@@ -54,7 +57,7 @@ pub use stft::{Spectrogram, stft};
 pub use tracking::{reference_phasor, track_at, track_harmonic, track_with_phasor};
 pub use welch::{CrossSpectra, WelchConfig, welch_cross, welch_psd};
 pub use window::{HFT95, Window, WindowKind};
-pub use wrench::{BenchModel, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, apparent_mass_difference, remove_axial_inertia, wrench_series};
+pub use wrench::{BenchModel, apparent_mass_difference, remove_axial_inertia, wrench_series};
 pub mod detect;
 pub use detect::{
     Analysis, ChannelCurves, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, PreparedBaseline, Region, Verdict,

@@ -2,6 +2,7 @@
 
 use crate::decimate::decimate_boxcar;
 use crate::error::{AnalysisError, Result, check_rate};
+use crate::finite::all_finite;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
@@ -59,21 +60,6 @@ pub(crate) fn rms_and_difference_rms(x: &[f64], y: &[f64]) -> (f64, f64) {
 /// Bitwise equality of two series.
 pub(crate) fn bit_identical(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-}
-
-/// True when no sample is NaN or infinite. `v * 0` is exactly +-0 for a finite `v` and NaN
-/// otherwise; summed in independent lanes it vectorises and runs at memory speed.
-pub(crate) fn all_finite(x: &[f64]) -> bool {
-    let mut acc = [0.0f64; 4];
-    let chunks = x.chunks_exact(4);
-    let tail = chunks.remainder();
-    for c in chunks {
-        for (a, v) in acc.iter_mut().zip(c) {
-            *a += v * 0.0;
-        }
-    }
-    let t: f64 = tail.iter().map(|v| v * 0.0).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + t == 0.0
 }
 
 /// A recording from a bench (simulated or real): same layout for both.
@@ -205,12 +191,6 @@ mod tests {
         let mut bad = r.clone();
         bad.channels[0].samples[3] = f64::NAN;
         assert!(matches!(bad.validate(), Err(AnalysisError::NonFinite { index: 3, .. })));
-        for (i, v) in [(0, f64::INFINITY), (7, f64::NEG_INFINITY), (9, f64::NAN)] {
-            let mut x = vec![1.0; 10];
-            x[i] = v;
-            assert!(!all_finite(&x));
-        }
-        assert!(all_finite(&[f64::MAX, -f64::MAX, 0.0, -0.0, 1e-310]));
         let mut bad = r.clone();
         bad.commands[0].samples.pop();
         assert!(matches!(bad.validate(), Err(AnalysisError::LengthMismatch { .. })));

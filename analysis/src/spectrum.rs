@@ -1,6 +1,7 @@
 //! FFT planning and single-sided amplitude spectra with sub-bin peak interpolation.
 
-use crate::error::{AnalysisError, Result, check_finite, check_rate};
+use crate::error::{AnalysisError, Result, check_rate};
+use crate::finite::check_finite;
 use crate::window::{Window, WindowKind};
 use realfft::RealFftPlanner;
 use rustfft::FftPlanner;
