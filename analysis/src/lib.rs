@@ -60,6 +60,6 @@ pub use window::{HFT95, Window, WindowKind};
 pub use wrench::{BenchModel, apparent_mass_difference, remove_axial_inertia, wrench_series};
 pub mod detect;
 pub use detect::{
-    Analysis, ChannelCurves, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, PreparedBaseline, Region, Verdict,
-    VerdictKind, check_compatible, detect,
+    Analysis, ChannelCurves, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, PreparedBaseline, Region,
+    RejectedCandidate, Rejection, Verdict, VerdictKind, check_compatible, detect,
 };

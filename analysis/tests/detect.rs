@@ -266,3 +266,52 @@ fn a_prepared_baseline_gives_the_same_analysis() {
     bad.channels[0].samples[10] = f64::NAN;
     assert!(matches!(d.prepare_baseline(bad, Some(&model)), Err(AnalysisError::NonFinite { .. })));
 }
+
+/// The report lists the candidates that were not reported, each with the rule that rejected
+/// it: the fit that ended the scan (below `min_snr`), and a real part whose apparent mass is
+/// below a raised `min_part_mass_kg`.
+#[test]
+fn the_report_lists_rejected_candidates_with_their_reason() {
+    let base = baseline(51);
+    let run = loose(&[Part::loose(0.5, 11.0, 0.02)], 52);
+    let model = TestBench;
+    let mut d = Detector::new(DetectConfig::default());
+    let a = d.analyze(&run, std::slice::from_ref(&base), Some(&model)).unwrap();
+    assert_eq!(a.verdict.verdict, VerdictKind::LoosePart);
+    // The scan stopped on a fit below the threshold: it is the last candidate judged.
+    let last = a.rejected.last().expect("the fit that ended the scan");
+    assert_eq!(last.reason, Rejection::BelowMinSnr { min_snr: 8.0 }, "{:?}", a.rejected);
+    assert!(last.snr < 8.0, "{last:?}");
+    // No candidate is both reported and rejected.
+    for r in &a.rejected {
+        assert!(a.verdict.findings.iter().all(|f| f.frequency_hz != r.frequency_hz), "{r:?}");
+    }
+
+    // The same part against a mass threshold of 2 kg: rejected as below it, with its mass.
+    let mut heavy = Detector::new(DetectConfig { min_part_mass_kg: 2.0, ..DetectConfig::default() });
+    let a = heavy.analyze(&run, std::slice::from_ref(&base), Some(&model)).unwrap();
+    assert_eq!(a.verdict.verdict, VerdictKind::Pass, "{:?}", a.verdict);
+    let part = a
+        .rejected
+        .iter()
+        .find(|r| matches!(r.reason, Rejection::BelowMinMass { .. }))
+        .unwrap_or_else(|| panic!("no mass rejection in {:?}", a.rejected));
+    assert!((part.frequency_hz - 11.0).abs() < 0.05 * 11.0, "{part:?}");
+    let Rejection::BelowMinMass { mass_kg, min_part_mass_kg } = part.reason else { unreachable!() };
+    assert_eq!(min_part_mass_kg, 2.0);
+    assert!(mass_kg > 0.3 && mass_kg < 0.7, "{mass_kg}");
+    // As the report serialises it: the rule by name, with its numbers.
+    let json = serde_json::to_value(&a).unwrap();
+    let listed = json["rejected"].as_array().unwrap();
+    assert!(
+        listed
+            .iter()
+            .any(|r| r["reason"]["rule"] == "below_min_mass" && r["frequency_hz"].as_f64().is_some() && r["snr"].as_f64().is_some()),
+        "{listed:?}"
+    );
+    // A report stored before the field existed still decodes.
+    let mut old = json.clone();
+    old.as_object_mut().unwrap().remove("rejected");
+    let back: Analysis = serde_json::from_value(old).unwrap();
+    assert!(back.rejected.is_empty());
+}

@@ -1,0 +1,362 @@
+//! Characterisation of each accepted fit: the plausibility rules (a last [`Rejection`]), then
+//! its DOFs, legs, location, strength, mass, harmonic ratio and warnings ([`Characterised`]).
+
+use super::band::band_edge_warning;
+use super::comparison::Comparison;
+use super::config::DetectConfig;
+use super::deviation::{Deviation, Deviations, TINY};
+use super::harmonics::harmonic_ratio;
+use super::report::{Finding, FindingKind, Location, Region, RejectedCandidate, Rejection};
+use super::scan::ScanSet;
+use super::verdict::logistic;
+use crate::channels::{DOF_PITCH, DOF_ROLL, DOF_Z, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, is_translation, wrench_channel};
+use crate::error::Result;
+use crate::hilbert::Instantaneous;
+use crate::onset::PartSignature;
+use crate::peaks::half_power_band;
+use crate::resonance::{FitChannel, ResonanceFit, fit_at, shape_coefficient};
+use std::f64::consts::PI;
+use std::ops::Range;
+
+/// A finding with what the onset stage needs of it.
+pub(super) struct Characterised {
+    /// The finding (its `onset_s` is the onset stage's).
+    pub finding: Finding,
+    /// The part's model on the driven wrench, for the change-point onset (none without a
+    /// bench model, and for a vanished resonance).
+    pub signature: Option<PartSignature>,
+    /// The linear resonance model does not fit it (see `max_residual_ratio`): no onset.
+    pub misfit: bool,
+}
+
+/// The characterised findings and the fits rejected as implausible.
+pub(super) struct Characterisation {
+    pub found: Vec<Characterised>,
+    pub rejected: Vec<RejectedCandidate>,
+}
+
+/// Characterises each of the accepted `fits` (in order).
+pub(super) fn characterise(
+    fits: &[ResonanceFit],
+    devs: &Deviations,
+    set: &ScanSet,
+    cmp: &Comparison<'_>,
+    driven_pose: &str,
+    with_model: bool,
+    cfg: &DetectConfig,
+) -> Result<Characterisation> {
+    let ctx = Context::new(devs, set, cmp, driven_pose, with_model, cfg);
+    let mut out = Characterisation { found: Vec::new(), rejected: Vec::new() };
+    for fit in fits {
+        match ctx.characterise(fit)? {
+            Ok(c) => out.found.push(c),
+            Err(reason) => out.rejected.push(RejectedCandidate::new(fit, reason)),
+        }
+    }
+    Ok(out)
+}
+
+/// What every finding's characterisation reads.
+struct Context<'c, 'b> {
+    devs: &'c Deviations,
+    set: &'c ScanSet,
+    cmp: &'c Comparison<'b>,
+    /// Index in `devs` of the driven DOF's wrench channel.
+    driven_wrench: Option<usize>,
+    /// The driven wrench's coefficient is the part's mass: a translational sweep with a bench
+    /// model (a rotational one gives an apparent inertia, kg m^2, not reported as a mass).
+    driven_mass: Option<usize>,
+    with_model: bool,
+    cfg: &'c DetectConfig,
+}
+
+impl<'c, 'b> Context<'c, 'b> {
+    fn new(
+        devs: &'c Deviations,
+        set: &'c ScanSet,
+        cmp: &'c Comparison<'b>,
+        driven_pose: &str,
+        with_model: bool,
+        cfg: &'c DetectConfig,
+    ) -> Self {
+        let driven_wrench = devs.index(&wrench_channel(driven_pose));
+        let driven_mass = driven_wrench.filter(|_| is_translation(driven_pose));
+        Self { devs, set, cmp, driven_wrench, driven_mass, with_model, cfg }
+    }
+
+    /// One fit: every channel refitted at its `(fn, zeta)`, the plausibility rules, then the
+    /// finding. The outer error is a failed computation, the inner one a rejection.
+    fn characterise(&self, fit: &ResonanceFit) -> Result<std::result::Result<Characterised, Rejection>> {
+        let (devs, cfg, freq) = (self.devs, self.cfg, &self.devs.freq);
+        // Direction from the physical sign of the driven channel's coefficient. Both the
+        // apparent mass (c = m) and the driven pose deviation (c = w^2 m / Z_servo) have a
+        // positive real coefficient for a new resonance.
+        let vanished = self.set.driven.map_or(1.0, |d| fit.channels[d].c0.re) < 0.0;
+        let (fn_hz, zeta, window) = (fit.frequency_hz, fit.damping_ratio, fit.window.clone());
+        // All channels at the final (fn, zeta).
+        let all: Vec<FitChannel> = devs.list.iter().map(|d| FitChannel { y: d.y(vanished), weight: &d.weight }).collect();
+        let Some(full) = fit_at(freq, &all, fn_hz, zeta, window.clone())? else {
+            return Ok(Err(Rejection::Degenerate));
+        };
+        if let Some(reason) = broad_trend(zeta, cfg).or_else(|| below_min_mass(&full, self.driven_mass, cfg)) {
+            return Ok(Err(reason));
+        }
+        let strongest = strongest_channel(devs, &full);
+        let sd = &devs.list[strongest];
+        let misfit = fit.residual_ratio > cfg.max_residual_ratio;
+        let (half_power_damping_ratio, half_power_warning) = half_power_check(sd, &full.channels[strongest], freq, fit, vanished, cfg);
+        let mut warnings = Vec::new();
+        warnings.extend(band_edge_warning(fn_hz, zeta, [freq[0], freq[freq.len() - 1]], &cfg.fit));
+        if misfit {
+            warnings.push(misfit_warning(fit.residual_ratio));
+        }
+        warnings.extend(half_power_warning);
+        warnings.extend(sweep_rate_warning(&self.cmp.band.inst, self.cmp.sample_rate_hz(), fn_hz, zeta));
+        let harmonic_ratio = harmonic_ratio(
+            self.cmp.run.harmonic_series(),
+            self.cmp.baselines[0].prepared.harmonic_series(),
+            &self.cmp.band.inst,
+            self.cmp.sample_rate_hz(),
+            self.cmp.stages.fir,
+            fn_hz,
+            zeta,
+        )?;
+        let (mass_kg, mass_std_err_kg) = self.mass(fn_hz, zeta, window.clone(), vanished)?;
+        let finding = Finding {
+            frequency_hz: fn_hz,
+            strength_db: 20.0 * strength(sd, freq, fn_hz, zeta, vanished).max(TINY).log10(),
+            damping_ratio: zeta,
+            half_power_damping_ratio,
+            mass_kg,
+            mass_std_err_kg,
+            dofs: self.significant_dofs(&full),
+            legs: self.significant_legs(&full),
+            location: self.location(fn_hz, zeta, window)?,
+            onset_s: None,
+            harmonic_ratio,
+            nonlinear: harmonic_ratio > cfg.nonlinear_threshold || misfit,
+            kind: if vanished { FindingKind::Vanished } else { FindingKind::New },
+            confidence: logistic(fit.snr, cfg.min_snr),
+            snr: fit.snr,
+            strongest_channel: sd.name.clone(),
+            warnings,
+        };
+        let signature = self.driven_wrench.filter(|_| !vanished).map(|dw| PartSignature { fn_hz, zeta, c0: full.channels[dw].c0 });
+        Ok(Ok(Characterised { finding, signature, misfit }))
+    }
+
+    /// Whether channel `i`'s coefficient is significant (`coefficient_sigma`).
+    fn significant(&self, full: &ResonanceFit, i: usize) -> bool {
+        full.channels[i].significance() > self.cfg.coefficient_sigma
+    }
+
+    /// Pose DOFs whose pose or wrench channel has a significant coefficient.
+    fn significant_dofs(&self, full: &ResonanceFit) -> Vec<String> {
+        let sig = |name: &str| self.devs.index(name).is_some_and(|i| self.significant(full, i));
+        POSE_CHANNELS.iter().zip(WRENCH_CHANNELS).filter(|(p, w)| sig(p) || sig(w)).map(|(p, _)| p.to_string()).collect()
+    }
+
+    /// 1-based legs whose channel has a significant coefficient.
+    fn significant_legs(&self, full: &ResonanceFit) -> Vec<u8> {
+        LEG_CHANNELS
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| self.devs.index(l).is_some_and(|i| self.significant(full, i)))
+            .map(|(k, _)| k as u8 + 1)
+            .collect()
+    }
+
+    /// The part's place from the raw deviations of z, roll and pitch (the wrench's with a
+    /// bench model, in m; else the pose's, a direction only): `x = -M_pitch / F_z`,
+    /// `y = M_roll / F_z`.
+    fn location(&self, fn_hz: f64, zeta: f64, window: Range<usize>) -> Result<Location> {
+        let names = if self.with_model { &WRENCH_CHANNELS } else { &POSE_CHANNELS };
+        let [z, r, p] = [DOF_Z, DOF_ROLL, DOF_PITCH].map(|k| self.devs.index(names[k]));
+        let raw_fit = match (z, r, p) {
+            (Some(z), Some(r), Some(p)) => {
+                let list = &self.devs.list;
+                let ch: Vec<FitChannel> = [z, r, p].iter().map(|&i| FitChannel { y: &list[i].raw, weight: &list[i].weight }).collect();
+                // Raw differences share one scale; weights only need to be positive.
+                fit_at(&self.devs.freq, &ch, fn_hz, zeta, window)?
+            }
+            _ => None,
+        };
+        let Some(lf) = raw_fit else {
+            return Ok(Location { region: Region::Centre, azimuth_deg: 0.0, offset_m: None });
+        };
+        let (cz, cr, cp) = (lf.channels[0], lf.channels[1], lf.channels[2]);
+        let x = -(cp.c0 / cz.c0).re;
+        let y = (cr.c0 / cz.c0).re;
+        let significant = cr.significance().max(cp.significance()) > self.cfg.coefficient_sigma;
+        let off = x.hypot(y);
+        let scale = self.with_model;
+        let offset = significant && (!scale || off >= self.cfg.centre_radius_m);
+        Ok(Location {
+            region: if offset { Region::Offset } else { Region::Centre },
+            azimuth_deg: if offset { y.atan2(x).to_degrees() } else { 0.0 },
+            offset_m: scale.then_some(if offset { off } else { 0.0 }),
+        })
+    }
+
+    /// The reported mass and its standard error: the coefficient of the part's own shape alone
+    /// (`b0 + m D`; see [`shape_coefficient`]) in the driven wrench. The full model's `c0`
+    /// trades against its slope term and scatters several times more (at 10x sensor noise,
+    /// 0.10-0.67 kg for 0.5 kg at 6 Hz, against 0.41-0.51 kg). Its standard error is complex
+    /// (`E |m - m^|^2`); the real part carries half of it.
+    fn mass(&self, fn_hz: f64, zeta: f64, window: Range<usize>, vanished: bool) -> Result<(Option<f64>, Option<f64>)> {
+        let mass = match self.driven_mass {
+            Some(i) => {
+                let d = &self.devs.list[i];
+                shape_coefficient(&self.devs.freq, &FitChannel { y: d.y(vanished), weight: &d.weight }, fn_hz, zeta, window)?
+            }
+            None => None,
+        };
+        Ok(match mass {
+            Some((c, se)) => (Some(c.re.abs()), Some(se / std::f64::consts::SQRT_2)),
+            None => (None, None),
+        })
+    }
+}
+
+/// Plausibility rule: a best fit at the edge of the damping search (0.95 `zeta_max`) is a
+/// broad trend, not a resonance.
+pub(super) fn broad_trend(zeta: f64, cfg: &DetectConfig) -> Option<Rejection> {
+    (zeta >= cfg.fit.zeta_max * 0.95).then_some(Rejection::BroadTrend { zeta_max: cfg.fit.zeta_max })
+}
+
+/// Plausibility rule: an apparent mass below the bench's resolution (`min_part_mass_kg`) is not
+/// a part. It reads the full model's coefficient in the driven wrench `driven_mass` (it also
+/// absorbs a slope the part's shape lacks); without one (no bench model, a rotational sweep)
+/// every fit passes.
+pub(super) fn below_min_mass(full: &ResonanceFit, driven_mass: Option<usize>, cfg: &DetectConfig) -> Option<Rejection> {
+    let mass_kg = full.channels[driven_mass?].c0.re.abs();
+    (mass_kg < cfg.min_part_mass_kg).then_some(Rejection::BelowMinMass { mass_kg, min_part_mass_kg: cfg.min_part_mass_kg })
+}
+
+/// The channel with the most significant coefficient among those the baseline moves and the
+/// wrench DOFs (the last of equals; 0 if none).
+fn strongest_channel(devs: &Deviations, full: &ResonanceFit) -> usize {
+    let list = &devs.list;
+    (0..list.len())
+        .filter(|&i| list[i].coupled || list[i].wrench)
+        .max_by(|&a, &b| full.channels[a].significance().total_cmp(&full.channels[b].significance()))
+        .unwrap_or(0)
+}
+
+/// The largest `|H_run| / |H_base|` (inverse for a vanished resonance) of channel `sd` over
+/// the half-power band `fn (1 +- zeta)`, or at the grid point nearest `fn` when the band holds
+/// none.
+fn strength(sd: &Deviation, freq: &[f64], fn_hz: f64, zeta: f64, vanished: bool) -> f64 {
+    let band_pts: Vec<usize> = (0..freq.len()).filter(|&j| (freq[j] - fn_hz).abs() <= zeta * fn_hz).collect();
+    let nearest = (0..freq.len()).min_by(|&a, &b| (freq[a] - fn_hz).abs().total_cmp(&(freq[b] - fn_hz).abs())).unwrap_or(0);
+    let pts = if band_pts.is_empty() { vec![nearest] } else { band_pts };
+    pts.iter()
+        .map(|&j| {
+            let r = sd.h_run[j].norm() / sd.h_base[j].norm().max(TINY);
+            if vanished { 1.0 / r.max(TINY) } else { r }
+        })
+        .fold(0.0f64, f64::max)
+}
+
+/// The half-power damping of the deviation peak `|y - b0|` of the strongest channel `sd` (its
+/// coefficients `cf`) in the fit window, when resolvable, and a warning when it differs from
+/// the fitted damping by more than 30 %.
+fn half_power_check(
+    sd: &Deviation,
+    cf: &crate::resonance::ChannelFit,
+    freq: &[f64],
+    fit: &ResonanceFit,
+    vanished: bool,
+    cfg: &DetectConfig,
+) -> (Option<f64>, Option<String>) {
+    let (fn_hz, zeta, window) = (fit.frequency_hz, fit.damping_ratio, fit.window.clone());
+    let ys = sd.y(vanished);
+    let mag: Vec<f64> = window.clone().map(|j| (ys[j] - cf.b0).norm()).collect();
+    let wf: Vec<f64> = freq[window].to_vec();
+    let local_peak = (0..mag.len())
+        .filter(|&k| (wf[k] - fn_hz).abs() <= 0.5 * zeta * fn_hz + 2.0 * cfg.grid_step_rel * fn_hz)
+        .max_by(|&a, &b| mag[a].total_cmp(&mag[b]));
+    let hp = local_peak
+        .and_then(|k| half_power_band(&wf, &mag, k))
+        .filter(|h| (h.f2_hz - h.f1_hz) >= 3.0 * cfg.grid_step_rel * fn_hz)
+        .map(|h| h.damping_ratio);
+    let warning = hp
+        .filter(|h| (h - zeta).abs() > 0.3 * zeta)
+        .map(|h| format!("half-power damping {h:.4} differs from fitted {zeta:.4} (noisy or distorted peak)"));
+    (hp, warning)
+}
+
+/// The warning of a fit the linear resonance model does not fit.
+fn misfit_warning(residual_ratio: f64) -> String {
+    format!(
+        "the linear resonance model does not fit (residual {residual_ratio:.1} x the noise): a non-linear part (clearance, rattle) or a changed bench; frequency and damping are those of the best linear fit, and no onset is estimated"
+    )
+}
+
+/// The warning of a sweep that passes the resonance `(fn, zeta)` faster than its build-up
+/// time (from the reference's instantaneous frequency `inst` at `fs` Hz, within 5 % of `fn`).
+fn sweep_rate_warning(inst: &Instantaneous, fs: f64, fn_hz: f64, zeta: f64) -> Option<String> {
+    let near = |i: &usize| (inst.freq_hz[*i] - fn_hz).abs() <= 0.05 * fn_hz;
+    let a = (0..inst.freq_hz.len()).find(near)?;
+    let b = (0..inst.freq_hz.len()).rev().find(near)?;
+    if b <= a {
+        return None;
+    }
+    let rate = ((inst.freq_hz[b] - inst.freq_hz[a]) / ((b - a) as f64 / fs)).abs();
+    let cross = 2.0 * zeta * fn_hz / rate.max(1e-12);
+    let build = 1.0 / (2.0 * zeta * PI * fn_hz);
+    (cross < build).then(|| {
+        format!(
+            "sweep too fast at {fn_hz:.2} Hz: crosses the half-power band in {cross:.2} s, build-up time {build:.2} s; the tracked peak is under-measured"
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::resonance::ChannelFit;
+    use rustfft::num_complex::Complex64;
+
+    /// A fit whose channel `k` has the coefficient `c0[k]`.
+    fn full(c0: &[f64]) -> ResonanceFit {
+        let ch = |c: f64| ChannelFit {
+            c0: Complex64::new(c, 0.0),
+            c1: Complex64::new(0.0, 0.0),
+            b0: Complex64::new(0.0, 0.0),
+            c0_std_err: 0.01,
+            explained: 0.0,
+        };
+        ResonanceFit {
+            frequency_hz: 11.0,
+            damping_ratio: 0.02,
+            window: 0..10,
+            channels: c0.iter().map(|&c| ch(c)).collect(),
+            glrt: 100.0,
+            dof: 4.0,
+            snr: 20.0,
+            residual: 0.0,
+            residual_ratio: 1.0,
+        }
+    }
+
+    #[test]
+    fn a_fit_at_the_edge_of_the_damping_search_is_a_broad_trend() {
+        let cfg = DetectConfig::default();
+        assert_eq!(broad_trend(0.19, &cfg), Some(Rejection::BroadTrend { zeta_max: 0.2 }));
+        assert_eq!(broad_trend(0.1, &cfg), None);
+    }
+
+    #[test]
+    fn an_apparent_mass_below_the_resolution_is_not_a_part() {
+        let cfg = DetectConfig::default();
+        // Channel 1 is the driven wrench: -0.01 kg (magnitude below 20 g).
+        assert_eq!(
+            below_min_mass(&full(&[3.0, -0.01]), Some(1), &cfg),
+            Some(Rejection::BelowMinMass { mass_kg: 0.01, min_part_mass_kg: 0.02 })
+        );
+        assert_eq!(below_min_mass(&full(&[3.0, 0.5]), Some(1), &cfg), None);
+        // No driven mass (pose only, or a rotational sweep): nothing to judge.
+        assert_eq!(below_min_mass(&full(&[0.001]), None, &cfg), None);
+    }
+}
