@@ -598,7 +598,25 @@ pub fn fit_resonance(
             reason: format!("bad search range {fn_min_hz}..{fn_max_hz} Hz or grid"),
         });
     }
-    let prefix: Vec<(Vec<f64>, Vec<Complex64>)> = channels
+    let prefix = weighted_prefix_sums(channels);
+    let zetas = zeta_grid(cfg);
+    let prepared: Vec<Prepared> = channels.iter().map(Prepared::new).collect();
+    let groups = channel_groups(&prepared);
+    let cells = Cells::new(freq_hz, channels, &prefix, (fn_min_hz, fn_max_hz), &zetas, cfg);
+    let mut shape = Shape::default();
+    let Some((f0, z0)) = cells.best(freq_hz, &groups, &prefix, &mut shape) else {
+        return Ok(None);
+    };
+    let (fr, zr) = refine(freq_hz, &prepared, (f0, z0), &zetas, cfg, &mut shape);
+    let range = window_range(freq_hz, fr, cfg.half_width_rel(zr));
+    let range = if range.len() >= cfg.min_bins { range } else { window_range(freq_hz, f0, cfg.half_width_rel(z0)) };
+    fit_at(freq_hz, channels, fr, zr, range)
+}
+
+/// Per channel, the prefix sums of the weights `w` and of `w y` (weights below 0 as 0), one
+/// more than the bins, starting at 0.
+fn weighted_prefix_sums(channels: &[FitChannel]) -> Vec<(Vec<f64>, Vec<Complex64>)> {
+    channels
         .iter()
         .map(|ch| {
             let mut pw = vec![0.0];
@@ -610,8 +628,12 @@ pub fn fit_resonance(
             }
             (pw, pwy)
         })
-        .collect();
-    let zetas: Vec<f64> = (0..cfg.zeta_steps)
+        .collect()
+}
+
+/// The coarse grid's damping ratios: `zeta_steps` log-spaced from `zeta_min` to `zeta_max`.
+fn zeta_grid(cfg: &ResonanceFitConfig) -> Vec<f64> {
+    (0..cfg.zeta_steps)
         .map(|i| {
             if cfg.zeta_steps == 1 {
                 cfg.zeta_min
@@ -620,78 +642,113 @@ pub fn fit_resonance(
                 cfg.zeta_min * (cfg.zeta_max / cfg.zeta_min).powf(a)
             }
         })
-        .collect();
-    let prepared: Vec<Prepared> = channels.iter().map(Prepared::new).collect();
-    let groups = channel_groups(&prepared);
-    // Prefix sums of `w |y|^2`: the explained sum of squares of a channel is at most its
-    // weighted variance about the weighted mean in the window (Cauchy-Schwarz), so a cell
-    // whose total bound is below the best statistic so far cannot win and is skipped.
-    let prefix_yy: Vec<Vec<f64>> = channels
-        .iter()
-        .map(|ch| {
-            let mut p = Vec::with_capacity(ch.y.len() + 1);
-            p.push(0.0);
-            for (w, y) in ch.weight.iter().zip(ch.y) {
-                p.push(p[p.len() - 1] + w.max(0.0) * y.norm_sqr());
+        .collect()
+}
+
+/// The coarse grid's cells with their upper bounds.
+struct Cells {
+    /// `(fn, zeta, window, bound)` per cell, in scan order (fn ascending, then zeta).
+    list: Vec<(f64, f64, Range<usize>, f64)>,
+    /// Per cell, `rest[c]` for channels `c..` (`n_channels + 1` values), so a visited cell
+    /// stops once it cannot reach the best.
+    rest: Vec<f64>,
+}
+
+impl Cells {
+    /// Every cell of the `fn` range `fn_hz` (steps of `fn_step_rel`) by `zetas` whose window
+    /// has `min_bins`, with its bounds. The explained sum of squares of a channel is at most
+    /// its weighted variance about the weighted mean in the window (Cauchy-Schwarz; from the
+    /// prefix sums of `w |y|^2` and `prefix`), so a cell whose total bound is below the best
+    /// statistic so far cannot win and is skipped.
+    fn new(
+        freq_hz: &[f64],
+        channels: &[FitChannel],
+        prefix: &[(Vec<f64>, Vec<Complex64>)],
+        (fn_min_hz, fn_max_hz): (f64, f64),
+        zetas: &[f64],
+        cfg: &ResonanceFitConfig,
+    ) -> Self {
+        let prefix_yy: Vec<Vec<f64>> = channels
+            .iter()
+            .map(|ch| {
+                let mut p = Vec::with_capacity(ch.y.len() + 1);
+                p.push(0.0);
+                for (w, y) in ch.weight.iter().zip(ch.y) {
+                    p.push(p[p.len() - 1] + w.max(0.0) * y.norm_sqr());
+                }
+                p
+            })
+            .collect();
+        let slack = 1e-9 * prefix_yy.iter().map(|p| p[p.len() - 1]).sum::<f64>();
+        let nc = channels.len();
+        let mut cells = Cells { list: Vec::new(), rest: Vec::new() };
+        let channel_bound = |range: &Range<usize>, c: usize| {
+            let ((pw, pwy), pyy) = (&prefix[c], &prefix_yy[c]);
+            let g00 = pw[range.end] - pw[range.start];
+            let yy = pyy[range.end] - pyy[range.start];
+            if g00 > 0.0 { (yy - (pwy[range.end] - pwy[range.start]).norm_sqr() / g00).max(0.0) } else { 0.0 }
+        };
+        let mut bounds = vec![0.0; nc];
+        let mut fn_hz = fn_min_hz;
+        while fn_hz <= fn_max_hz {
+            for &z in zetas {
+                let range = window_range(freq_hz, fn_hz, cfg.half_width_rel(z));
+                if range.len() < cfg.min_bins {
+                    continue;
+                }
+                for (c, b) in bounds.iter_mut().enumerate() {
+                    *b = channel_bound(&range, c);
+                }
+                let bound: f64 = bounds.iter().sum();
+                // Generous margin for rounding of the prefix differences.
+                cells.list.push((fn_hz, z, range, bound * (1.0 + 1e-6) + slack));
+                let at = cells.rest.len();
+                cells.rest.resize(at + nc + 1, slack);
+                for c in (0..nc).rev() {
+                    cells.rest[at + c] = cells.rest[at + c + 1] + bounds[c] * (1.0 + 1e-6);
+                }
             }
-            p
-        })
-        .collect();
-    let mut shape = Shape::default();
-    // Cells in scan order (fn ascending, then zeta) with their upper bounds: the total, and
-    // per channel `rest[c]` for channels `c..` (`cell_rest`, `n_channels + 1` per cell), so a
-    // visited cell stops once it cannot reach the best.
-    let slack = 1e-9 * prefix_yy.iter().map(|p| p[p.len() - 1]).sum::<f64>();
-    let nc = channels.len();
-    let mut cells: Vec<(f64, f64, Range<usize>, f64)> = Vec::new();
-    let mut cell_rest: Vec<f64> = Vec::new();
-    let channel_bound = |range: &Range<usize>, c: usize| {
-        let ((pw, pwy), pyy) = (&prefix[c], &prefix_yy[c]);
-        let g00 = pw[range.end] - pw[range.start];
-        let yy = pyy[range.end] - pyy[range.start];
-        if g00 > 0.0 { (yy - (pwy[range.end] - pwy[range.start]).norm_sqr() / g00).max(0.0) } else { 0.0 }
-    };
-    let mut bounds = vec![0.0; nc];
-    let mut fn_hz = fn_min_hz;
-    while fn_hz <= fn_max_hz {
-        for &z in &zetas {
-            let range = window_range(freq_hz, fn_hz, cfg.half_width_rel(z));
-            if range.len() < cfg.min_bins {
-                continue;
-            }
-            for (c, b) in bounds.iter_mut().enumerate() {
-                *b = channel_bound(&range, c);
-            }
-            let bound: f64 = bounds.iter().sum();
-            // Generous margin for rounding of the prefix differences.
-            cells.push((fn_hz, z, range, bound * (1.0 + 1e-6) + slack));
-            let at = cell_rest.len();
-            cell_rest.resize(at + nc + 1, slack);
-            for c in (0..nc).rev() {
-                cell_rest[at + c] = cell_rest[at + c + 1] + bounds[c] * (1.0 + 1e-6);
-            }
+            fn_hz *= 1.0 + cfg.fn_step_rel;
         }
-        fn_hz *= 1.0 + cfg.fn_step_rel;
+        cells
     }
-    // Best cell = the first maximum in scan order. Visiting cells by decreasing bound finds it
-    // while skipping every cell whose bound is below the best statistic already found.
-    // Bounds are positive: their bit patterns order as the values do, so the sort key is the
-    // complement of the bits (decreasing bound), then the index.
-    let mut order: Vec<(u64, usize)> = cells.iter().enumerate().map(|(i, c)| (!c.3.to_bits(), i)).collect();
-    order.sort_unstable();
-    // The visit runs with the best instruction set the CPU has (see [`simd`]), with fused
-    // multiply-adds where it has them ([`fused`]).
-    let fma = fused();
-    let visit = Visit { order: &order, cells: &cells, cell_rest: &cell_rest, freq_hz, groups: &groups, prefix: &prefix };
-    let best = simd(
-        #[inline(always)]
-        || if fma { visit.best::<true>(&mut shape) } else { visit.best::<false>(&mut shape) },
-    );
-    let best = best.map(|(s, i)| (s, cells[i].0, cells[i].1));
-    let Some((_, f0, z0)) = best else {
-        return Ok(None);
-    };
-    // Refinement on a fixed window (smooth objective).
+
+    /// `(fn, zeta)` of the best cell: the first maximum in scan order. Visiting cells by
+    /// decreasing bound finds it while skipping every cell whose bound is below the best
+    /// statistic already found. Bounds are positive: their bit patterns order as the values
+    /// do, so the sort key is the complement of the bits (decreasing bound), then the index.
+    fn best(
+        &self,
+        freq_hz: &[f64],
+        groups: &[ChannelGroup],
+        prefix: &[(Vec<f64>, Vec<Complex64>)],
+        shape: &mut Shape,
+    ) -> Option<(f64, f64)> {
+        let mut order: Vec<(u64, usize)> = self.list.iter().enumerate().map(|(i, c)| (!c.3.to_bits(), i)).collect();
+        order.sort_unstable();
+        // The visit runs with the best instruction set the CPU has (see [`simd`]), with fused
+        // multiply-adds where it has them ([`fused`]).
+        let fma = fused();
+        let visit = Visit { order: &order, cells: &self.list, cell_rest: &self.rest, freq_hz, groups, prefix };
+        let best = simd(
+            #[inline(always)]
+            || if fma { visit.best::<true>(shape) } else { visit.best::<false>(shape) },
+        );
+        best.map(|(_, i)| (self.list[i].0, self.list[i].1))
+    }
+}
+
+/// Refinement of the best cell `(f0, z0)` on its fixed window (a smooth objective): two rounds
+/// of golden-section search in `ln fn` (+-1.5 grid steps) and `ln zeta` (+-1 step of `zetas`,
+/// within `zeta_min / 2 .. zeta_max`). Returns the refined `(fn, zeta)`.
+fn refine(
+    freq_hz: &[f64],
+    prepared: &[Prepared],
+    (f0, z0): (f64, f64),
+    zetas: &[f64],
+    cfg: &ResonanceFitConfig,
+    shape: &mut Shape,
+) -> (f64, f64) {
     let range = window_range(freq_hz, f0, cfg.half_width_rel(z0));
     let zeta_ratio = if zetas.len() > 1 { zetas[1] / zetas[0] } else { 2.0 };
     let (mut lf, mut lz) = (f0.ln(), z0.ln());
@@ -708,22 +765,19 @@ pub fn fit_resonance(
                     lf + df,
                     iters,
                     #[inline(always)]
-                    |x| neg_glrt_ln(freq_hz, &prepared, x, lz, &range, &mut shape),
+                    |x| neg_glrt_ln(freq_hz, prepared, x, lz, &range, shape),
                 );
                 lz = golden(
                     (lz - dz).max(zlo),
                     (lz + dz).min(zhi),
                     iters,
                     #[inline(always)]
-                    |x| neg_glrt_ln(freq_hz, &prepared, lf, x, &range, &mut shape),
+                    |x| neg_glrt_ln(freq_hz, prepared, lf, x, &range, shape),
                 );
             }
         },
     );
-    let (fr, zr) = (lf.exp(), lz.exp());
-    let range = window_range(freq_hz, fr, cfg.half_width_rel(zr));
-    let range = if range.len() >= cfg.min_bins { range } else { window_range(freq_hz, f0, cfg.half_width_rel(z0)) };
-    fit_at(freq_hz, channels, fr, zr, range)
+    (lf.exp(), lz.exp())
 }
 
 /// The scan's visit of the cells (see [`fit_resonance`]).
