@@ -4,6 +4,9 @@
 //! them from the benches' declared channel layout later changes this file only. What a name
 //! means (unit, kind) is documented at [`crate::Recording`].
 
+/// Name of the time column of a CSV recording (s; not a channel: the sample rate comes from it).
+pub const TIME_COLUMN: &str = "time_s";
+
 /// Prefix of a command channel: `cmd_<dof>` is the commanded motion of pose DOF `<dof>`
 /// (relative to the neutral pose); a CSV column with this prefix is a command.
 pub const COMMAND_PREFIX: &str = "cmd_";

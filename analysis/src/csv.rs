@@ -5,7 +5,7 @@
 //! [`write_csv`] followed by [`read_csv`] is bit-exact. Columns whose name starts with `cmd_`
 //! are commands; the sample rate is derived from the (uniform) time column.
 
-use crate::channels::is_command;
+use crate::channels::{TIME_COLUMN, is_command};
 use crate::error::{CsvError, Result};
 use crate::recording::{Channel, Recording};
 use std::fmt::Write as _;
@@ -16,7 +16,7 @@ pub fn write_csv(rec: &Recording) -> Result<String> {
     let n = rec.len();
     let cols: Vec<&Channel> = rec.channels.iter().chain(&rec.commands).collect();
     let mut out = String::with_capacity((cols.len() + 1) * n * 24);
-    out.push_str("time_s");
+    out.push_str(TIME_COLUMN);
     for c in &cols {
         let _ = write!(out, ",{}[{}]", c.name, c.unit);
     }
@@ -43,8 +43,8 @@ pub fn read_csv(text: &str) -> Result<Recording> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let (hl, header) = lines.next().ok_or_else(|| err(1, "empty input"))?;
     let mut names = header.split(',').map(str::trim);
-    if names.next() != Some("time_s") {
-        return Err(err(hl + 1, "first column must be `time_s`").into());
+    if names.next() != Some(TIME_COLUMN) {
+        return Err(err(hl + 1, format!("first column must be `{TIME_COLUMN}`")).into());
     }
     let mut cols = Vec::new();
     for h in names {
@@ -70,7 +70,7 @@ pub fn read_csv(text: &str) -> Result<Recording> {
             let v: f64 = f.trim().parse().map_err(|_| err(ln + 1, format!("cannot parse `{f}` in column `{what}`")))?;
             if v.is_finite() { Ok(v) } else { Err(err(ln + 1, format!("non-finite value in column `{what}`"))) }
         };
-        times.push(parse(fields.next(), "time_s")?);
+        times.push(parse(fields.next(), TIME_COLUMN)?);
         for c in cols.iter_mut() {
             let v = parse(fields.next(), &c.name)?;
             c.samples.push(v);

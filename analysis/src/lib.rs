@@ -37,7 +37,7 @@ pub mod welch;
 pub mod window;
 pub mod wrench;
 
-pub use channels::{COMMAND_PREFIX, LEG_CHANNELS, POSE_CHANNELS, WRENCH_CHANNELS, WRENCH_PREFIX};
+pub use channels::{COMMAND_PREFIX, LEG_CHANNELS, POSE_CHANNELS, TIME_COLUMN, WRENCH_CHANNELS, WRENCH_PREFIX};
 pub use compare::{Band, FrequencyGrid, complex_mean_variance, magnitude_band, robust_noise_variance};
 pub use control::{ControlLossConfig, control_lost_at};
 pub use csv::{read_csv, write_csv};

@@ -268,24 +268,38 @@ fn a_prepared_baseline_gives_the_same_analysis() {
 }
 
 /// The report lists the candidates that were not reported, each with the rule that rejected
-/// it: the fit that ended the scan (below `min_snr`), and a real part whose apparent mass is
-/// below a raised `min_part_mass_kg`.
+/// it: here a broad servo-mode mismatch absent from the driven DOF, and a real part whose
+/// apparent mass is below a raised `min_part_mass_kg`.
 #[test]
 fn the_report_lists_rejected_candidates_with_their_reason() {
     let base = baseline(51);
     let run = loose(&[Part::loose(0.5, 11.0, 0.02)], 52);
     let model = TestBench;
-    let mut d = Detector::new(DetectConfig::default());
+    let cfg = DetectConfig::default();
+    let mut d = Detector::new(cfg);
     let a = d.analyze(&run, std::slice::from_ref(&base), Some(&model)).unwrap();
     assert_eq!(a.verdict.verdict, VerdictKind::LoosePart);
-    // The scan stopped on a fit below the threshold: it is the last candidate judged.
-    let last = a.rejected.last().expect("the fit that ended the scan");
-    assert_eq!(last.reason, Rejection::BelowMinSnr { min_snr: 8.0 }, "{:?}", a.rejected);
-    assert!(last.snr < 8.0, "{last:?}");
-    // No candidate is both reported and rejected.
+    assert_eq!(a.verdict.findings.len(), 1, "{:?}", a.verdict);
+    // The scan judged at most `max_findings` candidates (it also stops when no fit is left,
+    // or on one below the threshold: then that one is its last).
+    let from_scan =
+        |r: &&RejectedCandidate| !matches!(r.reason, Rejection::Degenerate | Rejection::BroadTrend { .. } | Rejection::BelowMinMass { .. });
+    let scan_rejected: Vec<&RejectedCandidate> = a.rejected.iter().filter(from_scan).collect();
+    assert!(scan_rejected.len() < cfg.max_findings, "{:?}", a.rejected);
+    if let Some(k) = scan_rejected.iter().position(|r| matches!(r.reason, Rejection::BelowMinSnr { .. })) {
+        assert_eq!(k, scan_rejected.len() - 1, "{:?}", a.rejected);
+    }
     for r in &a.rejected {
+        assert_eq!(r.snr < cfg.min_snr, matches!(r.reason, Rejection::BelowMinSnr { .. }), "{r:?}");
         assert!(a.verdict.findings.iter().all(|f| f.frequency_hz != r.frequency_hz), "{r:?}");
     }
+    // A strong broad fit that the driven wrench does not carry (0.35 sigma there): not a part.
+    let servo = a
+        .rejected
+        .iter()
+        .find(|r| matches!(r.reason, Rejection::NotInDrivenDof { significance, .. } if significance < cfg.coefficient_sigma))
+        .unwrap_or_else(|| panic!("no driven-DOF rejection in {:?}", a.rejected));
+    assert!(servo.snr > cfg.min_snr && (servo.frequency_hz - 11.0).abs() > 1.0, "{servo:?}");
 
     // The same part against a mass threshold of 2 kg: rejected as below it, with its mass.
     let mut heavy = Detector::new(DetectConfig { min_part_mass_kg: 2.0, ..DetectConfig::default() });

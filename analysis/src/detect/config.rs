@@ -199,3 +199,19 @@ impl Default for DetectConfig {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stored_config_without_the_change_point_settings_still_decodes() {
+        let mut v = serde_json::to_value(DetectConfig::default()).unwrap();
+        v.as_object_mut().unwrap().remove("onset_change");
+        v.as_object_mut().unwrap().remove("frf_headroom");
+        let back: DetectConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(back, DetectConfig::default());
+        let partial: ChangePointConfig = serde_json::from_str(r#"{"min_llr": 30.0}"#).unwrap();
+        assert_eq!(partial, ChangePointConfig { min_llr: 30.0, ..ChangePointConfig::default() });
+    }
+}

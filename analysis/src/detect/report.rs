@@ -259,3 +259,41 @@ pub struct Analysis {
     /// Driven DOFs (commands with nonzero RMS, without the `cmd_` prefix).
     pub driven_dofs: Vec<String>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A verdict as the service stored it (seed 001's config 2, before detection was split
+    /// into stages) decodes, and encodes to the same JSON: the serde names are unchanged.
+    #[test]
+    fn a_stored_verdict_decodes_and_encodes_the_same() {
+        let stored = serde_json::json!({"verdict": "loose_part", "confidence": 1.0, "findings": [{"confidence": 1.0,
+            "damping_ratio": 0.03912018633626572, "dofs": ["x", "z", "pitch"], "frequency_hz": 10.951642916189721,
+            "half_power_damping_ratio": 0.02786805909235987, "harmonic_ratio": 6.935520089609761e-05, "kind": {"type": "new"},
+            "legs": [1, 2, 4, 5], "location": {"azimuth_deg": 0.03525110372507998, "offset_m": 0.12078904939032953, "region": "offset"},
+            "mass_kg": 0.5131985002179859, "mass_std_err_kg": 0.006289382143290311, "nonlinear": false, "onset_s": null,
+            "snr": 2390.87741180922, "strength_db": -1.7495291363314678, "strongest_channel": "leg_1", "warnings": []}],
+            "warnings": ["single baseline: noise estimated from the ratio itself"]});
+        let v: Verdict = serde_json::from_value(stored.clone()).unwrap();
+        assert_eq!((v.verdict, v.findings[0].location.region), (VerdictKind::LoosePart, Region::Offset));
+        assert_eq!(serde_json::to_value(&v).unwrap(), stored);
+        let shifted: FindingKind = serde_json::from_str(r#"{"type": "shifted", "from_hz": 9.5}"#).unwrap();
+        assert_eq!(shifted, FindingKind::Shifted { from_hz: 9.5 });
+    }
+
+    #[test]
+    fn a_rejection_is_tagged_by_its_rule() {
+        let r = RejectedCandidate {
+            frequency_hz: 13.8,
+            damping_ratio: 0.2,
+            snr: 249.3,
+            reason: Rejection::NotInDrivenDof { significance: 0.35, share: 1e-4, min_share: 0.15 },
+        };
+        let json = serde_json::to_value(r).unwrap();
+        assert_eq!(json["reason"]["rule"], "not_in_driven_dof");
+        assert_eq!(json["reason"]["min_share"], 0.15);
+        assert_eq!(serde_json::from_value::<RejectedCandidate>(json).unwrap(), r);
+        assert_eq!(serde_json::to_value(Rejection::Degenerate).unwrap(), serde_json::json!({"rule": "degenerate"}));
+    }
+}
