@@ -12,7 +12,8 @@ fn bench(c: &mut Criterion) {
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/faults/seed001-config1.json");
     let text = std::fs::read_to_string(case).expect("the catalog case");
     let (_doc, job) = jobfile::parse_and_validate(&text).expect("a valid job");
-    let out = pipeline::execute(&job, pipeline::Baseline::RigidTwin, &mut |_| true).expect("the run");
+    let out =
+        pipeline::run(&pipeline::InProcess, &job, pipeline::Baseline::RigidTwin, &DetectConfig::default(), &mut |_| true).expect("the run");
     let model = bridge::model_of(job.bench());
     let m: Option<&dyn BenchModel> = Some(model.as_ref());
     let mut det = Detector::new(DetectConfig::default());

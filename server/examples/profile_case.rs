@@ -13,7 +13,8 @@ fn main() {
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(20);
     let text = std::fs::read_to_string(&path).expect("read the case file");
     let (_doc, job) = jobfile::parse_and_validate(&text).expect("a valid job");
-    let out = pipeline::execute(&job, pipeline::Baseline::RigidTwin, &mut |_| true).expect("the run");
+    let out =
+        pipeline::run(&pipeline::InProcess, &job, pipeline::Baseline::RigidTwin, &DetectConfig::default(), &mut |_| true).expect("the run");
     let model = bridge::model_of(job.bench());
     let m = Some(model.as_ref() as &dyn hexbench_analysis::BenchModel);
     let mut det = Detector::new(DetectConfig::default());

@@ -92,3 +92,24 @@ impl BenchModel for PneumaticModel {
         self.bench.hexapod().jacobian(&Pose::from_row_slice(pose))
     }
 }
+
+/// The sensor resolution of each recorded channel of a bench, by channel name (`None`: not
+/// quantised), for the store's lossless integer coding.
+///
+/// LAYOUT: the one place that knows which channels are quantised and by how much; the declared
+/// channel layout of each bench (hexbench-core, issue 17 item 1) replaces this function.
+pub fn sensor_resolution(bench: &Bench) -> impl Fn(&str) -> Option<f64> + use<> {
+    let (leg_step, pressure_step) = match bench.as_pneumatic() {
+        Some(b) => (Some(b.params().sensors.leg_resolution_m), Some(b.params().sensors.pressure_resolution_pa)),
+        None => (None, None),
+    };
+    move |name: &str| {
+        if name.starts_with("leg_") {
+            leg_step
+        } else if name.starts_with("pressure_") {
+            pressure_step
+        } else {
+            None
+        }
+    }
+}

@@ -128,7 +128,8 @@ impl Config {
             benches.push(BenchConfig { name: name.into(), driver: "network".into(), addr: a.into(), model: None, abort: None });
         }
         for b in &benches {
-            crate::http::link_check(b).map_err(|m| anyhow::anyhow!("bench `{}`: {m}", b.name))?;
+            check_bench(&b.name, &b.driver, &b.addr, b.model.as_deref(), &b.abort.unwrap_or_default())
+                .map_err(|(field, message)| anyhow::anyhow!("bench `{}`: {field}: {message}", b.name))?;
         }
         if token.is_none() && !addr.ip().is_loopback() {
             anyhow::bail!("refusing to listen on {addr} without HEXBENCH_TOKEN: set a token or use a loopback address");
@@ -144,6 +145,36 @@ impl Config {
             catalog_dir: o.catalog_dir.or(file.catalog_dir),
         })
     }
+}
+
+/// Checks a networked bench's fields (a `[[benches]]` table, or the body of
+/// `POST /api/benches`); returns the model.
+///
+/// # Errors
+/// The first bad field and why, as `(field, message)`.
+pub fn check_bench(
+    name: &str,
+    driver: &str,
+    addr: &str,
+    model: Option<&str>,
+    abort: &crate::link::AbortConfig,
+) -> Result<String, (String, String)> {
+    if name.trim().is_empty() || name.len() > 100 {
+        return Err(("name".into(), "must be 1..=100 characters".into()));
+    }
+    if driver != "network" {
+        return Err(("driver".into(), format!("must be `network` (the in-process simulator exists already), got `{driver}`")));
+    }
+    let ok_addr = addr.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok_and(|p| p > 0));
+    if !ok_addr {
+        return Err(("addr".into(), format!("expected HOST:PORT, got `{addr}`")));
+    }
+    let model = model.unwrap_or("pneumatic");
+    if !matches!(model, "pneumatic" | "electric") {
+        return Err(("model".into(), format!("must be `pneumatic` or `electric`, got `{model}`")));
+    }
+    abort.validate()?;
+    Ok(model.to_owned())
 }
 
 #[cfg(test)]

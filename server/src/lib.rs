@@ -7,15 +7,16 @@ pub mod cli;
 pub mod config;
 pub mod expect;
 pub mod http;
+pub mod job;
 pub mod jobfile;
 pub mod link;
 pub mod offline;
 pub mod pipeline;
 pub mod regress;
 pub mod scheduler;
-pub mod serve;
 pub mod signatures;
 pub mod store;
+pub mod summary;
 pub mod uff;
 
 /// The software version stored with every run and regression: the crate version and the git

@@ -1,15 +1,17 @@
-//! One whole test: simulate the job, get its baseline, analyse. Shared by the service's
-//! scheduler (and meant for `hexbench run` too), so both give the same verdict for a job.
+//! One whole test: run a job on a bench driver, get its baseline, analyse. [`run`] is the one
+//! entry point: `hexbench run`, the regression runner and the service's scheduler all call
+//! it, so each gives the same verdict for the same job.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use hexbench_analysis::{Analysis, DetectConfig, Detector, Recording};
-use hexbench_sim::{RunOutput, ValidJob};
+use hexbench_sim::{RunOutput, SimError, ValidJob};
 use serde::Serialize;
 
 use crate::bridge::recording_of;
-pub use crate::offline::twin_seed;
+use crate::job::JobState;
+use crate::offline::PositioningSummary;
 
 /// What the run is compared against.
 #[derive(Debug, Clone)]
@@ -18,6 +20,13 @@ pub enum Baseline {
     RigidTwin,
     /// Stored recordings (a chosen run, or a specimen's marked baselines).
     Recordings(Vec<Recording>),
+}
+
+/// The rigid twin's noise seed: the job's seed mixed with a fixed odd constant, so that the
+/// twin sees other noise, as a real repeated run would, and the same job always gets the same
+/// twin.
+pub fn twin_seed(seed: u64) -> u64 {
+    seed ^ 0x9E37_79B9_7F4A_7C15
 }
 
 /// A run of a job's motion on some bench, as a driver gives it back.
@@ -53,7 +62,7 @@ impl BenchDriver for InProcess {
 /// Wall-clock time of each stage, in s.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Timing {
-    /// Simulating the job.
+    /// Running the job on its bench.
     pub simulate_s: f64,
     /// Simulating the rigid twin, in parallel with the job (0 for stored baselines).
     pub baseline_s: f64,
@@ -64,14 +73,16 @@ pub struct Timing {
 /// The result of a test.
 #[derive(Debug)]
 pub struct Outcome {
-    /// The simulator's output (`completed == false` when cancelled during the run).
+    /// What the bench recorded (`completed == false` when cancelled or failed part-way).
     pub output: RunOutput,
     /// The same as a recording.
     pub recording: Recording,
-    /// The baselines it was compared with (empty when cancelled before the analysis).
+    /// The baselines it was compared with (empty when stopped before the analysis).
     pub baselines: Vec<Recording>,
-    /// The analysis; `None` when cancelled before it.
+    /// The analysis; `None` when stopped before it, and for a positioning job.
     pub analysis: Option<Analysis>,
+    /// The positioning report of a positioning job (a move to a set pose) that ran to its end.
+    pub positioning: Option<PositioningSummary>,
     /// Seed of the rigid twin when that was the baseline.
     pub twin_seed: Option<u64>,
     /// Whether the caller cancelled.
@@ -82,178 +93,193 @@ pub struct Outcome {
     pub timing: Timing,
 }
 
+impl Outcome {
+    /// The job's final state: `failed` with a failure, `cancelled` when cancelled, else
+    /// `succeeded`.
+    pub fn final_state(&self) -> JobState {
+        if self.failure.is_some() {
+            JobState::Failed
+        } else if self.cancelled {
+            JobState::Cancelled
+        } else {
+            JobState::Succeeded
+        }
+    }
+}
+
 /// Why a test failed.
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
     /// The simulator failed (diverged, FK did not converge, ...).
     #[error("simulation: {0}")]
-    Sim(#[from] hexbench_sim::SimError),
+    Sim(#[from] SimError),
     /// The analysis refused the recordings.
     #[error("analysis: {0}")]
     Analysis(#[from] hexbench_analysis::AnalysisError),
     /// The bench could not run the job (no link, handshake refused, limits).
     #[error("{0}")]
     Bench(String),
+    /// A positioning job's run lacks what its report needs.
+    #[error("{0:#}")]
+    Positioning(anyhow::Error),
 }
 
-/// Analyses `run` against `baselines` with the job's bench model.
+/// Whether a job is a positioning job (a move to a set pose) rather than a sweep.
+pub fn is_positioning(job: &ValidJob) -> bool {
+    matches!(job.spec().excitation, hexbench_sim::excitation::Excitation::Move(_))
+}
+
+/// Analyses `run` against `baselines` with the job's bench model and the detector
+/// configuration `detect` (the default one, except in tests of a deliberately broken
+/// detector).
 ///
 /// # Errors
 /// When the recordings cannot be compared.
-pub fn analyze(job: &ValidJob, run: &Recording, baselines: &[Recording]) -> Result<Analysis, hexbench_analysis::AnalysisError> {
-    analyze_with(job, run, baselines, &DetectConfig::default())
-}
-
-/// [`analyze`] with a detector configuration other than the default (the regression tests
-/// use a deliberately broken one to show the catalog catches it).
-///
-/// # Errors
-/// When the recordings cannot be compared.
-pub fn analyze_with(
+pub fn analyze(
     job: &ValidJob,
     run: &Recording,
     baselines: &[Recording],
-    config: &DetectConfig,
+    detect: &DetectConfig,
 ) -> Result<Analysis, hexbench_analysis::AnalysisError> {
     let model = crate::bridge::model_of(job.bench());
-    Detector::new(*config).analyze(run, baselines, Some(model.as_ref()))
+    Detector::new(*detect).analyze(run, baselines, Some(model.as_ref()))
 }
 
-/// Runs a whole test. `progress` gets the overall fraction done and returns `false` to cancel:
-/// the simulation then stops within one control cycle and the outcome keeps what was recorded.
+/// Runs a whole test: the job's motion on `driver`, its baseline, the analysis with `detect`.
+/// `progress` gets the overall fraction done and returns `false` to cancel: the run then
+/// stops within one control cycle and the outcome keeps what was recorded.
 ///
 /// With the rigid twin as baseline, the twin is simulated on a second thread while the job
 /// runs (the two are independent), which halves the time to a verdict on an idle machine.
+/// A positioning job has no baseline and no analysis: its outcome holds the positioning report.
 ///
 /// # Errors
-/// When the simulation or the analysis fails.
-pub fn execute(job: &ValidJob, baseline: Baseline, progress: &mut dyn FnMut(f64) -> bool) -> Result<Outcome, PipelineError> {
-    execute_on_with(&InProcess, job, baseline, &DetectConfig::default(), progress)
-}
-
-/// [`execute`] with a detector configuration other than the default.
-///
-/// # Errors
-/// When the simulation or the analysis fails.
-pub fn execute_with(
-    job: &ValidJob,
-    baseline: Baseline,
-    config: &DetectConfig,
-    progress: &mut dyn FnMut(f64) -> bool,
-) -> Result<Outcome, PipelineError> {
-    execute_on_with(&InProcess, job, baseline, config, progress)
-}
-
-/// [`execute`] with the job's motion run by `driver`.
-///
-/// # Errors
-/// When the run or the analysis fails.
-pub fn execute_on(
+/// When the run, the twin or the analysis fails.
+pub fn run(
     driver: &dyn BenchDriver,
     job: &ValidJob,
     baseline: Baseline,
+    detect: &DetectConfig,
     progress: &mut dyn FnMut(f64) -> bool,
 ) -> Result<Outcome, PipelineError> {
-    execute_on_with(driver, job, baseline, &DetectConfig::default(), progress)
-}
-
-/// [`execute_on`] with a detector configuration other than the default.
-///
-/// # Errors
-/// When the run or the analysis fails.
-pub fn execute_on_with(
-    driver: &dyn BenchDriver,
-    job: &ValidJob,
-    baseline: Baseline,
-    config: &DetectConfig,
-    progress: &mut dyn FnMut(f64) -> bool,
-) -> Result<Outcome, PipelineError> {
-    if crate::offline::is_positioning(job) {
-        // A move to a set pose: no baseline, no spectra; the caller reports the positioning errors.
-        let t0 = Instant::now();
-        let DriverRun { output, failure } = driver.run(job, progress)?;
-        let timing = Timing { simulate_s: t0.elapsed().as_secs_f64(), ..Timing::default() };
-        let recording = recording_of(&output);
-        let cancelled = failure.is_none() && !output.completed;
-        return Ok(Outcome { output, recording, baselines: Vec::new(), analysis: None, twin_seed: None, cancelled, failure, timing });
+    if is_positioning(job) {
+        return run_positioning(driver, job, progress);
     }
-    let failure;
     let mut timing = Timing::default();
     let t0 = Instant::now();
-    let done = |output: RunOutput, recording, twin_seed, timing, failure: Option<String>| Outcome {
+    // The run, and the baselines (`None`: stopped before there were any).
+    let (DriverRun { output, failure }, baselines, twin_seed) = match baseline {
+        Baseline::RigidTwin => {
+            let seed = twin_seed(job.spec().seed);
+            let twin = job.spec().rigid_twin(seed).validate()?;
+            let (run, twin_out, twin_s) = run_beside_twin(driver, job, &twin, progress);
+            let run = run?;
+            timing.simulate_s = t0.elapsed().as_secs_f64();
+            timing.baseline_s = twin_s;
+            // A failed or cancelled run stops the twin too: it is no baseline then.
+            let twin_rec = if run.failure.is_none() && run.output.completed {
+                let twin_out = twin_out?;
+                twin_out.completed.then(|| vec![recording_of(&twin_out)])
+            } else {
+                None
+            };
+            (run, twin_rec, Some(seed))
+        }
+        Baseline::Recordings(r) => {
+            let run = driver.run(job, &mut |f| progress(f * 0.95))?;
+            timing.simulate_s = t0.elapsed().as_secs_f64();
+            (run, Some(r), None)
+        }
+    };
+    let recording = recording_of(&output);
+    let stopped = |output, recording, timing, failure: Option<String>| Outcome {
         output,
         recording,
         baselines: Vec::new(),
         analysis: None,
+        positioning: None,
         twin_seed,
         cancelled: failure.is_none(),
         failure,
         timing,
     };
-    let (output, baselines, seed) = match baseline {
-        Baseline::RigidTwin => {
-            let seed = twin_seed(job.spec().seed);
-            let twin = job.spec().rigid_twin(seed).validate()?;
-            let cancel = AtomicBool::new(false);
-            let twin_f = AtomicU64::new(0f64.to_bits());
-            let (output, twin_out, twin_s) = std::thread::scope(|sc| {
-                let handle = sc.spawn(|| {
-                    let t = Instant::now();
-                    let out = twin.run(&mut |f| {
-                        twin_f.store(f.to_bits(), Ordering::Relaxed);
-                        !cancel.load(Ordering::Relaxed)
-                    });
-                    (out, t.elapsed().as_secs_f64())
-                });
-                let mut report = |f: f64| {
-                    let both = 0.5 * (f + f64::from_bits(twin_f.load(Ordering::Relaxed)));
-                    let go = progress(0.95 * both);
-                    if !go {
-                        cancel.store(true, Ordering::Relaxed);
-                    }
-                    go
-                };
-                let output = driver.run(job, &mut report);
-                if !output.as_ref().is_ok_and(|o| o.failure.is_none() && o.output.completed) {
-                    cancel.store(true, Ordering::Relaxed);
-                }
-                while !handle.is_finished() {
-                    std::thread::sleep(std::time::Duration::from_millis(10));
-                    report(1.0);
-                }
-                let (twin_out, twin_s) = handle.join().unwrap_or((
-                    Err(hexbench_sim::SimError::Diverged { time_s: 0.0, what: "the rigid twin's thread panicked".into() }),
-                    0.0,
-                ));
-                (output, twin_out, twin_s)
-            });
-            let DriverRun { output, failure: f } = output?;
-            failure = f;
-            timing.simulate_s = t0.elapsed().as_secs_f64();
-            timing.baseline_s = twin_s;
-            let recording = recording_of(&output);
-            if !output.completed || failure.is_some() {
-                return Ok(done(output, recording, Some(seed), timing, failure));
-            }
-            let twin_out = twin_out?;
-            if !twin_out.completed {
-                return Ok(done(output, recording, Some(seed), timing, None));
-            }
-            (output, vec![recording_of(&twin_out)], Some(seed))
-        }
-        Baseline::Recordings(r) => {
-            let DriverRun { output, failure: f } = driver.run(job, &mut |f| progress(f * 0.95))?;
-            failure = f;
-            timing.simulate_s = t0.elapsed().as_secs_f64();
-            (output, r, None)
-        }
+    let Some(baselines) = baselines else {
+        return Ok(stopped(output, recording, timing, failure));
     };
-    let recording = recording_of(&output);
     if failure.is_some() || !output.completed || !progress(0.95) {
-        return Ok(done(output, recording, seed, timing, failure));
+        return Ok(stopped(output, recording, timing, failure));
     }
     let t2 = Instant::now();
-    let analysis = analyze_with(job, &recording, &baselines, config)?;
+    let analysis = analyze(job, &recording, &baselines, detect)?;
     timing.analyze_s = t2.elapsed().as_secs_f64();
-    Ok(Outcome { output, recording, baselines, analysis: Some(analysis), twin_seed: seed, cancelled: false, failure: None, timing })
+    Ok(Outcome {
+        output,
+        recording,
+        baselines,
+        analysis: Some(analysis),
+        positioning: None,
+        twin_seed,
+        cancelled: false,
+        failure: None,
+        timing,
+    })
+}
+
+/// A move to a set pose: no baseline, no spectra; the report of its errors against the set
+/// pose once it ran to its end.
+fn run_positioning(driver: &dyn BenchDriver, job: &ValidJob, progress: &mut dyn FnMut(f64) -> bool) -> Result<Outcome, PipelineError> {
+    let t0 = Instant::now();
+    let DriverRun { output, failure } = driver.run(job, progress)?;
+    let timing = Timing { simulate_s: t0.elapsed().as_secs_f64(), ..Timing::default() };
+    let recording = recording_of(&output);
+    let cancelled = failure.is_none() && !output.completed;
+    let positioning = if failure.is_none() && output.completed {
+        // The one call of the positioning report (it moves into analysis, issue 17 item 4).
+        Some(crate::offline::positioning_summary(job, &output).map_err(PipelineError::Positioning)?)
+    } else {
+        None
+    };
+    Ok(Outcome { output, recording, baselines: Vec::new(), analysis: None, positioning, twin_seed: None, cancelled, failure, timing })
+}
+
+/// Runs the job on `driver` and its rigid twin in-process on a second thread; progress is the
+/// mean of the two, up to 0.95. A run that fails or is cancelled stops the twin. Returns the
+/// run, the twin's output and the twin's wall time in s.
+fn run_beside_twin(
+    driver: &dyn BenchDriver,
+    job: &ValidJob,
+    twin: &ValidJob,
+    progress: &mut dyn FnMut(f64) -> bool,
+) -> (Result<DriverRun, PipelineError>, Result<RunOutput, SimError>, f64) {
+    let cancel = AtomicBool::new(false);
+    let twin_f = AtomicU64::new(0f64.to_bits());
+    std::thread::scope(|sc| {
+        let handle = sc.spawn(|| {
+            let t = Instant::now();
+            let out = twin.run(&mut |f| {
+                twin_f.store(f.to_bits(), Ordering::Relaxed);
+                !cancel.load(Ordering::Relaxed)
+            });
+            (out, t.elapsed().as_secs_f64())
+        });
+        let mut report = |f: f64| {
+            let both = 0.5 * (f + f64::from_bits(twin_f.load(Ordering::Relaxed)));
+            let go = progress(0.95 * both);
+            if !go {
+                cancel.store(true, Ordering::Relaxed);
+            }
+            go
+        };
+        let output = driver.run(job, &mut report);
+        if !output.as_ref().is_ok_and(|o| o.failure.is_none() && o.output.completed) {
+            cancel.store(true, Ordering::Relaxed);
+        }
+        while !handle.is_finished() {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            report(1.0);
+        }
+        let (twin_out, twin_s) =
+            handle.join().unwrap_or((Err(SimError::Diverged { time_s: 0.0, what: "the rigid twin's thread panicked".into() }), 0.0));
+        (output, twin_out, twin_s)
+    })
 }

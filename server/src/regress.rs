@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::expect::Expectation;
 use crate::jobfile::parse_and_validate;
-use crate::offline::{BaselineSource, is_positioning, run_offline_with, run_positioning};
+use crate::pipeline::{self, Baseline, InProcess};
 
 /// The outcome of one case.
 #[derive(Debug, Clone, Serialize)]
@@ -122,52 +122,43 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         Some(Err(e)) => return fail(description, None, format!("expect.{}: {}", e.path(), e.inner())),
         None => return fail(description, None, "a case file needs an `expect` object".into()),
     };
-    if is_positioning(&job) {
-        let Some(want) = expected.positioning.clone() else {
-            return fail(description, Some(expected), "a positioning case needs `expect.positioning`".into());
-        };
-        return match run_positioning(&job) {
-            Err(e) => fail(description, Some(expected), format!("{e:#}")),
-            Ok((_, p)) => {
-                let pass = p.within_tolerance == want.within_tolerance;
-                let reasons = if pass {
-                    Vec::new()
-                } else {
-                    vec![format!(
-                        "within_tolerance = {}, expected {} (steady linear {:.3e} m, angular {:.2} arcsec)",
-                        p.within_tolerance, want.within_tolerance, p.steady_linear_error_m, p.steady_angular_error_arcsec
-                    )]
-                };
-                CaseResult {
-                    name,
-                    description,
-                    expected: Some(expected),
-                    found: Some(Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: Vec::new(), warnings: Vec::new() }),
-                    pass,
-                    reasons,
-                    time_s: t0.elapsed().as_secs_f64(),
-                    cancelled: false,
-                }
-            }
-        };
+    let want_positioning = expected.positioning.clone();
+    if pipeline::is_positioning(&job) && want_positioning.is_none() {
+        return fail(description, Some(expected), "a positioning case needs `expect.positioning`".into());
     }
-    match run_offline_with(&job, BaselineSource::RigidTwin, opts.detect, &mut |_, _| !cancelled()) {
-        Err(e) => fail(description, Some(expected), format!("{e:#}")),
-        Ok(res) => {
-            let verdict = res.analysis.verdict;
+    let o = match pipeline::run(&InProcess, &job, Baseline::RigidTwin, opts.detect, &mut |_| !cancelled()) {
+        Err(e) => return fail(description, Some(expected), format!("{:#}", anyhow::Error::from(e))),
+        Ok(o) => o,
+    };
+    let (found, reasons) = match (o.analysis, o.positioning, want_positioning) {
+        (Some(analysis), _, _) => {
+            let verdict = analysis.verdict;
             let mut reasons = expected.check(&verdict).err().unwrap_or_default();
             reasons.extend(spurious_onsets(&job, &verdict));
-            CaseResult {
-                name,
-                description,
-                pass: reasons.is_empty(),
-                reasons,
-                expected: Some(expected),
-                found: Some(verdict),
-                time_s: t0.elapsed().as_secs_f64(),
-                cancelled: false,
-            }
+            (verdict, reasons)
         }
+        (None, Some(p), Some(want)) => {
+            let reasons = if p.within_tolerance == want.within_tolerance {
+                Vec::new()
+            } else {
+                vec![format!(
+                    "within_tolerance = {}, expected {} (steady linear {:.3e} m, angular {:.2} arcsec)",
+                    p.within_tolerance, want.within_tolerance, p.steady_linear_error_m, p.steady_angular_error_arcsec
+                )]
+            };
+            (Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: Vec::new(), warnings: Vec::new() }, reasons)
+        }
+        _ => return fail(description, Some(expected), "cancelled".into()),
+    };
+    CaseResult {
+        name,
+        description,
+        pass: reasons.is_empty(),
+        reasons,
+        expected: Some(expected),
+        found: Some(found),
+        time_s: t0.elapsed().as_secs_f64(),
+        cancelled: false,
     }
 }
 

@@ -137,6 +137,30 @@ pub fn best_match(library: &[SignatureKey], f: &FindingKey<'_>) -> Option<Signat
     best.map(|(c, s)| SignatureMatch { id: Some(s.id), name: s.name.clone(), confidence: c })
 }
 
+/// Each finding of a verdict matched against the library (`None`: novel), in the verdict's
+/// order: done before the run is stored, so the store's transaction only writes.
+pub fn match_findings(
+    library: &[SignatureKey],
+    findings: &[hexbench_analysis::Finding],
+    specimen_id: Option<i64>,
+) -> Vec<Option<SignatureMatch>> {
+    findings
+        .iter()
+        .map(|f| {
+            let region = serde_json::to_value(f.location.region).ok();
+            let key = FindingKey {
+                frequency_hz: f.frequency_hz,
+                damping_ratio: f.damping_ratio,
+                dofs: &f.dofs,
+                region: region.as_ref().and_then(serde_json::Value::as_str).unwrap_or_default(),
+                azimuth_deg: f.location.azimuth_deg,
+                specimen_id,
+            };
+            best_match(library, &key)
+        })
+        .collect()
+}
+
 /// The default frequency band of a confirmed finding: +-3 %.
 pub fn default_band(frequency_hz: f64) -> [f64; 2] {
     [frequency_hz * (1.0 - DEFAULT_BAND_REL), frequency_hz * (1.0 + DEFAULT_BAND_REL)]

@@ -4,6 +4,7 @@ pub mod analyze;
 pub mod controller;
 pub mod regress;
 pub mod run;
+pub mod serve;
 
 use std::path::PathBuf;
 
@@ -39,7 +40,7 @@ pub enum Command {
         report: Option<PathBuf>,
     },
     /// Serve the REST API: job scheduler, SQLite store, SSE progress (see docs/SERVICE.md).
-    Serve(crate::serve::ServeArgs),
+    Serve(serve::ServeArgs),
     /// The virtual real-time controller: the simulated bench paced in real time behind the
     /// bench-link protocol (docs/PROTOCOL.md), a stand-in for the bench's own board.
     Controller(controller::ControllerArgs),
@@ -108,7 +109,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
         Command::Run { file, out, baseline, report } => run::run(&file, out.as_deref(), baseline.as_deref(), report.as_deref()),
         Command::Analyze { recording, baseline, pneumatic_model } => analyze::analyze(&recording, &baseline, pneumatic_model),
         Command::Regress { dir, junit, jobs } => regress::regress(&dir, junit.as_deref(), jobs),
-        Command::Serve(args) => crate::serve::serve(args),
+        Command::Serve(args) => serve::serve(args),
         Command::Controller(args) => controller::controller(args),
     }
 }

@@ -16,8 +16,9 @@ use serde::{Deserialize, Serialize};
 use tokio_stream::wrappers::ReceiverStream;
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, from_value, json_body, only_params, page, parse_id, query_map};
+use crate::job::{BaselineChoice, JobKind, JobState};
 use crate::jobfile::{JobFileError, job_from_value};
-use crate::scheduler::{CancelOutcome, JobEvent, SubmitError, is_terminal};
+use crate::scheduler::{CancelOutcome, JobEvent, SubmitError};
 use crate::store::{self, JobFilter, JobRow, NewJob};
 
 pub(crate) fn router() -> Router<AppState> {
@@ -26,21 +27,6 @@ pub(crate) fn router() -> Router<AppState> {
         .route("/api/jobs/{id}", get(get_job))
         .route("/api/jobs/{id}/cancel", post(cancel))
         .route("/api/jobs/{id}/events", get(events))
-}
-
-/// What the job is compared against.
-#[derive(Debug, Clone, Deserialize, utoipa::ToSchema)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum BaselineChoice {
-    /// The job's rigid twin (simulated benches only).
-    RigidTwin,
-    /// A stored run.
-    Run {
-        /// The run id.
-        run_id: i64,
-    },
-    /// The specimen's marked baseline runs.
-    SpecimenBaseline,
 }
 
 /// The body of `POST /api/jobs`.
@@ -105,14 +91,14 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
             format!("bench {bench_id} is a {} bench; the job is for {}", bench.model, spec.bench.model()),
         ));
     }
-    let (baseline_kind, baseline_run_id) = match req.baseline.unwrap_or(BaselineChoice::RigidTwin) {
-        BaselineChoice::RigidTwin => ("rigid_twin", None),
+    let baseline = req.baseline.unwrap_or_default();
+    match baseline {
+        BaselineChoice::RigidTwin => {}
         BaselineChoice::Run { run_id } => {
             let run = store::run(&s.pool, run_id).await?.ok_or_else(|| ApiError::invalid("baseline.run_id", format!("no run {run_id}")))?;
             if !run.completed {
                 return Err(ApiError::invalid("baseline.run_id", format!("run {run_id} is incomplete (cancelled)")));
             }
-            ("run", Some(run_id))
         }
         BaselineChoice::SpecimenBaseline => {
             let Some(sid) = req.specimen_id else {
@@ -121,26 +107,17 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
             if store::baselines(&s.pool, sid).await?.is_empty() {
                 return Err(ApiError::invalid("baseline", format!("specimen {sid} has no baseline runs")));
             }
-            ("specimen_baseline", None)
         }
-    };
+    }
     // Validation checks the whole trajectory by IK: CPU work, off the async threads.
     let valid = tokio::task::spawn_blocking(move || spec.validate())
         .await
         .map_err(|e| ApiError::Internal(e.into()))?
         .map_err(|e| job_error(JobFileError::Invalid(e)))?;
     let spec_json = serde_json::to_string(valid.spec()).map_err(|e| ApiError::Internal(e.into()))?;
-    let new = NewJob {
-        kind: store::JobKind::Simulation,
-        regression_cases: None,
-        spec_json,
-        priority,
-        specimen_id: req.specimen_id,
-        bench_id,
-        baseline_kind,
-        baseline_run_id,
-    };
-    match s.sched.submit(new).await {
+    let new =
+        NewJob { kind: JobKind::Simulation, regression_cases: None, spec_json, priority, specimen_id: req.specimen_id, bench_id, baseline };
+    match s.sched.submit(new, Some(valid)).await {
         Ok(row) => {
             let loc = format!("/api/jobs/{}", row.id);
             Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(row)).into_response())
@@ -163,8 +140,6 @@ pub struct JobPage {
     pub offset: i64,
 }
 
-const STATES: [&str; 6] = ["queued", "running", "succeeded", "failed", "cancelled", "interrupted"];
-
 /// List jobs, newest first, filtered by state, specimen and verdict.
 #[utoipa::path(get, path = "/api/jobs", tag = "jobs",
     params(("state" = Option<String>, Query, description = "queued|running|succeeded|failed|cancelled|interrupted"),
@@ -176,8 +151,11 @@ async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<JobPage>
     only_params(&q, &["state", "specimen_id", "verdict", "limit", "offset"])?;
     let (limit, offset) = page(&q)?;
     let state = match q.get("state") {
-        Some(st) if !STATES.contains(&st.as_str()) => return Err(ApiError::bad("state", format!("must be one of {}", STATES.join(", ")))),
-        other => other.cloned(),
+        None => None,
+        Some(st) => Some(serde_json::from_value::<JobState>(st.as_str().into()).map_err(|_| {
+            let names: Vec<String> = JobState::ALL.iter().map(|s| s.name()).collect();
+            ApiError::bad("state", format!("must be one of {}", names.join(", ")))
+        })?),
     };
     let verdict = match q.get("verdict") {
         Some(v) if v != "pass" && v != "loose_part" => return Err(ApiError::bad("verdict", "must be pass or loose_part")),
@@ -195,7 +173,7 @@ async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<JobPage>
 }
 
 fn live(s: &AppState, j: &mut JobRow) {
-    if j.state == "running"
+    if j.state == JobState::Running
         && let Some((p, eta)) = s.sched.live_progress(j.id)
     {
         j.progress = p;
@@ -251,23 +229,13 @@ async fn events(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<
     let (tx, out) = tokio::sync::mpsc::channel::<Result<Event, Infallible>>(64);
     let pool = s.pool.clone();
     tokio::spawn(async move {
-        let snapshot = |j: &JobRow| JobEvent {
-            job_id: j.id,
-            kind: "state",
-            state: j.state.clone(),
-            progress: j.progress,
-            eta_s: None,
-            verdict: j.verdict.clone(),
-            run_id: j.run_id,
-            error: j.error.clone(),
-        };
-        if tx.send(Ok(event_of(&snapshot(&j)))).await.is_err() || is_terminal(&j.state) {
+        if tx.send(Ok(event_of(&JobEvent::state_of(&j)))).await.is_err() || j.state.is_terminal() {
             return;
         }
         loop {
             match rx.recv().await {
                 Ok(e) if e.job_id == id => {
-                    let end = e.kind == "state" && is_terminal(&e.state);
+                    let end = e.kind == "state" && e.state.is_terminal();
                     if tx.send(Ok(event_of(&e))).await.is_err() || end {
                         return;
                     }
@@ -276,9 +244,9 @@ async fn events(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<
                 Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {
                     // Missed events: resynchronise from the database.
                     if let Ok(Some(j)) = store::job(&pool, id).await
-                        && is_terminal(&j.state)
+                        && j.state.is_terminal()
                     {
-                        let _ = tx.send(Ok(event_of(&snapshot(&j)))).await;
+                        let _ = tx.send(Ok(event_of(&JobEvent::state_of(&j)))).await;
                         return;
                     }
                 }

@@ -36,26 +36,6 @@ pub struct CreateBench {
     pub abort: Option<AbortConfig>,
 }
 
-/// Checks a networked bench's fields; returns the model.
-pub(crate) fn check_bench(name: &str, driver: &str, addr: &str, model: Option<&str>, abort: &AbortConfig) -> Result<String, ApiError> {
-    if name.trim().is_empty() || name.len() > 100 {
-        return Err(ApiError::invalid("name", "must be 1..=100 characters"));
-    }
-    if driver != "network" {
-        return Err(ApiError::invalid("driver", format!("must be `network` (the in-process simulator exists already), got `{driver}`")));
-    }
-    let ok_addr = addr.rsplit_once(':').is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok_and(|p| p > 0));
-    if !ok_addr {
-        return Err(ApiError::invalid("addr", format!("expected HOST:PORT, got `{addr}`")));
-    }
-    let model = model.unwrap_or("pneumatic");
-    if !matches!(model, "pneumatic" | "electric") {
-        return Err(ApiError::invalid("model", format!("must be `pneumatic` or `electric`, got `{model}`")));
-    }
-    abort.validate().map_err(|(f, m)| ApiError::invalid(f, m))?;
-    Ok(model.to_owned())
-}
-
 /// Register a networked bench (a real-time controller reached over TCP).
 #[utoipa::path(post, path = "/api/benches", tag = "benches", request_body = CreateBench,
     responses((status = 201, body = Bench), (status = 400, body = ErrorBody), (status = 422, body = ErrorBody)))]
@@ -66,7 +46,8 @@ pub(crate) async fn create_bench(State(s): State<AppState>, body: Result<Bytes, 
     }
     let req: CreateBench = from_value(v, "")?;
     let abort = req.abort.unwrap_or_default();
-    let model = check_bench(&req.name, &req.driver, &req.addr, req.model.as_deref(), &abort)?;
+    let model = crate::config::check_bench(&req.name, &req.driver, &req.addr, req.model.as_deref(), &abort)
+        .map_err(|(field, message)| ApiError::invalid(field, message))?;
     if store::benches(&s.pool).await?.iter().any(|b| b.name == req.name && b.driver != "network") {
         return Err(ApiError::invalid("name", format!("`{}` is an in-process bench", req.name)));
     }

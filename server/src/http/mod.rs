@@ -108,19 +108,6 @@ pub fn app(state: AppState) -> Router {
         .with_state(state)
 }
 
-/// Checks a configured networked bench like `POST /api/benches` does; the message names the field.
-///
-/// # Errors
-/// The first bad field.
-pub fn link_check(b: &crate::config::BenchConfig) -> Result<String, String> {
-    link::check_bench(&b.name, &b.driver, &b.addr, b.model.as_deref(), &b.abort.unwrap_or_default()).map_err(|e| match e {
-        ApiError::Invalid { field, message } | ApiError::BadRequest { field, message } => {
-            format!("{}: {message}", field.unwrap_or_default())
-        }
-        other => format!("{:?}", other.status_code()),
-    })
-}
-
 /// Parses a path id; anything but a positive integer is a 404 (no such resource).
 pub(crate) fn parse_id(s: &str, what: &'static str) -> ApiResult<i64> {
     s.parse::<i64>().ok().filter(|v| *v > 0).ok_or(ApiError::NotFound { what })

@@ -12,9 +12,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, from_value, json_body, only_params, page, parse_id, query_map};
 use crate::catalog::CatalogCase;
+use crate::job::{BaselineChoice, JobKind, JobState};
 use crate::scheduler::SubmitError;
-use crate::store::library::{self, CaseHistoryItem, CaseRow, RegressionRow};
-use crate::store::{JobKind, NewJob};
+use crate::store::NewJob;
+use crate::store::regressions::{self, CaseHistoryItem, CaseRow, RegressionRow};
 
 pub(crate) fn router() -> Router<AppState> {
     Router::new()
@@ -105,15 +106,15 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         priority,
         specimen_id: None,
         bench_id: s.bench_id,
-        baseline_kind: "rigid_twin",
-        baseline_run_id: None,
+        baseline: BaselineChoice::RigidTwin,
     };
-    let job = match s.sched.submit(new).await {
+    let job = match s.sched.submit(new, None).await {
         Ok(job) => job,
         Err(SubmitError::Full) => return Err(ApiError::QueueFull { retry_after_s: 5 }),
         Err(SubmitError::Db(e)) => return Err(e.into()),
     };
-    let reg = library::regression_of_job(&s.pool, job.id).await?.ok_or_else(|| anyhow::anyhow!("regression of job {} missing", job.id))?;
+    let reg =
+        regressions::regression_of_job(&s.pool, job.id).await?.ok_or_else(|| anyhow::anyhow!("regression of job {} missing", job.id))?;
     let loc = format!("/api/regressions/{}", reg.id);
     Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(Created { id: reg.id, job_id: job.id })).into_response())
 }
@@ -126,7 +127,7 @@ pub struct RegressionSummary {
     /// Its job.
     pub job_id: i64,
     /// The job's state (`queued`, `running`, `succeeded`, `cancelled`, ...).
-    pub state: String,
+    pub state: JobState,
     /// Software version that ran it (crate version + git commit).
     pub software_version: String,
     /// Submission time, ms since the epoch.
@@ -201,8 +202,8 @@ async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<Regressi
     only_params(&q, &["limit", "offset"])?;
     let (limit, offset) = page(&q)?;
     let mut items = Vec::new();
-    for r in library::regressions(&s.pool, limit, offset).await? {
-        let cases: Vec<CaseRow> = library::cases(&s.pool, r.id).await?.into_iter().map(|(_, c)| c).collect();
+    for r in regressions::regressions(&s.pool, limit, offset).await? {
+        let cases: Vec<CaseRow> = regressions::cases(&s.pool, r.id).await?.into_iter().map(|(_, c)| c).collect();
         items.push(summarise(r, &cases));
     }
     Ok(Json(RegressionList { items }))
@@ -213,8 +214,8 @@ async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<Regressi
     responses((status = 200, body = RegressionDetail), (status = 404, body = ErrorBody)))]
 async fn get_one(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Json<RegressionDetail>> {
     let id = parse_id(&id, "regression")?;
-    let r = library::regression(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "regression" })?;
-    let cases: Vec<CaseRow> = library::cases(&s.pool, r.id).await?.into_iter().map(|(_, c)| c).collect();
+    let r = regressions::regression(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "regression" })?;
+    let cases: Vec<CaseRow> = regressions::cases(&s.pool, r.id).await?.into_iter().map(|(_, c)| c).collect();
     Ok(Json(RegressionDetail { summary: summarise(r, &cases), cases }))
 }
 
@@ -233,7 +234,7 @@ async fn history(State(s): State<AppState>, Path(case): Path<String>, q: QueryMa
     let q = query_map(q)?;
     only_params(&q, &["limit"])?;
     let (limit, _) = page(&q)?;
-    let items = library::case_history(&s.pool, &case, limit).await?;
+    let items = regressions::case_history(&s.pool, &case, limit).await?;
     if items.is_empty() && s.catalog.get(&case).is_none() {
         return Err(ApiError::NotFound { what: "case" });
     }

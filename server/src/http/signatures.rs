@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, from_value, json_body, parse_id};
 use crate::signatures::{default_band, default_damping_range};
-use crate::store::{self, library::SignatureRow};
+use crate::store::{self, signatures::SignatureRow};
 
 pub(crate) fn router() -> Router<AppState> {
     Router::new()
@@ -114,7 +114,7 @@ async fn check_specimen(s: &AppState, id: Option<i64>) -> ApiResult<()> {
 }
 
 async fn check_unique(s: &AppState, name: &str, me: Option<i64>) -> ApiResult<()> {
-    match store::library::signature_named(&s.pool, name).await? {
+    match store::signatures::signature_named(&s.pool, name).await? {
         Some(other) if Some(other.id) != me => Err(ApiError::invalid("name", format!("signature {} is already named `{name}`", other.id))),
         _ => Ok(()),
     }
@@ -180,7 +180,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         created_at_ms: 0,
         updated_at_ms: 0,
     };
-    let stored = store::library::insert_signature(&s.pool, &row).await.map_err(db_error)?;
+    let stored = store::signatures::insert_signature(&s.pool, &row).await.map_err(db_error)?;
     forget_summaries(&s);
     let loc = format!("/api/signatures/{}", stored.id);
     Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(stored)).into_response())
@@ -196,12 +196,12 @@ pub struct SignatureList {
 /// Every signature of the library.
 #[utoipa::path(get, path = "/api/signatures", tag = "signatures", responses((status = 200, body = SignatureList)))]
 async fn list(State(s): State<AppState>) -> ApiResult<Json<SignatureList>> {
-    Ok(Json(SignatureList { items: store::library::signatures(&s.pool).await? }))
+    Ok(Json(SignatureList { items: store::signatures::signatures(&s.pool).await? }))
 }
 
 async fn load(s: &AppState, id: &str) -> ApiResult<SignatureRow> {
     let id = parse_id(id, "signature")?;
-    store::library::signature(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "signature" })
+    store::signatures::signature(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "signature" })
 }
 
 /// A signature.
@@ -243,7 +243,7 @@ async fn apply(s: &AppState, mut row: SignatureRow, e: EditSignature) -> ApiResu
     row.region = e.region;
     row.azimuth_deg = e.azimuth_deg;
     let stored =
-        store::library::update_signature(&s.pool, &row).await.map_err(db_error)?.ok_or(ApiError::NotFound { what: "signature" })?;
+        store::signatures::update_signature(&s.pool, &row).await.map_err(db_error)?.ok_or(ApiError::NotFound { what: "signature" })?;
     forget_summaries(s);
     Ok(Json(stored))
 }
@@ -291,7 +291,7 @@ async fn patch(State(s): State<AppState>, Path(id): Path<String>, body: Result<B
     responses((status = 204), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
 async fn delete(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<StatusCode> {
     let id = parse_id(&id, "signature")?;
-    if store::library::delete_signature(&s.pool, id).await? {
+    if store::signatures::delete_signature(&s.pool, id).await? {
         forget_summaries(&s);
         Ok(StatusCode::NO_CONTENT)
     } else {

@@ -3,8 +3,14 @@
 //!
 //! A physical bench is one resource: it gets one slot (one job at a time). The simulated
 //! bench is a pool of `sim_benches` slots. Each job runs through a bench driver
-//! ([`pipeline::BenchDriver`]): the in-process simulator, or a networked real-time controller
-//! over the bench link ([`crate::link`]); the baseline and the analysis are the same.
+//! ([`crate::pipeline::BenchDriver`]): the in-process simulator, or a networked real-time
+//! controller over the bench link ([`crate::link`]); the baseline and the analysis are the same.
+//!
+//! `mod.rs` holds the queue, the slots and the workers; `test_job.rs` runs one test (driver,
+//! baseline, the pipeline, the run stored); `regression.rs` runs a regression's cases.
+
+mod regression;
+mod test_job;
 
 use std::cmp::Ordering as CmpOrdering;
 use std::collections::{BinaryHeap, HashMap, HashSet};
@@ -12,11 +18,12 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use hexbench_sim::ValidJob;
 use serde::Serialize;
 use sqlx::SqlitePool;
 use tokio::sync::{Notify, broadcast};
 
-use crate::pipeline::{self, Baseline};
+use crate::job::{JobKind, JobState};
 use crate::store;
 
 /// A state change or progress report of a job, as sent over SSE.
@@ -27,7 +34,7 @@ pub struct JobEvent {
     /// `state` or `progress`.
     pub kind: &'static str,
     /// The job's state.
-    pub state: String,
+    pub state: JobState,
     /// Fraction done, 0..=1.
     pub progress: f64,
     /// Estimated seconds left.
@@ -46,7 +53,7 @@ impl JobEvent {
         Self {
             job_id,
             kind: "progress",
-            state: "running".into(),
+            state: JobState::Running,
             progress: fraction,
             eta_s: eta(fraction, started),
             verdict: None,
@@ -54,11 +61,20 @@ impl JobEvent {
             error: None,
         }
     }
-}
 
-/// Whether a state is final.
-pub fn is_terminal(state: &str) -> bool {
-    matches!(state, "succeeded" | "failed" | "cancelled")
+    /// The `state` event of a job as its row stands.
+    pub fn state_of(job: &store::JobRow) -> Self {
+        Self {
+            job_id: job.id,
+            kind: "state",
+            state: job.state,
+            progress: job.progress,
+            eta_s: None,
+            verdict: job.verdict.clone(),
+            run_id: job.run_id,
+            error: job.error.clone(),
+        }
+    }
 }
 
 #[derive(Debug, PartialEq, Eq)]
@@ -80,12 +96,33 @@ impl PartialOrd for Entry {
     }
 }
 
-#[derive(Debug)]
+/// What the scheduler and a running job share: the cancel request, the progress, the start
+/// time and the e-stop flags.
+#[derive(Debug, Clone)]
 struct Live {
     cancel: Arc<AtomicBool>,
     progress: Arc<AtomicU64>,
     started: Instant,
     flags: Arc<crate::link::host::Flags>,
+}
+
+impl Live {
+    fn new() -> Self {
+        Self {
+            cancel: Arc::new(AtomicBool::new(false)),
+            progress: Arc::new(AtomicU64::new(0f64.to_bits())),
+            started: Instant::now(),
+            flags: Arc::new(crate::link::host::Flags::default()),
+        }
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+
+    fn set_progress(&self, f: f64) {
+        self.progress.store(f.to_bits(), Ordering::Relaxed);
+    }
 }
 
 /// Which slots are taken: the simulator pool, and each physical bench (one job at a time).
@@ -122,6 +159,9 @@ struct Inner {
     notify: Notify,
     capacity: usize,
     live: Mutex<HashMap<i64, Live>>,
+    /// Queued jobs validated at submission, so that a job is validated once (a job queued
+    /// before a restart is validated again when it runs).
+    validated: Mutex<HashMap<i64, ValidJob>>,
     events: broadcast::Sender<JobEvent>,
     metrics: Metrics,
     /// Simulated bench slots: also the number of cases a regression job runs in parallel.
@@ -154,7 +194,7 @@ pub enum CancelOutcome {
     /// Not there.
     NotFound,
     /// Already final.
-    Final(String),
+    Final(JobState),
 }
 
 /// Workers beyond the simulator pool, for jobs on physical benches (mostly waiting on I/O).
@@ -174,6 +214,7 @@ impl Scheduler {
             notify: Notify::new(),
             capacity,
             live: Mutex::new(HashMap::new()),
+            validated: Mutex::new(HashMap::new()),
             events,
             metrics: Metrics::default(),
             sim_slots: slots.max(1),
@@ -244,20 +285,12 @@ impl Scheduler {
     }
 
     fn state_event(&self, job: &store::JobRow) {
-        self.emit(JobEvent {
-            job_id: job.id,
-            kind: "state",
-            state: job.state.clone(),
-            progress: job.progress,
-            eta_s: None,
-            verdict: job.verdict.clone(),
-            run_id: job.run_id,
-            error: job.error.clone(),
-        });
+        self.emit(JobEvent::state_of(job));
     }
 
-    /// Queues a new job, or refuses when the queue is full.
-    pub async fn submit(&self, job: store::NewJob) -> Result<store::JobRow, SubmitError> {
+    /// Queues a new job, or refuses when the queue is full. `valid` is the job spec as the
+    /// submission validated it (a simulation job); the worker runs it without validating again.
+    pub async fn submit(&self, job: store::NewJob, valid: Option<ValidJob>) -> Result<store::JobRow, SubmitError> {
         // Reserve a place first so concurrent submissions cannot overshoot the capacity.
         {
             let q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
@@ -271,13 +304,16 @@ impl Scheduler {
             let mut q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
             let full = q.len() >= self.inner.capacity;
             if !full {
+                if let Some(v) = valid {
+                    self.inner.validated.lock().unwrap_or_else(|e| e.into_inner()).insert(row.id, v);
+                }
                 q.push(Entry { priority: row.priority, id: row.id, bench_id: row.bench_id });
             }
             full
         };
         if full {
             // Lost a race for the last place: the row never becomes visible as a job.
-            let _ = sqlx::query("DELETE FROM jobs WHERE id = ? AND state = 'queued'").bind(row.id).execute(&self.inner.pool).await;
+            let _ = store::delete_queued(&self.inner.pool, row.id).await;
             self.inner.metrics.rejected_full.fetch_add(1, Ordering::Relaxed);
             return Err(SubmitError::Full);
         }
@@ -295,6 +331,7 @@ impl Scheduler {
         }
         if store::cancel_queued(&self.inner.pool, id).await? {
             self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).retain(|e| e.id != id);
+            self.inner.validated.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
             self.inner.metrics.cancelled.fetch_add(1, Ordering::Relaxed);
             if let Some(j) = store::job(&self.inner.pool, id).await? {
                 self.state_event(&j);
@@ -303,7 +340,7 @@ impl Scheduler {
         }
         match store::job(&self.inner.pool, id).await? {
             None => Ok(CancelOutcome::NotFound),
-            Some(j) if j.state == "running" => {
+            Some(j) if j.state == JobState::Running => {
                 // Between the queue and the worker's registration: ask again shortly.
                 tokio::time::sleep(std::time::Duration::from_millis(20)).await;
                 if let Some(l) = self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).get(&id) {
@@ -408,35 +445,29 @@ impl Scheduler {
 
     async fn process(&self, id: i64) -> anyhow::Result<()> {
         let pool = &self.inner.pool;
-        let cancel = Arc::new(AtomicBool::new(false));
-        let progress = Arc::new(AtomicU64::new(0f64.to_bits()));
-        let started = Instant::now();
-        let flags = Arc::new(crate::link::host::Flags::default());
+        let live = Live::new();
         // Register before the state change so a cancel never falls between the two.
-        self.inner
-            .live
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .insert(id, Live { cancel: cancel.clone(), progress: progress.clone(), started, flags: flags.clone() });
+        self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).insert(id, live.clone());
+        let valid = self.inner.validated.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
         if !store::start_job(pool, id).await? {
             self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
             return Ok(());
         }
         let job = store::job(pool, id).await?.ok_or_else(|| anyhow::anyhow!("job {id} vanished"))?;
         self.state_event(&job);
-        flags.bench_id.store(job.bench_id as u64, Ordering::Relaxed);
+        live.flags.bench_id.store(job.bench_id as u64, Ordering::Relaxed);
         let result = match job.kind {
-            store::JobKind::Simulation => self.execute(&job, cancel, progress, started, flags).await,
-            store::JobKind::Regression => self.execute_regression(&job, cancel, progress, started).await,
+            JobKind::Simulation => self.execute_test(&job, valid, &live).await,
+            JobKind::Regression => self.execute_regression(&job, &live).await,
         };
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
-        let ms = started.elapsed().as_millis() as u64;
+        let ms = live.started.elapsed().as_millis() as u64;
         self.inner.metrics.job_ms_sum.fetch_add(ms, Ordering::Relaxed);
         match result {
             Ok(state) => {
                 let counter = match state {
-                    "succeeded" => &self.inner.metrics.succeeded,
-                    "failed" => &self.inner.metrics.failed,
+                    JobState::Succeeded => &self.inner.metrics.succeeded,
+                    JobState::Failed => &self.inner.metrics.failed,
                     _ => &self.inner.metrics.cancelled,
                 };
                 counter.fetch_add(1, Ordering::Relaxed);
@@ -450,217 +481,6 @@ impl Scheduler {
             self.state_event(&j);
         }
         Ok(())
-    }
-
-    async fn execute(
-        &self,
-        job: &store::JobRow,
-        cancel: Arc<AtomicBool>,
-        progress: Arc<AtomicU64>,
-        started: Instant,
-        flags: Arc<crate::link::host::Flags>,
-    ) -> anyhow::Result<&'static str> {
-        let pool = &self.inner.pool;
-        let bench = store::bench(pool, job.bench_id).await?.ok_or_else(|| anyhow::anyhow!("bench {} is gone", job.bench_id))?;
-        let driver: Box<dyn pipeline::BenchDriver + Send> = match (bench.driver.as_str(), &bench.addr) {
-            ("network", Some(addr)) => {
-                let abort: crate::link::AbortConfig = bench.abort.clone().and_then(|a| serde_json::from_value(a).ok()).unwrap_or_default();
-                Box::new(crate::link::host::NetworkDriver {
-                    cfg: crate::link::host::LinkConfig {
-                        addr: addr.clone(),
-                        abort,
-                        heartbeat_timeout: std::time::Duration::from_millis(abort.link_timeout_ms),
-                    },
-                    job_id: job.id,
-                    flags,
-                })
-            }
-            ("network", None) => anyhow::bail!("bench {} is networked but has no address", bench.name),
-            _ => Box::new(pipeline::InProcess),
-        };
-        let spec = crate::jobfile::job_from_value(job.spec.clone(), "job.")?;
-        let valid = spec.validate()?;
-        let (baseline, baseline_json) = match job.baseline_kind.as_str() {
-            "run" => {
-                let rid = job.baseline_run_id.ok_or_else(|| anyhow::anyhow!("baseline run missing"))?;
-                let run = store::run(pool, rid).await?.ok_or_else(|| anyhow::anyhow!("baseline run {rid} is gone"))?;
-                let rec = store::recording(pool, rid, run.sample_rate_hz).await?;
-                (Baseline::Recordings(vec![rec]), serde_json::json!({"kind": "run", "run_ids": [rid]}))
-            }
-            "specimen_baseline" => {
-                let sid = job.specimen_id.ok_or_else(|| anyhow::anyhow!("specimen missing"))?;
-                let ids = store::baselines(pool, sid).await?;
-                if ids.is_empty() {
-                    anyhow::bail!("specimen {sid} has no baseline runs");
-                }
-                let mut recs = Vec::new();
-                for rid in &ids {
-                    let run = store::run(pool, *rid).await?.ok_or_else(|| anyhow::anyhow!("baseline run {rid} is gone"))?;
-                    recs.push(store::recording(pool, *rid, run.sample_rate_hz).await?);
-                }
-                (Baseline::Recordings(recs), serde_json::json!({"kind": "specimen_baseline", "run_ids": ids}))
-            }
-            _ => (Baseline::RigidTwin, serde_json::json!({"kind": "rigid_twin"})),
-        };
-        let me = self.clone();
-        let job_id = job.id;
-        // Sensor steps let the codec store quantised channels as integers (lossless either way).
-        let (leg_step, pressure_step) = match valid.bench().as_pneumatic() {
-            Some(b) => (Some(b.params().sensors.leg_resolution_m), Some(b.params().sensors.pressure_resolution_pa)),
-            None => (None, None),
-        };
-        let outcome = tokio::task::spawn_blocking(move || {
-            let mut last_sent = 0.0f64;
-            let mut last_t = Instant::now();
-            let out = pipeline::execute_on(driver.as_ref(), &valid, baseline, &mut |f| {
-                progress.store(f.to_bits(), Ordering::Relaxed);
-                if f - last_sent >= 0.01 && last_t.elapsed().as_millis() >= 100 {
-                    last_sent = f;
-                    last_t = Instant::now();
-                    me.emit(JobEvent::progress(job_id, f, started));
-                }
-                !cancel.load(Ordering::Relaxed)
-            });
-            out.map(|o| {
-                let steps = move |name: &str| {
-                    if name.starts_with("leg_") {
-                        leg_step
-                    } else if name.starts_with("pressure_") {
-                        pressure_step
-                    } else {
-                        None
-                    }
-                };
-                let t = Instant::now();
-                let blobs = store::encode_channels(&o.recording, &steps, Some(valid.bench().hexapod()));
-                tracing::debug!(job = job_id, encode_ms = t.elapsed().as_millis() as u64, "channels encoded");
-                (valid, o, blobs)
-            })
-        })
-        .await?;
-        let (valid, o, blobs) = outcome?;
-        // A positioning job (a move to a set pose) is judged by its errors against the
-        // tolerance, not by an analysis.
-        let positioning = if crate::offline::is_positioning(&valid) && o.failure.is_none() && o.output.completed {
-            Some(crate::offline::positioning_summary(&valid, &o.output)?)
-        } else {
-            None
-        };
-        let summary = serde_json::json!({
-            "software_version": crate::SOFTWARE_VERSION,
-            "completed": o.output.completed,
-            "samples": o.output.len(),
-            "duration_s": valid.profile().duration_s(),
-            "stats": {
-                "max_fk_iterations": o.output.stats.max_fk_iterations,
-                "max_leg_error_m": o.output.stats.max_leg_error_m,
-                "actuator_min": o.output.stats.actuator_range.0,
-                "actuator_max": o.output.stats.actuator_range.1,
-            },
-            "verdict": o.analysis.as_ref().map(|a| &a.verdict),
-            "timing": o.timing,
-            "driver": bench.driver,
-            "bench": bench.name,
-            "failure": o.failure,
-            "positioning": positioning,
-        });
-        let mut baseline_json = baseline_json;
-        if let Some(seed) = o.twin_seed {
-            baseline_json["seed"] = serde_json::json!(seed.to_string());
-        }
-        let final_state = if o.failure.is_some() {
-            "failed"
-        } else if o.cancelled {
-            "cancelled"
-        } else {
-            "succeeded"
-        };
-        let rec = store::RunRecord {
-            job_id: job.id,
-            specimen_id: job.specimen_id,
-            seed: valid.spec().seed,
-            spec_json: serde_json::to_string(valid.spec())?,
-            bench_params_json: match valid.bench() {
-                hexbench_sim::Bench::Pneumatic(b) => serde_json::to_string(b.params())?,
-                hexbench_sim::Bench::Electric(b) => serde_json::to_string(b.params())?,
-            },
-            baseline_json: baseline_json.to_string(),
-            recording: &o.recording,
-            completed: o.output.completed,
-            analysis: o.analysis.as_ref(),
-            summary,
-            final_state,
-            error: o.failure.clone(),
-            verdict: positioning.as_ref().map(|p| if p.within_tolerance { "pass" } else { "out_of_tolerance" }.to_owned()),
-        };
-        let t = Instant::now();
-        let run_id = store::store_run(pool, &rec, blobs).await?;
-        tracing::info!(job = job.id, run = run_id, state = final_state, store_ms = t.elapsed().as_millis() as u64, "job done");
-        Ok(final_state)
-    }
-}
-
-/// One case of a regression's snapshot.
-#[derive(Debug, serde::Deserialize)]
-struct CaseSnapshot {
-    name: String,
-    text: String,
-}
-
-impl Scheduler {
-    /// Runs a regression job: the cases of its snapshot not yet stored (all of them, unless a
-    /// restart interrupted it), up to `slots` in parallel with the same runner as
-    /// `hexbench regress`, each result stored as it finishes; progress = cases done / total.
-    async fn execute_regression(
-        &self,
-        job: &store::JobRow,
-        cancel: Arc<AtomicBool>,
-        progress: Arc<AtomicU64>,
-        started: Instant,
-    ) -> anyhow::Result<&'static str> {
-        use crate::regress::{CaseResult, CaseText, RunOptions, run_case_texts};
-        use store::library;
-        let pool = &self.inner.pool;
-        let reg = library::regression_of_job(pool, job.id)
-            .await?
-            .ok_or_else(|| anyhow::anyhow!("regression job {} has no regression", job.id))?;
-        let snapshot: Vec<CaseSnapshot> = serde_json::from_str(&library::regression_cases_json(pool, reg.id).await?)?;
-        let total = snapshot.len().max(1);
-        let stored: std::collections::HashSet<usize> = library::cases(pool, reg.id).await?.into_iter().map(|(i, _)| i).collect();
-        let todo: Vec<(usize, CaseText)> = snapshot
-            .into_iter()
-            .enumerate()
-            .filter(|(i, _)| !stored.contains(i))
-            .map(|(i, c)| (i, CaseText { name: c.name, text: c.text }))
-            .collect();
-        let mut done = stored.len();
-        progress.store((done as f64 / total as f64).to_bits(), Ordering::Relaxed);
-        let threads = self.inner.sim_slots.min(todo.len()).max(1);
-        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(usize, CaseResult)>();
-        let stop = cancel.clone();
-        let runner = tokio::task::spawn_blocking(move || {
-            let texts: Vec<CaseText> = todo.iter().map(|(_, c)| c.clone()).collect();
-            let detect = hexbench_analysis::DetectConfig::default();
-            let opts = RunOptions { detect: &detect, cancel: Some(stop.as_ref()) };
-            run_case_texts(&texts, threads, opts, &|i, r| {
-                let _ = tx.send((todo[i].0, r.clone()));
-            });
-        });
-        while let Some((idx, r)) = rx.recv().await {
-            if r.cancelled {
-                continue;
-            }
-            library::insert_case(pool, reg.id, idx, &library::case_row(&r)).await?;
-            done += 1;
-            let f = done as f64 / total as f64;
-            progress.store(f.to_bits(), Ordering::Relaxed);
-            self.emit(JobEvent::progress(job.id, f, started));
-        }
-        runner.await?;
-        let state = if cancel.load(Ordering::Relaxed) && done < total { "cancelled" } else { "succeeded" };
-        library::finish_regression_job(pool, job.id, state, done as f64 / total as f64).await?;
-        tracing::info!(job = job.id, regression = reg.id, cases = done, state, "regression done");
-        Ok(state)
     }
 }
 
@@ -682,6 +502,5 @@ mod tests {
     fn eta_from_progress() {
         assert_eq!(eta(0.0, Instant::now()), None);
         assert!(eta(0.5, Instant::now()).is_some_and(|e| e >= 0.0));
-        assert!(is_terminal("cancelled") && !is_terminal("interrupted"));
     }
 }

@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use crate::cli::CliError;
+use super::CliError;
 use crate::config::{Config, Overrides};
 
 /// Flags of `hexbench serve` (each also an environment variable; see docs/SERVICE.md).

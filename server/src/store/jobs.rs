@@ -1,0 +1,303 @@
+//! Jobs: the queue's rows, their states and restart recovery.
+
+use serde::Serialize;
+use sqlx::Row;
+use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
+
+use super::{from_json, from_name, name_of, now_ms};
+use crate::job::{BaselineChoice, JobKind, JobState};
+
+/// A job row.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct JobRow {
+    /// Id.
+    pub id: i64,
+    /// `simulation` or `regression`.
+    pub kind: JobKind,
+    /// `queued`, `running`, `succeeded`, `failed`, `cancelled` or `interrupted`.
+    pub state: JobState,
+    /// Higher runs first; FIFO within a priority.
+    pub priority: i64,
+    /// The job spec.
+    #[schema(value_type = Object)]
+    pub spec: serde_json::Value,
+    /// Specimen.
+    pub specimen_id: Option<i64>,
+    /// Bench.
+    pub bench_id: i64,
+    /// How the bench runs the job: `in_process` (simulator) or `network` (a real-time
+    /// controller over the bench link).
+    pub bench_driver: Option<String>,
+    /// What the run is compared against, served as its columns: `baseline_kind`
+    /// (`rigid_twin`, `run` or `specimen_baseline`) and `baseline_run_id` (the run of `run`).
+    #[serde(flatten, serialize_with = "baseline_columns")]
+    #[schema(value_type = BaselineColumns)]
+    pub baseline: BaselineChoice,
+    /// Times started.
+    pub attempts: i64,
+    /// Times found running after a crash.
+    pub interruptions: i64,
+    /// Fraction done, 0..=1.
+    pub progress: f64,
+    /// Estimated seconds left while running.
+    pub eta_s: Option<f64>,
+    /// Why it failed.
+    pub error: Option<String>,
+    /// `pass` or `loose_part` when succeeded.
+    pub verdict: Option<String>,
+    /// The run it recorded.
+    pub run_id: Option<i64>,
+    /// Times, ms since the epoch.
+    pub created_at_ms: i64,
+    /// Start of the last attempt.
+    pub started_at_ms: Option<i64>,
+    /// End.
+    pub finished_at_ms: Option<i64>,
+}
+
+/// A job's baseline as its row serves it (the `jobs` columns of the same names).
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct BaselineColumns {
+    /// `rigid_twin`, `run` or `specimen_baseline`.
+    pub baseline_kind: String,
+    /// The baseline run for `run`.
+    pub baseline_run_id: Option<i64>,
+}
+
+fn baseline_columns<S: serde::Serializer>(b: &BaselineChoice, s: S) -> Result<S::Ok, S::Error> {
+    let (baseline_kind, baseline_run_id) = b.columns().map_err(serde::ser::Error::custom)?;
+    BaselineColumns { baseline_kind, baseline_run_id }.serialize(s)
+}
+
+fn job_of(r: &SqliteRow) -> sqlx::Result<JobRow> {
+    let baseline_kind: &str = r.try_get("baseline_kind")?;
+    let baseline = BaselineChoice::from_columns(baseline_kind, r.try_get("baseline_run_id")?)
+        .map_err(|e| sqlx::Error::ColumnDecode { index: "baseline_kind".into(), source: Box::new(e) })?;
+    Ok(JobRow {
+        id: r.try_get("id")?,
+        kind: from_name("kind", r.try_get("kind")?)?,
+        state: from_name("state", r.try_get("state")?)?,
+        priority: r.try_get("priority")?,
+        spec: from_json("spec_json", r.try_get("spec_json")?)?,
+        specimen_id: r.try_get("specimen_id")?,
+        bench_id: r.try_get("bench_id")?,
+        bench_driver: r.try_get::<Option<String>, _>("bench_driver").ok().flatten(),
+        baseline,
+        attempts: r.try_get("attempts")?,
+        interruptions: r.try_get("interruptions")?,
+        progress: r.try_get("progress")?,
+        eta_s: None,
+        error: r.try_get("error")?,
+        verdict: r.try_get("verdict")?,
+        run_id: r.try_get("run_id")?,
+        created_at_ms: r.try_get("created_at_ms")?,
+        started_at_ms: r.try_get("started_at_ms")?,
+        finished_at_ms: r.try_get("finished_at_ms")?,
+    })
+}
+
+/// A new job's fields.
+#[derive(Debug, Clone)]
+pub struct NewJob {
+    /// What it does.
+    pub kind: JobKind,
+    /// For a regression: the cases it runs, a JSON array `[{name, text}]` (stored with its
+    /// `regressions` row, created in the same transaction as the job).
+    pub regression_cases: Option<(usize, String)>,
+    /// Canonical spec JSON.
+    pub spec_json: String,
+    /// Priority.
+    pub priority: i64,
+    /// Specimen.
+    pub specimen_id: Option<i64>,
+    /// Bench.
+    pub bench_id: i64,
+    /// What its run is compared against.
+    pub baseline: BaselineChoice,
+}
+
+/// Inserts a queued job (and, for a regression, its `regressions` row in the same transaction).
+pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
+    let (baseline_kind, baseline_run_id) = j.baseline.columns().map_err(|e| sqlx::Error::Encode(Box::new(e)))?;
+    let mut tx = pool.begin().await?;
+    let now = now_ms();
+    let row = sqlx::query(
+        "INSERT INTO jobs (kind, state, priority, spec_json, specimen_id, bench_id, baseline_kind, baseline_run_id, created_at_ms) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING *",
+    )
+    .bind(name_of(&j.kind)?)
+    .bind(name_of(&JobState::Queued)?)
+    .bind(j.priority)
+    .bind(&j.spec_json)
+    .bind(j.specimen_id)
+    .bind(j.bench_id)
+    .bind(baseline_kind)
+    .bind(baseline_run_id)
+    .bind(now)
+    .fetch_one(&mut *tx)
+    .await?;
+    let job = job_of(&row)?;
+    if let Some((total, cases)) = &j.regression_cases {
+        super::regressions::insert_regression(&mut *tx, job.id, *total, cases, now).await?;
+    }
+    tx.commit().await?;
+    Ok(job)
+}
+
+/// A job by id.
+pub async fn job(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<JobRow>> {
+    sqlx::query("SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE id = ?")
+        .bind(id)
+        .fetch_optional(pool)
+        .await?
+        .as_ref()
+        .map(job_of)
+        .transpose()
+}
+
+/// Job list filter.
+#[derive(Debug, Clone, Default)]
+pub struct JobFilter {
+    /// Only this state.
+    pub state: Option<JobState>,
+    /// Only this specimen.
+    pub specimen_id: Option<i64>,
+    /// Only this verdict.
+    pub verdict: Option<String>,
+}
+
+/// A page of jobs (newest first) and the total matching.
+pub async fn jobs(pool: &SqlitePool, f: &JobFilter, limit: i64, offset: i64) -> sqlx::Result<(Vec<JobRow>, i64)> {
+    let state = f.state.as_ref().map(name_of).transpose()?;
+    let rows = sqlx::query(
+        "SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR specimen_id = ?2) AND (?3 IS NULL OR verdict = ?3) \
+         ORDER BY id DESC LIMIT ?4 OFFSET ?5",
+    )
+    .bind(&state)
+    .bind(f.specimen_id)
+    .bind(&f.verdict)
+    .bind(limit)
+    .bind(offset)
+    .fetch_all(pool)
+    .await?;
+    let total: i64 = sqlx::query(
+        "SELECT count(*) AS n FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR specimen_id = ?2) AND (?3 IS NULL OR verdict = ?3)",
+    )
+    .bind(&state)
+    .bind(f.specimen_id)
+    .bind(&f.verdict)
+    .fetch_one(pool)
+    .await?
+    .try_get("n")?;
+    Ok((rows.iter().map(job_of).collect::<sqlx::Result<_>>()?, total))
+}
+
+/// Ids of queued jobs with their priority, oldest first.
+pub async fn queued_jobs(pool: &SqlitePool) -> sqlx::Result<Vec<(i64, i64, i64)>> {
+    let rows = sqlx::query("SELECT id, priority, bench_id FROM jobs WHERE state = 'queued' ORDER BY id").fetch_all(pool).await?;
+    rows.iter().map(|r| Ok((r.try_get("id")?, r.try_get("priority")?, r.try_get("bench_id")?))).collect()
+}
+
+/// Job counts per state.
+pub async fn job_counts(pool: &SqlitePool) -> sqlx::Result<Vec<(JobState, i64)>> {
+    let rows = sqlx::query("SELECT state, count(*) AS n FROM jobs GROUP BY state").fetch_all(pool).await?;
+    rows.iter().map(|r| Ok((from_name("state", r.try_get("state")?)?, r.try_get("n")?))).collect()
+}
+
+/// Deletes a job that never became visible (it lost the race for the queue's last place).
+pub async fn delete_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM jobs WHERE id = ? AND state = 'queued'").bind(id).execute(pool).await?;
+    Ok(())
+}
+
+/// Restart recovery: every job left `running` by a crash becomes `interrupted`; then an
+/// interrupted job started only once is re-queued, one started twice fails. Returns
+/// (re-queued, failed).
+pub async fn recover_interrupted(pool: &SqlitePool) -> sqlx::Result<(u64, u64)> {
+    let mut tx = pool.begin().await?;
+    sqlx::query("UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1 WHERE state = 'running'")
+        .execute(&mut *tx)
+        .await?;
+    let requeued = sqlx::query("UPDATE jobs SET state = 'queued', progress = 0 WHERE state = 'interrupted' AND attempts < 2")
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+    let failed = sqlx::query(
+        "UPDATE jobs SET state = 'failed', error = 'interrupted by a server restart twice; not re-queued again', finished_at_ms = ? \
+         WHERE state = 'interrupted'",
+    )
+    .bind(now_ms())
+    .execute(&mut *tx)
+    .await?
+    .rows_affected();
+    tx.commit().await?;
+    Ok((requeued, failed))
+}
+
+/// `queued -> running` (only from queued); false when the job was not queued any more.
+pub async fn start_job(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
+    let r = sqlx::query(
+        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = ?, progress = 0 WHERE id = ? AND state = 'queued'",
+    )
+    .bind(now_ms())
+    .bind(id)
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// `queued -> cancelled`; false when it was not queued.
+pub async fn cancel_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
+    let r = sqlx::query("UPDATE jobs SET state = 'cancelled', finished_at_ms = ? WHERE id = ? AND state = 'queued'")
+        .bind(now_ms())
+        .bind(id)
+        .execute(pool)
+        .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// `running -> failed`.
+pub async fn fail_job(pool: &SqlitePool, id: i64, error: &str) -> sqlx::Result<()> {
+    sqlx::query("UPDATE jobs SET state = 'failed', error = ?, finished_at_ms = ? WHERE id = ? AND state = 'running'")
+        .bind(error)
+        .bind(now_ms())
+        .bind(id)
+        .execute(pool)
+        .await?;
+    Ok(())
+}
+
+/// `running -> succeeded | cancelled` for a job without a run (a regression), with its
+/// progress (cases done / total).
+pub async fn finish_job(pool: &SqlitePool, id: i64, state: JobState, progress: f64) -> sqlx::Result<()> {
+    sqlx::query("UPDATE jobs SET state = ?, progress = ?, finished_at_ms = ? WHERE id = ? AND state = 'running'")
+        .bind(name_of(&state)?)
+        .bind(progress)
+        .bind(now_ms())
+        .bind(id)
+        .execute(pool)
+        .await?;
+    Ok(())
+}
+
+/// A job's final state with the run it recorded (inside the transaction that stores the run).
+pub(crate) async fn finish_with_run(
+    tx: &mut SqliteConnection,
+    id: i64,
+    state: JobState,
+    run_id: i64,
+    verdict: Option<&str>,
+    error: Option<&str>,
+) -> sqlx::Result<()> {
+    sqlx::query("UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ?, error = ? WHERE id = ?")
+        .bind(name_of(&state)?)
+        .bind(run_id)
+        .bind(verdict)
+        .bind(if state == JobState::Succeeded { 1.0 } else { 0.0 })
+        .bind(now_ms())
+        .bind(error)
+        .bind(id)
+        .execute(tx)
+        .await?;
+    Ok(())
+}

@@ -1,0 +1,343 @@
+//! Runs: the recorded channels (binary blobs, see `codec.rs`), the spectra of the analysis,
+//! and storing a finished job's run in one transaction.
+
+use hexbench_analysis::{Analysis, Channel, Recording};
+use serde::Serialize;
+use sqlx::Row;
+use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
+
+use super::{codec, from_json, name_of, now_ms, to_json};
+use crate::job::JobState;
+use crate::signatures::SignatureMatch;
+
+/// Everything a finished (or cancelled) job stores, written in one transaction together with
+/// the job's final state, so nothing is half-visible.
+#[derive(Debug)]
+pub struct RunRecord<'a> {
+    /// Job.
+    pub job_id: i64,
+    /// Specimen.
+    pub specimen_id: Option<i64>,
+    /// Seed.
+    pub seed: u64,
+    /// Canonical spec with every parameter.
+    pub spec_json: String,
+    /// Bench parameters.
+    pub bench_params_json: String,
+    /// Baseline description.
+    pub baseline_json: String,
+    /// The recording.
+    pub recording: &'a Recording,
+    /// Whether the run reached its end.
+    pub completed: bool,
+    /// The analysis, if any.
+    pub analysis: Option<&'a Analysis>,
+    /// Each finding's match against the signature library (in the verdict's order), matched
+    /// before the transaction.
+    pub matches: &'a [Option<SignatureMatch>],
+    /// The summary JSON.
+    pub summary_json: String,
+    /// Final job state: `succeeded`, `cancelled`, or `failed` (a partial run: link lost, abort).
+    pub final_state: JobState,
+    /// Why it failed (with `final_state == Failed`).
+    pub error: Option<String>,
+    /// The verdict of a run that has no analysis (a positioning job: `pass` or
+    /// `out_of_tolerance`); ignored when `analysis` is set.
+    pub verdict: Option<String>,
+}
+
+/// One channel encoded for the `channels` table.
+#[derive(Debug, Clone)]
+pub struct Blob {
+    /// `measured` or `command`.
+    pub kind: &'static str,
+    /// Channel name.
+    pub name: String,
+    /// Unit.
+    pub unit: String,
+    /// The encoded samples (`codec.rs`).
+    pub data: Vec<u8>,
+}
+
+/// Encodes the channels (CPU work: call from a blocking thread). `steps(name)` is a channel's
+/// sensor resolution, when it has one (quantised channels are stored as integers; lossless
+/// either way). With the bench's hexapod, the pose channels are stored as FK residuals of the
+/// legs (encoding 3: exact whatever the prediction, since the residual holds every differing bit).
+pub fn encode_channels(rec: &Recording, steps: &dyn Fn(&str) -> Option<f64>, hex: Option<&hexbench_sim::Hexapod>) -> Vec<Blob> {
+    let enc = |kind: &'static str, c: &Channel| Blob {
+        kind,
+        name: c.name.clone(),
+        unit: c.unit.clone(),
+        data: codec::encode(&c.samples, steps(&c.name)),
+    };
+    let mut out: Vec<_> = rec.channels.iter().map(|c| enc("measured", c)).chain(rec.commands.iter().map(|c| enc("command", c))).collect();
+    if let Some(hex) = hex
+        && let Some(legs) = six(rec, |k| format!("leg_{}", k + 1))
+        && let Some(pose) = six(rec, |k| codec::POSE[k].to_owned())
+        && let Some(blobs) = codec::encode_pose(hex, &legs, &pose)
+    {
+        for (k, blob) in blobs.into_iter().enumerate() {
+            if let Some(slot) = out.iter_mut().find(|c| c.kind == "measured" && c.name == codec::POSE[k])
+                && blob.len() < slot.data.len()
+            {
+                slot.data = blob;
+            }
+        }
+    }
+    out
+}
+
+fn six(rec: &Recording, name: impl Fn(usize) -> String) -> Option<[&[f64]; 6]> {
+    let mut out: [&[f64]; 6] = [&[]; 6];
+    for (k, slot) in out.iter_mut().enumerate() {
+        *slot = rec.channel(&name(k))?.samples.as_slice();
+    }
+    Some(out)
+}
+
+/// Stores a run with its channels, spectra and findings (with their matches), and moves the
+/// job to its final state, in one transaction. Returns the run id.
+pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> sqlx::Result<i64> {
+    let verdict = match r.analysis {
+        Some(a) => Some(name_of(&a.verdict.verdict)?),
+        None => r.verdict.clone(),
+    };
+    let mut tx = pool.begin().await?;
+    let run_id = insert_run(&mut tx, r, verdict.as_deref(), blobs.iter().map(|b| b.data.len()).sum()).await?;
+    insert_channels(&mut tx, run_id, blobs).await?;
+    if let Some(a) = r.analysis {
+        insert_spectra(&mut tx, run_id, a).await?;
+        super::findings::insert_findings(&mut tx, run_id, &a.verdict.findings, r.matches).await?;
+    }
+    super::jobs::finish_with_run(&mut tx, r.job_id, r.final_state, run_id, verdict.as_deref(), r.error.as_deref()).await?;
+    tx.commit().await?;
+    Ok(run_id)
+}
+
+async fn insert_run(tx: &mut SqliteConnection, r: &RunRecord<'_>, verdict: Option<&str>, bytes: usize) -> sqlx::Result<i64> {
+    sqlx::query(
+        "INSERT INTO runs (job_id, specimen_id, software_version, seed, spec_json, bench_params_json, baseline_json, sample_rate_hz, \
+         samples, completed, verdict, confidence, summary_json, stored_bytes, created_at_ms) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+    )
+    .bind(r.job_id)
+    .bind(r.specimen_id)
+    .bind(crate::SOFTWARE_VERSION)
+    .bind(r.seed.to_string())
+    .bind(&r.spec_json)
+    .bind(&r.bench_params_json)
+    .bind(&r.baseline_json)
+    .bind(r.recording.sample_rate_hz)
+    .bind(r.recording.len() as i64)
+    .bind(r.completed)
+    .bind(verdict)
+    .bind(r.analysis.map(|a| a.verdict.confidence))
+    .bind(&r.summary_json)
+    .bind(bytes as i64)
+    .bind(now_ms())
+    .fetch_one(tx)
+    .await?
+    .try_get("id")
+}
+
+async fn insert_channels(tx: &mut SqliteConnection, run_id: i64, blobs: Vec<Blob>) -> sqlx::Result<()> {
+    for (idx, b) in blobs.into_iter().enumerate() {
+        sqlx::query("INSERT INTO channels (run_id, idx, kind, name, unit, data) VALUES (?, ?, ?, ?, ?, ?)")
+            .bind(run_id)
+            .bind(idx as i64)
+            .bind(b.kind)
+            .bind(b.name)
+            .bind(b.unit)
+            .bind(b.data)
+            .execute(&mut *tx)
+            .await?;
+    }
+    Ok(())
+}
+
+/// One statement per channel: the points go in as one bound JSON array.
+async fn insert_spectra(tx: &mut SqliteConnection, run_id: i64, a: &Analysis) -> sqlx::Result<()> {
+    for c in &a.channels {
+        let points: Vec<(usize, [f64; 4])> = a
+            .freq_hz
+            .iter()
+            .enumerate()
+            .filter_map(|(i, f)| {
+                let p = [*f, *c.run_magnitude.get(i)?, *c.baseline_magnitude.get(i)?, *c.ratio_magnitude.get(i)?];
+                p.iter().all(|v| v.is_finite()).then_some((i, p))
+            })
+            .collect();
+        sqlx::query(
+            "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude) \
+             SELECT ?1, ?2, json_extract(value, '$[0]'), json_extract(value, '$[1][0]'), json_extract(value, '$[1][1]'), \
+             json_extract(value, '$[1][2]'), json_extract(value, '$[1][3]') FROM json_each(?3)",
+        )
+        .bind(run_id)
+        .bind(&c.name)
+        .bind(to_json(&points)?)
+        .execute(&mut *tx)
+        .await?;
+    }
+    Ok(())
+}
+
+/// A run's summary row.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct RunRow {
+    /// Id.
+    pub id: i64,
+    /// The job that recorded it.
+    pub job_id: i64,
+    /// Specimen.
+    pub specimen_id: Option<i64>,
+    /// Software version that recorded it.
+    pub software_version: String,
+    /// Noise seed (decimal; a u64).
+    pub seed: String,
+    /// The job spec with every bench parameter.
+    #[schema(value_type = Object)]
+    pub spec: serde_json::Value,
+    /// Every bench model parameter.
+    #[schema(value_type = Object)]
+    pub bench_params: serde_json::Value,
+    /// What it was compared against.
+    #[schema(value_type = Object)]
+    pub baseline: serde_json::Value,
+    /// Sample rate in Hz.
+    pub sample_rate_hz: f64,
+    /// Samples per channel.
+    pub samples: i64,
+    /// False when cancelled: the samples so far.
+    pub completed: bool,
+    /// `pass` / `loose_part`.
+    pub verdict: Option<String>,
+    /// Confidence of the verdict.
+    pub confidence: Option<f64>,
+    /// Summary (verdict, findings, timing, stats).
+    #[schema(value_type = Object)]
+    pub summary: serde_json::Value,
+    /// Bytes of channel blobs stored.
+    pub stored_bytes: i64,
+    /// Creation time, ms since the epoch.
+    pub created_at_ms: i64,
+}
+
+fn run_of(r: &SqliteRow) -> sqlx::Result<RunRow> {
+    let j = |k: &str| -> sqlx::Result<serde_json::Value> { from_json(k, r.try_get(k)?) };
+    Ok(RunRow {
+        id: r.try_get("id")?,
+        job_id: r.try_get("job_id")?,
+        specimen_id: r.try_get("specimen_id")?,
+        software_version: r.try_get("software_version")?,
+        seed: r.try_get("seed")?,
+        spec: j("spec_json")?,
+        bench_params: j("bench_params_json")?,
+        baseline: j("baseline_json")?,
+        sample_rate_hz: r.try_get("sample_rate_hz")?,
+        samples: r.try_get("samples")?,
+        completed: r.try_get("completed")?,
+        verdict: r.try_get("verdict")?,
+        confidence: r.try_get("confidence")?,
+        summary: j("summary_json")?,
+        stored_bytes: r.try_get("stored_bytes")?,
+        created_at_ms: r.try_get("created_at_ms")?,
+    })
+}
+
+/// A run by id.
+pub async fn run(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<RunRow>> {
+    sqlx::query("SELECT * FROM runs WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(run_of).transpose()
+}
+
+/// A run's stored channels, decoded: (kind, name, unit, samples).
+pub async fn run_channels(pool: &SqlitePool, id: i64) -> anyhow::Result<Vec<(String, String, String, Vec<f64>)>> {
+    let rows = sqlx::query("SELECT kind, name, unit, data FROM channels WHERE run_id = ? ORDER BY idx").bind(id).fetch_all(pool).await?;
+    let mut out = Vec::with_capacity(rows.len());
+    let mut residuals: Vec<(usize, Vec<u8>)> = Vec::new();
+    for r in rows {
+        let data: Vec<u8> = r.try_get("data")?;
+        let samples = if codec::is_pose_residual(&data) {
+            residuals.push((out.len(), data));
+            Vec::new()
+        } else {
+            codec::decode(&data)?
+        };
+        out.push((r.try_get("kind")?, r.try_get("name")?, r.try_get("unit")?, samples));
+    }
+    if !residuals.is_empty() {
+        // The stored spec holds every bench parameter: the kinematics of whichever bench ran it.
+        let spec: String = sqlx::query("SELECT spec_json FROM runs WHERE id = ?").bind(id).fetch_one(pool).await?.try_get(0)?;
+        let bench = serde_json::from_str::<hexbench_sim::JobSpec>(&spec)?.bench.build()?;
+        let find = |name: &str| out.iter().position(|c: &(String, String, String, Vec<f64>)| c.1 == name);
+        let mut legs_idx = [0usize; 6];
+        let mut blob_of: [Option<usize>; 6] = [None; 6];
+        for k in 0..6 {
+            legs_idx[k] = find(&format!("leg_{}", k + 1)).ok_or_else(|| anyhow::anyhow!("run {id}: pose residuals without legs"))?;
+            let at = find(codec::POSE[k]).ok_or_else(|| anyhow::anyhow!("run {id}: missing pose channel"))?;
+            blob_of[k] = residuals.iter().position(|(i, _)| *i == at);
+        }
+        let blobs: Option<Vec<&[u8]>> = blob_of.iter().map(|b| b.map(|j| residuals[j].1.as_slice())).collect();
+        let blobs = blobs.ok_or_else(|| anyhow::anyhow!("run {id}: pose channels partly residuals"))?;
+        let legs: [&[f64]; 6] = std::array::from_fn(|k| out[legs_idx[k]].3.as_slice());
+        let refs: [&[u8]; 6] = std::array::from_fn(|k| blobs[k]);
+        let pose = codec::decode_pose(bench.hexapod(), &legs, &refs)?;
+        let at: Vec<Option<usize>> = (0..6).map(|k| find(codec::POSE[k])).collect();
+        for (k, samples) in pose.into_iter().enumerate() {
+            if let Some(at) = at[k] {
+                out[at].3 = samples;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A run's recording.
+pub async fn recording(pool: &SqlitePool, run_id: i64, sample_rate_hz: f64) -> anyhow::Result<Recording> {
+    let mut rec = Recording { sample_rate_hz, channels: Vec::new(), commands: Vec::new() };
+    for (kind, name, unit, samples) in run_channels(pool, run_id).await? {
+        let c = Channel::new(name, unit, samples);
+        if kind == "command" { rec.commands.push(c) } else { rec.channels.push(c) }
+    }
+    Ok(rec)
+}
+
+/// One spectrum point.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct SpectrumPoint {
+    /// Frequency in Hz.
+    pub freq_hz: f64,
+    /// |FRF| of the run.
+    pub run_magnitude: f64,
+    /// |FRF| of the baseline.
+    pub baseline_magnitude: f64,
+    /// |H_run / H_base|.
+    pub ratio_magnitude: f64,
+}
+
+/// A run's spectra: channel -> points.
+pub async fn spectra(pool: &SqlitePool, run_id: i64, channel: Option<&str>) -> sqlx::Result<Vec<(String, Vec<SpectrumPoint>)>> {
+    let rows = sqlx::query(
+        "SELECT channel, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude FROM spectra \
+         WHERE run_id = ? AND (? IS NULL OR channel = ?) ORDER BY channel, idx",
+    )
+    .bind(run_id)
+    .bind(channel)
+    .bind(channel)
+    .fetch_all(pool)
+    .await?;
+    let mut out: Vec<(String, Vec<SpectrumPoint>)> = Vec::new();
+    for r in rows {
+        let ch: String = r.try_get("channel")?;
+        let p = SpectrumPoint {
+            freq_hz: r.try_get("freq_hz")?,
+            run_magnitude: r.try_get("run_magnitude")?,
+            baseline_magnitude: r.try_get("baseline_magnitude")?,
+            ratio_magnitude: r.try_get("ratio_magnitude")?,
+        };
+        match out.last_mut() {
+            Some((c, v)) if *c == ch => v.push(p),
+            _ => out.push((ch, vec![p])),
+        }
+    }
+    Ok(out)
+}
