@@ -1,14 +1,29 @@
 //! The catalog of known faults the service serves and runs: `tests/faults/*.json` embedded in
 //! the binary at compile time (by `build.rs`), or the case files of `catalog_dir` read at start.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::regress::{CaseText, list_cases};
-
 mod embedded {
     include!(concat!(env!("OUT_DIR"), "/catalog.rs"));
+}
+
+/// Lists the case files (`*.json`) of a directory, sorted.
+pub fn list_cases(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(dir)?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
+    v.sort();
+    Ok(v)
+}
+
+/// A case to run: its name and the text of its file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CaseText {
+    /// File stem of the case.
+    pub name: String,
+    /// The case document (`{"description", "job", "expect"}`).
+    pub text: String,
 }
 
 /// One case of the catalog.

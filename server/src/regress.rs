@@ -9,6 +9,7 @@ use std::time::Instant;
 use hexbench_analysis::{DetectConfig, Verdict, VerdictKind};
 use serde::Serialize;
 
+pub use crate::catalog::{CaseText, list_cases};
 use crate::expect::Expectation;
 use crate::jobfile::parse_and_validate;
 use crate::pipeline::{self, Baseline, InProcess};
@@ -44,23 +45,6 @@ pub struct Rates {
     pub false_alarm_rate: f64,
     /// Median relative error of matched finding frequencies, in percent.
     pub median_frequency_error_pct: f64,
-}
-
-/// Lists the case files (`*.json`) of a directory, sorted.
-pub fn list_cases(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> =
-        std::fs::read_dir(dir)?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
-    v.sort();
-    Ok(v)
-}
-
-/// A case to run: its name and the text of its file.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct CaseText {
-    /// File stem of the case.
-    pub name: String,
-    /// The case document (`{"description", "job", "expect"}`).
-    pub text: String,
 }
 
 /// How cases are run: the detector configuration and an optional cancellation flag.

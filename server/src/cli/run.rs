@@ -97,6 +97,8 @@ fn print_positioning(job: &ValidJob, o: &Outcome, out: Option<&Path>) -> Result<
     summary.stats = None;
     summary.verdict = VerdictField::Omitted {};
     summary.timing = None;
-    println!("{}", serde_json::to_string_pretty(&summary).context("serialising the summary")?);
+    // Printed through a JSON value, whose keys are sorted, as this summary always was.
+    let value = serde_json::to_value(&summary).context("serialising the summary")?;
+    println!("{}", serde_json::to_string_pretty(&value).context("serialising the summary")?);
     Ok(())
 }

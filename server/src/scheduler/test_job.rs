@@ -167,7 +167,7 @@ mod tests {
             abort: None,
         };
         let live = Live::new();
-        assert!(driver_for(&bench, 1, &live).unwrap_err().to_string().contains("no address"));
+        assert!(driver_for(&bench, 1, &live).err().is_some_and(|e| e.to_string().contains("no address")));
         bench.addr = Some("127.0.0.1:1".into());
         assert!(driver_for(&bench, 1, &live).is_ok());
         bench.driver = "in_process".into();

@@ -301,3 +301,42 @@ pub(crate) async fn finish_with_run(
         .await?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A job row serves its baseline as the two columns clients read (`baseline_kind`,
+    /// `baseline_run_id`), and its kind and state by their stored names.
+    #[test]
+    fn a_job_row_serves_the_strings_it_always_served() {
+        let row = JobRow {
+            id: 1,
+            kind: JobKind::Simulation,
+            state: JobState::Succeeded,
+            priority: 0,
+            spec: serde_json::json!({}),
+            specimen_id: Some(2),
+            bench_id: 1,
+            bench_driver: Some("in_process".into()),
+            baseline: BaselineChoice::Run { run_id: 5 },
+            attempts: 1,
+            interruptions: 0,
+            progress: 1.0,
+            eta_s: None,
+            error: None,
+            verdict: Some("pass".into()),
+            run_id: Some(6),
+            created_at_ms: 0,
+            started_at_ms: None,
+            finished_at_ms: None,
+        };
+        let v = serde_json::to_value(&row).unwrap();
+        assert_eq!((v["kind"].as_str(), v["state"].as_str()), (Some("simulation"), Some("succeeded")));
+        assert_eq!((v["baseline_kind"].as_str(), v["baseline_run_id"].as_i64()), (Some("run"), Some(5)));
+        assert!(v.get("baseline").is_none());
+        let twin = serde_json::to_value(JobRow { baseline: BaselineChoice::RigidTwin, ..row }).unwrap();
+        assert_eq!(twin["baseline_kind"], "rigid_twin");
+        assert!(twin["baseline_run_id"].is_null());
+    }
+}
