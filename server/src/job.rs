@@ -154,6 +154,6 @@ mod tests {
         // The API's request form.
         let body: BaselineChoice = serde_json::from_str(r#"{"kind": "run", "run_id": 4}"#).unwrap();
         assert_eq!(body, BaselineChoice::Run { run_id: 4 });
-        assert!(serde_json::from_str::<BaselineChoice>(r#"{"kind": "rigid_twin", "seed": 4}"#).is_err());
+        assert!(serde_json::from_str::<BaselineChoice>(r#"{"kind": "run", "run_id": 4, "seed": 4}"#).is_err());
     }
 }

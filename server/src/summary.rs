@@ -196,8 +196,9 @@ mod tests {
         assert!(omitted.get("verdict").is_none());
         // Left-out parts are absent, not null.
         assert!(omitted.get("stats").is_none() && omitted["job"].get("noise_scale").is_none());
+        // The struct's own order (the CLI prints it so).
         assert_eq!(
-            serde_json::to_string(&omitted).unwrap(),
+            serde_json::to_string(&summary(VerdictField::Omitted {})).unwrap(),
             r#"{"software_version":"0.1.0+test","job":{"bench":"pneumatic","excitation":"sweep","duration_s":1.0,"sample_rate_hz":1000.0,"samples":1001,"seed":1},"completed":true,"baseline":{"kind":"rigid_twin","seed":2}}"#
         );
     }
