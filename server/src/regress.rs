@@ -9,9 +9,10 @@ use std::time::Instant;
 use hexbench_analysis::{DetectConfig, Verdict, VerdictKind};
 use serde::Serialize;
 
+pub use crate::catalog::{CaseText, list_cases};
 use crate::expect::Expectation;
 use crate::jobfile::parse_and_validate;
-use crate::offline::{BaselineSource, is_positioning, run_offline_with, run_positioning};
+use crate::pipeline::{self, Baseline, InProcess};
 
 /// The outcome of one case.
 #[derive(Debug, Clone, Serialize)]
@@ -44,23 +45,6 @@ pub struct Rates {
     pub false_alarm_rate: f64,
     /// Median relative error of matched finding frequencies, in percent.
     pub median_frequency_error_pct: f64,
-}
-
-/// Lists the case files (`*.json`) of a directory, sorted.
-pub fn list_cases(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let mut v: Vec<PathBuf> =
-        std::fs::read_dir(dir)?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
-    v.sort();
-    Ok(v)
-}
-
-/// A case to run: its name and the text of its file.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct CaseText {
-    /// File stem of the case.
-    pub name: String,
-    /// The case document (`{"description", "job", "expect"}`).
-    pub text: String,
 }
 
 /// How cases are run: the detector configuration and an optional cancellation flag.
@@ -122,52 +106,43 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         Some(Err(e)) => return fail(description, None, format!("expect.{}: {}", e.path(), e.inner())),
         None => return fail(description, None, "a case file needs an `expect` object".into()),
     };
-    if is_positioning(&job) {
-        let Some(want) = expected.positioning.clone() else {
-            return fail(description, Some(expected), "a positioning case needs `expect.positioning`".into());
-        };
-        return match run_positioning(&job) {
-            Err(e) => fail(description, Some(expected), format!("{e:#}")),
-            Ok((_, p)) => {
-                let pass = p.within_tolerance == want.within_tolerance;
-                let reasons = if pass {
-                    Vec::new()
-                } else {
-                    vec![format!(
-                        "within_tolerance = {}, expected {} (steady linear {:.3e} m, angular {:.2} arcsec)",
-                        p.within_tolerance, want.within_tolerance, p.steady_linear_error_m, p.steady_angular_error_arcsec
-                    )]
-                };
-                CaseResult {
-                    name,
-                    description,
-                    expected: Some(expected),
-                    found: Some(Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: Vec::new(), warnings: Vec::new() }),
-                    pass,
-                    reasons,
-                    time_s: t0.elapsed().as_secs_f64(),
-                    cancelled: false,
-                }
-            }
-        };
+    let want_positioning = expected.positioning.clone();
+    if pipeline::is_positioning(&job) && want_positioning.is_none() {
+        return fail(description, Some(expected), "a positioning case needs `expect.positioning`".into());
     }
-    match run_offline_with(&job, BaselineSource::RigidTwin, opts.detect, &mut |_, _| !cancelled()) {
-        Err(e) => fail(description, Some(expected), format!("{e:#}")),
-        Ok(res) => {
-            let verdict = res.analysis.verdict;
+    let o = match pipeline::run(&InProcess, &job, Baseline::RigidTwin, opts.detect, &mut |_| !cancelled()) {
+        Err(e) => return fail(description, Some(expected), format!("{:#}", anyhow::Error::from(e))),
+        Ok(o) => o,
+    };
+    let (found, reasons) = match (o.analysis, o.positioning, want_positioning) {
+        (Some(analysis), _, _) => {
+            let verdict = analysis.verdict;
             let mut reasons = expected.check(&verdict).err().unwrap_or_default();
             reasons.extend(spurious_onsets(&job, &verdict));
-            CaseResult {
-                name,
-                description,
-                pass: reasons.is_empty(),
-                reasons,
-                expected: Some(expected),
-                found: Some(verdict),
-                time_s: t0.elapsed().as_secs_f64(),
-                cancelled: false,
-            }
+            (verdict, reasons)
         }
+        (None, Some(p), Some(want)) => {
+            let reasons = if p.within_tolerance == want.within_tolerance {
+                Vec::new()
+            } else {
+                vec![format!(
+                    "within_tolerance = {}, expected {} (steady linear {:.3e} m, angular {:.2} arcsec)",
+                    p.within_tolerance, want.within_tolerance, p.steady_linear_error_m, p.steady_angular_error_arcsec
+                )]
+            };
+            (Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: Vec::new(), warnings: Vec::new() }, reasons)
+        }
+        _ => return fail(description, Some(expected), "cancelled".into()),
+    };
+    CaseResult {
+        name,
+        description,
+        pass: reasons.is_empty(),
+        reasons,
+        expected: Some(expected),
+        found: Some(found),
+        time_s: t0.elapsed().as_secs_f64(),
+        cancelled: false,
     }
 }
 
