@@ -67,3 +67,40 @@ impl SimError {
         SimError::Invalid { field: field.into(), reason: reason.into() }
     }
 }
+
+impl From<hexbench_core::FkError> for SimError {
+    fn from(e: hexbench_core::FkError) -> Self {
+        match e {
+            hexbench_core::FkError::NotConverged { iterations, residual_m } => SimError::NotConverged { iterations, residual_m },
+            hexbench_core::FkError::Singular { iterations, residual_m } => SimError::Singular { iterations, residual_m },
+        }
+    }
+}
+
+/// An invalid geometry as [`SimError::Invalid`], its path `path.field`.
+impl From<hexbench_core::GeometryError<'_>> for SimError {
+    fn from(e: hexbench_core::GeometryError<'_>) -> Self {
+        SimError::invalid(format!("{}.{}", e.path, e.field), e.problem.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn core_errors_read_as_before() {
+        let fk = hexbench_core::FkError::Singular { iterations: 3, residual_m: 1.5e-3 };
+        assert_eq!(SimError::from(fk).to_string(), fk.to_string());
+        assert_eq!(
+            SimError::from(fk).to_string(),
+            "singular configuration in forward kinematics after 3 iterations (leg residual 1.5e-3 m)"
+        );
+        let g = hexbench_core::Geometry { neutral_height_m: 0.0, ..Default::default() };
+        let e = g.validate("bench.params.geometry").unwrap_err();
+        assert_eq!(
+            SimError::from(e),
+            SimError::invalid("bench.params.geometry.neutral_height_m", "must be a positive finite number, got 0")
+        );
+    }
+}

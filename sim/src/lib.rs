@@ -4,13 +4,13 @@
 
 pub mod error;
 pub mod excitation;
-pub mod geometry;
-pub mod kinematics;
-pub mod rotation;
+/// The hexapod's geometry, kinematics and rotations live in `hexbench-core` (no_std, shared
+/// with analysis and a controller's firmware); re-exported here under their old paths.
+pub use hexbench_core::{geometry, kinematics, rotation};
 
 pub use error::SimError;
 pub use geometry::Geometry;
-pub use kinematics::{FkOptions, Hexapod, JointAngles, LegState, Pose};
+pub use kinematics::{FkError, FkOptions, Hexapod, JointAngles, LegState, Pose};
 pub mod electric;
 pub mod job;
 pub mod mechanics;

@@ -3,7 +3,34 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::error::SimError;
+use crate::math;
+
+/// What is wrong with a geometry field.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GeometryProblem {
+    /// A length or angle that is zero, negative or not finite (the value).
+    #[error("must be a positive finite number, got {0}")]
+    NotPositive(f64),
+    /// The joints of a pair are so far apart that they reach the next pair.
+    #[error("must be smaller than the distance between pairs")]
+    PairsOverlap,
+    /// A component of the TCP offset is not finite.
+    #[error("must be finite")]
+    NotFinite,
+}
+
+/// An invalid geometry: the field's JSON path (`path.field`) and what is wrong with it.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{path}.{field}: {problem}")]
+pub struct GeometryError<'a> {
+    /// JSON path of the geometry, as given to [`Geometry::validate`].
+    pub path: &'a str,
+    /// The offending field of the geometry, e.g. `neutral_height_m`.
+    pub field: &'static str,
+    /// What is wrong with it.
+    pub problem: GeometryProblem,
+}
 
 /// Geometry of a 6-6 Stewart platform with paired joints.
 ///
@@ -53,8 +80,14 @@ impl Default for Geometry {
 }
 
 impl Geometry {
-    /// Checks that the geometry is physically meaningful; `field` prefixes the error path.
-    pub fn validate(&self, field: &str) -> Result<(), SimError> {
+    /// Checks that the geometry is physically meaningful; `field` (the JSON path of the
+    /// geometry, e.g. `bench.params.geometry`) prefixes the error's path.
+    ///
+    /// # Errors
+    /// The first field that is not positive and finite, a pair spacing that does not leave
+    /// room between the pairs, or a non-finite TCP offset.
+    pub fn validate<'a>(&self, field: &'a str) -> Result<(), GeometryError<'a>> {
+        let err = |name, problem| Err(GeometryError { path: field, field: name, problem });
         let positive = [
             ("base_radius_m", self.base_radius_m),
             ("platform_radius_m", self.platform_radius_m),
@@ -65,26 +98,26 @@ impl Geometry {
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return Err(SimError::invalid(format!("{field}.{name}"), format!("must be a positive finite number, got {v}")));
+                return err(name, GeometryProblem::NotPositive(v));
             }
         }
-        if self.base_pair_spacing_m >= 2.0 * self.base_radius_m * (std::f64::consts::PI / 3.0).sin() {
-            return Err(SimError::invalid(format!("{field}.base_pair_spacing_m"), "must be smaller than the distance between pairs"));
+        if self.base_pair_spacing_m >= 2.0 * self.base_radius_m * math::sin(core::f64::consts::PI / 3.0) {
+            return err("base_pair_spacing_m", GeometryProblem::PairsOverlap);
         }
-        if self.platform_pair_spacing_m >= 2.0 * self.platform_radius_m * (std::f64::consts::PI / 3.0).sin() {
-            return Err(SimError::invalid(format!("{field}.platform_pair_spacing_m"), "must be smaller than the distance between pairs"));
+        if self.platform_pair_spacing_m >= 2.0 * self.platform_radius_m * math::sin(core::f64::consts::PI / 3.0) {
+            return err("platform_pair_spacing_m", GeometryProblem::PairsOverlap);
         }
         if self.tcp_offset_m.iter().any(|v| !v.is_finite()) {
-            return Err(SimError::invalid(format!("{field}.tcp_offset_m"), "must be finite"));
+            return err("tcp_offset_m", GeometryProblem::NotFinite);
         }
         Ok(())
     }
 
     /// Azimuths (rad) of the base joints `a_i` and platform joints `b_i`, leg by leg.
     pub fn joint_azimuths_rad(&self) -> ([f64; 6], [f64; 6]) {
-        let d_b = (0.5 * self.base_pair_spacing_m / self.base_radius_m).asin();
-        let d_p = (0.5 * self.platform_pair_spacing_m / self.platform_radius_m).asin();
-        let deg = std::f64::consts::PI / 180.0;
+        let d_b = math::asin(0.5 * self.base_pair_spacing_m / self.base_radius_m);
+        let d_p = math::asin(0.5 * self.platform_pair_spacing_m / self.platform_radius_m);
+        let deg = core::f64::consts::PI / 180.0;
         let mut base = [0.0; 6];
         let mut plat = [0.0; 6];
         for k in 0..3 {
@@ -100,8 +133,8 @@ impl Geometry {
     /// Base joint centres `a_i` in I and platform joint centres `b_i` in K, in m.
     pub fn joints(&self) -> ([Vector3<f64>; 6], [Vector3<f64>; 6]) {
         let (ab, ap) = self.joint_azimuths_rad();
-        let base = ab.map(|t| Vector3::new(self.base_radius_m * t.cos(), self.base_radius_m * t.sin(), 0.0));
-        let plat = ap.map(|t| Vector3::new(self.platform_radius_m * t.cos(), self.platform_radius_m * t.sin(), 0.0));
+        let base = ab.map(|t| Vector3::new(self.base_radius_m * math::cos(t), self.base_radius_m * math::sin(t), 0.0));
+        let plat = ap.map(|t| Vector3::new(self.platform_radius_m * math::cos(t), self.platform_radius_m * math::sin(t), 0.0));
         (base, plat)
     }
 }
@@ -135,6 +168,10 @@ mod tests {
     fn bad_geometry_names_the_field() {
         let g = Geometry { neutral_height_m: -1.0, ..Geometry::default() };
         let e = g.validate("bench.geometry").unwrap_err();
-        assert!(e.to_string().starts_with("bench.geometry.neutral_height_m"));
+        assert_eq!(e.field, "neutral_height_m");
+        assert_eq!(e.problem, GeometryProblem::NotPositive(-1.0));
+        assert_eq!(std::format!("{e}"), "bench.geometry.neutral_height_m: must be a positive finite number, got -1");
+        let g = Geometry { base_pair_spacing_m: 0.35, ..Geometry::default() };
+        assert_eq!(g.validate("g").unwrap_err().problem, GeometryProblem::PairsOverlap);
     }
 }

@@ -5,9 +5,30 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::error::SimError;
 use crate::geometry::Geometry;
+use crate::math;
 use crate::rotation::{CardanTrig, cardan_angles, cardan_matrix};
+
+/// Why forward kinematics returned no pose.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum FkError {
+    /// The tolerance was not reached within the iteration cap.
+    #[error("forward kinematics did not converge after {iterations} iterations (leg residual {residual_m:e} m)")]
+    NotConverged {
+        /// Newton iterations tried.
+        iterations: usize,
+        /// Largest leg-length residual at the last iterate, in m.
+        residual_m: f64,
+    },
+    /// The kinematic Jacobian is singular at an iterate.
+    #[error("singular configuration in forward kinematics after {iterations} iterations (leg residual {residual_m:e} m)")]
+    Singular {
+        /// Newton iterations done before the singular Jacobian was met.
+        iterations: usize,
+        /// Largest leg-length residual at that iterate, in m.
+        residual_m: f64,
+    },
+}
 
 /// A pose `(x, y, z, alpha, beta, gamma)` in m and rad.
 pub type Pose = Vector6<f64>;
@@ -132,6 +153,7 @@ impl Hexapod {
 
     /// Inverse kinematics (seed 001 eqs. 1-2, seed 000 eq. 1):
     /// `l_i = r_OP + A_IK (b_i - r_TP) - a_i`, `L_i = |l_i|`.
+    #[inline]
     pub fn legs(&self, q: &Pose) -> LegState {
         let r = Vector3::new(q[0], q[1], q[2]);
         let trig = CardanTrig::new(&Vector3::new(q[3], q[4], q[5]));
@@ -150,6 +172,7 @@ impl Hexapod {
     }
 
     /// Leg lengths only, in m.
+    #[inline]
     pub fn leg_lengths(&self, q: &Pose) -> Vector6<f64> {
         self.legs(q).lengths_m
     }
@@ -158,6 +181,7 @@ impl Hexapod {
     ///
     /// With `delta l_i = delta r + delta theta_I x A_IK b_i'` and `delta theta_I = A_IK H delta
     /// q_rot` ([`angular_velocity_matrix`]), row i is `[n_i^T, (H^T (b_i' x A_IK^T n_i))^T]`.
+    #[inline]
     pub fn jacobian_from(&self, _q: &Pose, legs: &LegState) -> Matrix6<f64> {
         let a = legs.rotation;
         let ht = legs.angular_velocity_matrix.transpose();
@@ -172,6 +196,7 @@ impl Hexapod {
     }
 
     /// The Jacobian `dL/dq` at a pose.
+    #[inline]
     pub fn jacobian(&self, q: &Pose) -> Matrix6<f64> {
         self.jacobian_from(q, &self.legs(q))
     }
@@ -180,11 +205,12 @@ impl Hexapod {
     /// starting from `guess` (the previous sample's pose when warm-started).
     ///
     /// # Errors
-    /// [`SimError::Singular`] when the Jacobian at an iterate is singular (reciprocal
-    /// condition below [`FkOptions::singular_rcond`]), [`SimError::NotConverged`] when the
+    /// [`FkError::Singular`] when the Jacobian at an iterate is singular (reciprocal
+    /// condition below [`FkOptions::singular_rcond`]), [`FkError::NotConverged`] when the
     /// tolerance is not reached within the cap (e.g. unreachable leg lengths). Never returns
     /// a pose that does not meet the tolerance.
-    pub fn forward(&self, lengths_m: &Vector6<f64>, guess: &Pose, opts: &FkOptions) -> Result<(Pose, usize), SimError> {
+    #[inline]
+    pub fn forward(&self, lengths_m: &Vector6<f64>, guess: &Pose, opts: &FkOptions) -> Result<(Pose, usize), FkError> {
         self.forward_warm(lengths_m, guess, &mut self.legs(guess), opts)
     }
 
@@ -195,13 +221,14 @@ impl Hexapod {
     ///
     /// # Errors
     /// As [`Hexapod::forward`].
+    #[inline]
     pub fn forward_warm(
         &self,
         lengths_m: &Vector6<f64>,
         guess: &Pose,
         legs: &mut LegState,
         opts: &FkOptions,
-    ) -> Result<(Pose, usize), SimError> {
+    ) -> Result<(Pose, usize), FkError> {
         let mut q = *guess;
         let mut residual_m = f64::INFINITY;
         for it in 0..=opts.max_iterations {
@@ -229,14 +256,14 @@ impl Hexapod {
                 dmax = dmax.max(d);
             }
             if dmin.is_nan() || dmin <= opts.singular_rcond * dmax {
-                return Err(SimError::Singular { iterations: it, residual_m });
+                return Err(FkError::Singular { iterations: it, residual_m });
             }
             let Some(delta) = lu.solve(&phi) else {
-                return Err(SimError::Singular { iterations: it, residual_m });
+                return Err(FkError::Singular { iterations: it, residual_m });
             };
             q -= delta;
         }
-        Err(SimError::NotConverged { iterations: opts.max_iterations, residual_m })
+        Err(FkError::NotConverged { iterations: opts.max_iterations, residual_m })
     }
 
     /// Universal-joint angles, deflections and the axial leg rotation `gamma_i` at a pose.
@@ -257,22 +284,22 @@ impl Hexapod {
             // Base joint: leg direction in the joint frame, decomposed as R_x(a1) R_y(a2) e_z.
             let fb = self.base_frames[i];
             let nb = fb.transpose() * n;
-            let (b1, b2) = ((-nb.y).atan2(nb.z), nb.x.clamp(-1.0, 1.0).asin());
+            let (b1, b2) = (math::atan2(-nb.y, nb.z), math::asin(nb.x.clamp(-1.0, 1.0)));
             let fp = a * self.platform_frames[i];
             let np = fp.transpose() * n;
-            let (p1, p2) = ((-np.y).atan2(np.z), np.x.clamp(-1.0, 1.0).asin());
+            let (p1, p2) = (math::atan2(-np.y, np.z), math::asin(np.x.clamp(-1.0, 1.0)));
             // Lower leg frame = base frame R_x(b1) R_y(b2); upper leg frame = platform frame
             // R_x(p1) R_y(p2); both have n as third axis. The axial rotation is the angle
             // between their first axes about n.
             let lower = fb * cardan_matrix(&Vector3::new(b1, b2, 0.0));
             let upper = fp * cardan_matrix(&Vector3::new(p1, p2, 0.0));
             let (xl, xu) = (lower.column(0).into_owned(), upper.column(0).into_owned());
-            let axial = xl.cross(&xu).dot(&n).atan2(xl.dot(&xu));
+            let axial = math::atan2(xl.cross(&xu).dot(&n), xl.dot(&xu));
             out[i] = JointAngles {
                 base_rad: [b1, b2],
                 platform_rad: [p1, p2],
-                base_deflection_rad: nb.xy().norm().atan2(nb.z),
-                platform_deflection_rad: np.xy().norm().atan2(np.z),
+                base_deflection_rad: math::atan2(nb.xy().norm(), nb.z),
+                platform_deflection_rad: math::atan2(np.xy().norm(), np.z),
                 axial_rad: axial,
             };
         }
@@ -289,12 +316,12 @@ impl Hexapod {
 /// with the screw lead `h` (m per turn), the zero-position length `L_0` (m) and the leg's
 /// axial rotation `gamma` (rad).
 pub fn screw_nut_angle_rad(length_m: f64, zero_length_m: f64, lead_m: f64, axial_rad: f64) -> f64 {
-    2.0 * std::f64::consts::PI * (length_m - zero_length_m) / lead_m - axial_rad
+    2.0 * core::f64::consts::PI * (length_m - zero_length_m) / lead_m - axial_rad
 }
 
 fn wrap_pi(x: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    x - t * ((x + std::f64::consts::PI) / t).floor()
+    let t = core::f64::consts::TAU;
+    x - t * math::floor((x + core::f64::consts::PI) / t)
 }
 
 #[cfg(test)]
@@ -320,7 +347,7 @@ mod tests {
         let dp = (0.025f64 / 0.15).asin();
         let db = (0.025f64 / 0.2).asin();
         let b = Vector3::new(0.15 * (-dp).cos(), 0.15 * (-dp).sin(), 0.4);
-        let t = -std::f64::consts::FRAC_PI_3 + db;
+        let t = -core::f64::consts::FRAC_PI_3 + db;
         let a = Vector3::new(0.2 * t.cos(), 0.2 * t.sin(), 0.0);
         let l = hex().leg_lengths(&Hexapod::new(g).neutral_pose());
         for i in 0..6 {
@@ -330,7 +357,7 @@ mod tests {
 
     #[test]
     fn screw_angle_is_one_turn_per_lead() {
-        assert_relative_eq!(screw_nut_angle_rad(0.405, 0.4, 0.005, 0.0), std::f64::consts::TAU, epsilon = 1e-12);
+        assert_relative_eq!(screw_nut_angle_rad(0.405, 0.4, 0.005, 0.0), core::f64::consts::TAU, epsilon = 1e-12);
         assert_relative_eq!(screw_nut_angle_rad(0.4, 0.4, 0.005, 0.1), -0.1, epsilon = 1e-15);
     }
 
@@ -341,7 +368,7 @@ mod tests {
         let flat = Pose::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let target = h.leg_lengths(&flat) + Vector6::repeat(1e-3);
         let err = h.forward(&target, &flat, &FkOptions::default()).unwrap_err();
-        assert!(matches!(err, SimError::Singular { .. }), "{err:?}");
+        assert!(matches!(err, FkError::Singular { .. }), "{err:?}");
     }
 
     #[test]
@@ -350,7 +377,7 @@ mod tests {
         // Legs far shorter than the distance between the joint circles' radii: no pose.
         let target = Vector6::repeat(0.01);
         let err = h.forward(&target, &h.neutral_pose(), &FkOptions::default()).unwrap_err();
-        assert!(matches!(err, SimError::NotConverged { .. } | SimError::Singular { .. }), "{err:?}");
+        assert!(matches!(err, FkError::NotConverged { .. } | FkError::Singular { .. }), "{err:?}");
     }
 
     #[test]

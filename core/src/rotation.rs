@@ -7,6 +7,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use crate::math;
+
 /// Sines and cosines of a set of Cardan angles, computed once and shared by the rotation
 /// matrix, the angular-velocity matrix and its derivative term.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,14 +23,16 @@ pub struct CardanTrig {
 
 impl CardanTrig {
     /// The trigonometry of angles `(alpha, beta, gamma)` in radians.
+    #[inline]
     pub fn new(angles_rad: &Vector3<f64>) -> Self {
-        let (sa, ca) = angles_rad.x.sin_cos();
-        let (sb, cb) = angles_rad.y.sin_cos();
-        let (sg, cg) = angles_rad.z.sin_cos();
+        let (sa, ca) = math::sin_cos(angles_rad.x);
+        let (sb, cb) = math::sin_cos(angles_rad.y);
+        let (sg, cg) = math::sin_cos(angles_rad.z);
         Self { sa, ca, sb, cb, sg, cg }
     }
 
     /// The rotation matrix `A_IK` (K to I) (seed 001 eq. 3).
+    #[inline]
     pub fn matrix(&self) -> Matrix3<f64> {
         let CardanTrig { sa, ca, sb, cb, sg, cg } = *self;
         // R_x(a) R_y(b) R_z(g), multiplied out.
@@ -46,12 +50,14 @@ impl CardanTrig {
     }
 
     /// `H` with `omega_K = H angles'` (the derivative of eq. 3).
+    #[inline]
     pub fn angular_velocity_matrix(&self) -> Matrix3<f64> {
         let CardanTrig { sb, cb, sg, cg, .. } = *self;
         Matrix3::new(cb * cg, sg, 0.0, -cb * sg, cg, 0.0, sb, 0.0, 1.0)
     }
 
     /// `H^-1` in closed form (`det H = cos beta`), or `None` at gimbal lock (`cos beta = 0`).
+    #[inline]
     pub fn angular_velocity_matrix_inverse(&self) -> Option<Matrix3<f64>> {
         let CardanTrig { sb, cb, sg, cg, .. } = *self;
         if cb.abs() < 1e-12 {
@@ -62,6 +68,7 @@ impl CardanTrig {
     }
 
     /// `H' angles'` for the given rates.
+    #[inline]
     pub fn angular_velocity_bias(&self, rates: &Vector3<f64>) -> Vector3<f64> {
         let CardanTrig { sb, cb, sg, cg, .. } = *self;
         let (da, db, dg) = (rates.x, rates.y, rates.z);
@@ -71,28 +78,32 @@ impl CardanTrig {
 
 /// The rotation matrix `A_IK` (K to I) for Cardan angles `(alpha, beta, gamma)` in radians
 /// (seed 001 eq. 3).
+#[inline]
 pub fn cardan_matrix(angles_rad: &Vector3<f64>) -> Matrix3<f64> {
     CardanTrig::new(angles_rad).matrix()
 }
 
 /// The matrix `H` with `omega_K = H(angles) * angles'`: the angular velocity of K expressed in
 /// K from the Cardan angle rates (follows from eq. 3 by differentiation).
+#[inline]
 pub fn angular_velocity_matrix(angles_rad: &Vector3<f64>) -> Matrix3<f64> {
     CardanTrig::new(angles_rad).angular_velocity_matrix()
 }
 
 /// `H'(angles) * rates`: the part of the angular acceleration in K that comes from the
 /// changing `H` (the velocity-product term needed by the equations of motion).
+#[inline]
 pub fn angular_velocity_bias(angles_rad: &Vector3<f64>, rates: &Vector3<f64>) -> Vector3<f64> {
     CardanTrig::new(angles_rad).angular_velocity_bias(rates)
 }
 
 /// Cardan angles `(alpha, beta, gamma)` of a rotation matrix `A_IK`; the inverse of
 /// [`cardan_matrix`] for `|beta| < pi/2`.
+#[inline]
 pub fn cardan_angles(r: &Matrix3<f64>) -> Vector3<f64> {
-    let beta = r[(0, 2)].clamp(-1.0, 1.0).asin();
-    let alpha = (-r[(1, 2)]).atan2(r[(2, 2)]);
-    let gamma = (-r[(0, 1)]).atan2(r[(0, 0)]);
+    let beta = math::asin(r[(0, 2)].clamp(-1.0, 1.0));
+    let alpha = math::atan2(-r[(1, 2)], r[(2, 2)]);
+    let gamma = math::atan2(-r[(0, 1)], r[(0, 0)]);
     Vector3::new(alpha, beta, gamma)
 }
 
@@ -105,7 +116,7 @@ mod tests {
 
     #[test]
     fn quarter_turn_about_z_maps_x_to_y() {
-        let r = cardan_matrix(&Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2));
+        let r = cardan_matrix(&Vector3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2));
         assert_relative_eq!(r * Vector3::x(), Vector3::y(), epsilon = 1e-15);
     }
 
