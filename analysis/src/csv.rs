@@ -101,7 +101,7 @@ pub fn read_csv(text: &str) -> Result<Recording> {
             return Err(err(row_lines[i], format!("non-uniform time step at t = {} s", times[i])).into());
         }
     }
-    let (commands, channels): (Vec<_>, Vec<_>) = cols.into_iter().partition(|c| c.name.starts_with("cmd_"));
+    let (commands, channels): (Vec<_>, Vec<_>) = cols.into_iter().partition(|c| c.name.starts_with(hexbench_core::layout::COMMAND_PREFIX));
     let rec = Recording { sample_rate_hz: fs, channels, commands };
     rec.validate()?;
     Ok(rec)

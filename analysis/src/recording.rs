@@ -81,10 +81,13 @@ pub(crate) fn all_finite(x: &[f64]) -> bool {
 pub struct Recording {
     /// Sample rate in Hz (> 0).
     pub sample_rate_hz: f64,
-    /// Measured channels. Conventions: "leg_1".."leg_6" (unit "m"), "pressure_1".."pressure_6" ("Pa") on the pneumatic bench
-    /// (the electric bench has "current_a_1".."current_b_6" in "A" instead), measured pose "x","y","z" ("m"), "roll","pitch","yaw" ("rad").
+    /// Measured channels, as each bench's layout declares them ([`hexbench_core::layout`]):
+    /// "leg_1".."leg_6" ("m"), the actuator readings ("pressure_1".."pressure_6" in "Pa" on the
+    /// pneumatic bench, "current_a_1".."current_b_6" in "A" and the drive's "current_q_1".. on
+    /// the electric one), the measured pose "x","y","z" ("m"), "roll","pitch","yaw" ("rad").
     pub channels: Vec<Channel>,
-    /// Commanded excitation per DOF, deviation from the neutral pose: "cmd_x","cmd_y","cmd_z" ("m"), "cmd_roll","cmd_pitch","cmd_yaw" ("rad").
+    /// Commanded excitation per DOF, deviation from the neutral pose
+    /// ([`hexbench_core::layout::COMMANDS`]): "cmd_x","cmd_y","cmd_z" ("m"), "cmd_roll","cmd_pitch","cmd_yaw" ("rad").
     pub commands: Vec<Channel>,
 }
 

@@ -12,12 +12,13 @@ use crate::error::{AnalysisError, Result};
 use crate::recording::Recording;
 use std::f64::consts::PI;
 
-/// Names of the measured pose channels in DOF order (x, y, z in m; roll, pitch, yaw in rad).
-pub const POSE_CHANNELS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+/// Names of the measured pose channels in DOF order (x, y, z in m; roll, pitch, yaw in rad),
+/// from the benches' declared layout ([`hexbench_core::layout`]).
+pub const POSE_CHANNELS: [&str; 6] = hexbench_core::layout::DOF_NAMES;
 /// Names of the leg length channels (m).
-pub const LEG_CHANNELS: [&str; 6] = ["leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6"];
+pub const LEG_CHANNELS: [&str; 6] = hexbench_core::layout::LEG_NAMES;
 /// Names given to the wrench DOFs (N for forces, N m for moments).
-pub const WRENCH_CHANNELS: [&str; 6] = ["wrench_x", "wrench_y", "wrench_z", "wrench_roll", "wrench_pitch", "wrench_yaw"];
+pub const WRENCH_CHANNELS: [&str; 6] = hexbench_core::layout::WRENCH_NAMES;
 
 /// What analysis needs to know about the bench that made a recording.
 pub trait BenchModel {

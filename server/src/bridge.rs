@@ -18,6 +18,12 @@ pub fn recording_of(run: &RunOutput) -> Recording {
     }
 }
 
+/// The channels a bench's leg forces are computed from, leg by leg (its layout's force kind:
+/// the pressures, or the drive's `I_q` telemetry).
+fn force_channels(layout: &hexbench_core::BenchLayout) -> Vec<String> {
+    layout.of(layout.forces()).iter().map(|c| c.name.to_owned()).collect()
+}
+
 /// The analysis model of a job's bench.
 pub fn model_of(bench: &Bench) -> Box<dyn BenchModel + Send + Sync> {
     match bench {
@@ -43,7 +49,7 @@ impl ElectricModel {
 
 impl BenchModel for ElectricModel {
     fn actuator_channels(&self) -> Vec<String> {
-        (1..=6).map(|i| format!("current_q_{i}")).collect()
+        force_channels(&hexbench_core::layout::ELECTRIC)
     }
 
     fn leg_forces_n(&self, _legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]) {
@@ -78,7 +84,7 @@ impl PneumaticModel {
 
 impl BenchModel for PneumaticModel {
     fn actuator_channels(&self) -> Vec<String> {
-        (1..=6).map(|i| format!("pressure_{i}")).collect()
+        force_channels(&hexbench_core::layout::PNEUMATIC)
     }
 
     fn leg_forces_n(&self, legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]) {
@@ -90,5 +96,18 @@ impl BenchModel for PneumaticModel {
 
     fn jacobian(&self, pose: &[f64; 6]) -> nalgebra::Matrix6<f64> {
         self.bench.hexapod().jacobian(&Pose::from_row_slice(pose))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leg_forces_come_from_the_pressures_or_the_drive_telemetry() {
+        let p = force_channels(&hexbench_core::layout::PNEUMATIC);
+        assert_eq!(p, ["pressure_1", "pressure_2", "pressure_3", "pressure_4", "pressure_5", "pressure_6"]);
+        let e = force_channels(&hexbench_core::layout::ELECTRIC);
+        assert_eq!(e, ["current_q_1", "current_q_2", "current_q_3", "current_q_4", "current_q_5", "current_q_6"]);
     }
 }

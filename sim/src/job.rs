@@ -57,8 +57,8 @@ impl BenchSpec {
     /// The model's name as written in the spec.
     pub fn model(&self) -> &'static str {
         match self {
-            BenchSpec::Pneumatic { .. } => "pneumatic",
-            BenchSpec::Electric { .. } => "electric",
+            BenchSpec::Pneumatic { .. } => hexbench_core::layout::PNEUMATIC.model,
+            BenchSpec::Electric { .. } => hexbench_core::layout::ELECTRIC.model,
         }
     }
 
@@ -86,6 +86,14 @@ impl Bench {
         match self {
             Bench::Pneumatic(b) => b.hexapod(),
             Bench::Electric(b) => b.hexapod(),
+        }
+    }
+
+    /// The channels a recording of this bench holds, in sample-row order.
+    pub fn layout(&self) -> &'static hexbench_core::BenchLayout {
+        match self {
+            Bench::Pneumatic(_) => &hexbench_core::layout::PNEUMATIC,
+            Bench::Electric(_) => &hexbench_core::layout::ELECTRIC,
         }
     }
 

@@ -23,7 +23,7 @@ use crate::cli::CliError;
 use crate::link::conn::{FrameReader, FrameWriter, ReadError, split};
 use crate::link::frame::{self, ChannelInfo, Chunk, Load, SETPOINT_VALUES, Samples, State, Welcome};
 use crate::link::ramp::Ramp;
-use crate::link::{Code, Frame, VirtualSetup, actuator_band, actuator_span, channels_of};
+use crate::link::{Code, Frame, VirtualSetup, actuator_band};
 
 /// The bench model of the virtual controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -216,10 +216,7 @@ fn session(stream: TcpStream, opts: &Opts) -> Result<(), String> {
     let band = actuator_band(&opts.bench);
     let welcome = Frame::Welcome(Welcome {
         bench_id: opts.name.clone(),
-        model: match opts.bench {
-            Bench::Pneumatic(_) => "pneumatic".into(),
-            Bench::Electric(_) => "electric".into(),
-        },
+        model: opts.bench.layout().model.into(),
         geometry_json: geometry,
         min_leg_m: limits.min_length_m,
         max_leg_m: limits.max_length_m,
@@ -230,9 +227,10 @@ fn session(stream: TcpStream, opts: &Opts) -> Result<(), String> {
         sample_rate_hz: 1000.0,
         window: opts.window,
         heartbeat_timeout_ms: opts.heartbeat_timeout.as_millis() as u32,
-        channels: channels_of(&opts.bench).into_iter().map(|(name, unit)| ChannelInfo { name, unit: unit.into() }).collect(),
+        channels: ChannelInfo::of_layout(opts.bench.layout()),
     });
-    let bytes = if opts.inject == Some(Inject::Version) { welcome.encode_version(2) } else { welcome.encode() };
+    let bytes =
+        if opts.inject == Some(Inject::Version) { welcome.encode_version(2) } else { welcome.encode() }.map_err(|e| e.to_string())?;
     wr.send_raw(&bytes).map_err(|e| e.to_string())?;
 
     let shared = Arc::new(Shared {
@@ -543,7 +541,7 @@ struct Pacer<'a> {
     hex: &'a hexbench_sim::Hexapod,
     traj: &'a Streamed<'a>,
     limits: frame::AbortLimits,
-    span: (usize, usize),
+    layout: &'static hexbench_core::BenchLayout,
     neutral: Pose,
     abort: &'a std::cell::Cell<Option<Abort>>,
     tripped: &'a std::cell::Cell<Option<Code>>,
@@ -612,13 +610,14 @@ impl CycleObserver for Pacer<'_> {
         if self.abort.get().is_none() && self.tripped.get().is_none() {
             let sp = self.traj.last.get();
             let legs_cmd = self.hex.leg_lengths(&sp.pose);
-            let track = (0..6).map(|i| (legs_cmd[i] - measured[i]).abs()).fold(0.0, f64::max);
-            let pose_off = 6 + self.span.1;
+            let legs = self.layout.legs();
+            let track = (0..6).map(|i| (legs_cmd[i] - measured[legs.at(i)]).abs()).fold(0.0, f64::max);
+            let pose_off = self.layout.pose().start;
             let amp = ((measured[pose_off] - self.neutral[0]).powi(2)
                 + (measured[pose_off + 1] - self.neutral[1]).powi(2)
                 + (measured[pose_off + 2] - self.neutral[2]).powi(2))
             .sqrt();
-            let act = &measured[self.span.0..self.span.0 + self.span.1];
+            let act = &measured[self.layout.actuators().range()];
             let t = step as f64 * self.dt_s;
             if amp > self.limits.amplitude_m {
                 self.trip_detail = Some(format!("response amplitude {amp:.4} m over {} m at t = {t:.3} s", self.limits.amplitude_m));
@@ -696,7 +695,7 @@ fn control_loop(l: &Load, setup: &VirtualSetup, cfg: &RunCfg, shared: &Shared, w
         tripped: &tripped,
         last: std::cell::Cell::new(Setpoint { pose: neutral, velocity: Vector6::zeros(), acceleration: Vector6::zeros() }),
     };
-    let channels = channels_of(&bench).len() as u16;
+    let channels = bench.layout().len() as u16;
     let mut pacer = Pacer {
         start: &start,
         period,
@@ -718,7 +717,7 @@ fn control_loop(l: &Load, setup: &VirtualSetup, cfg: &RunCfg, shared: &Shared, w
         hex: bench.hexapod(),
         traj: &traj,
         limits: l.limits,
-        span: actuator_span(&bench),
+        layout: bench.layout(),
         neutral,
         abort: &abort,
         tripped: &tripped,

@@ -86,9 +86,10 @@ impl FrameWriter {
     /// Writes one frame.
     ///
     /// # Errors
-    /// The socket failed (peer gone, write timed out).
+    /// The socket failed (peer gone, write timed out), or the frame cannot be encoded (values
+    /// that make up no frame: nothing is sent).
     pub fn send(&self, f: &Frame) -> std::io::Result<()> {
-        self.send_raw(&f.encode())
+        self.send_raw(&f.encode().map_err(std::io::Error::other)?)
     }
 
     /// Writes raw bytes (fault injection and version tests).

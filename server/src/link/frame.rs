@@ -1,128 +1,14 @@
-//! The bench-link wire format (docs/PROTOCOL.md): pure encode/decode, no I/O, so the decoder
-//! can be fuzzed. Every frame is an 8-byte header and a payload, all little-endian:
-//!
-//! | offset | size | field                                   |
-//! |--------|------|-----------------------------------------|
-//! | 0      | 2    | magic `HB` (0x48 0x42)                  |
-//! | 2      | 1    | protocol version ([`PROTOCOL_VERSION`]) |
-//! | 3      | 1    | message type                            |
-//! | 4      | 4    | payload length, u32, <= [`MAX_PAYLOAD`] |
-//! | 8      | n    | payload                                 |
+//! Owned frames over the bench link's codec. The wire format and the codec itself live in
+//! `hexbench-core` ([`hexbench_core::frame`], no allocation, shared with a controller's
+//! firmware); this module adds frames that own their strings and values, for the host and the
+//! virtual controller, which keep frames past the buffer they were read from.
 
-use std::fmt;
+use hexbench_core::frame as wire;
 
-/// The protocol version this build speaks.
-pub const PROTOCOL_VERSION: u8 = 1;
-/// Frame magic.
-pub const MAGIC: [u8; 2] = *b"HB";
-/// Header length in bytes.
-pub const HEADER_LEN: usize = 8;
-/// Largest payload accepted, in bytes (1 MiB).
-pub const MAX_PAYLOAD: usize = 1 << 20;
-/// Values per set point in a trajectory chunk: pose, velocity, acceleration (6 each).
-pub const SETPOINT_VALUES: usize = 18;
-/// Most set points or samples in one chunk.
-pub const MAX_CHUNK: usize = 4096;
-/// Most channels a bench may declare.
-pub const MAX_CHANNELS: usize = 64;
-
-/// Status and error codes (the `code` of STATUS, ABORT and ERROR frames).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u16)]
-pub enum Code {
-    /// Nothing wrong.
-    Ok = 0,
-    /// The peer speaks another protocol version.
-    VersionMismatch = 1,
-    /// A frame could not be decoded.
-    MalformedFrame = 2,
-    /// A valid frame that is not allowed in the current state.
-    UnexpectedMessage = 3,
-    /// The LOAD frame's setup was refused.
-    BadSetup = 4,
-    /// The trajectory leaves the bench's limits.
-    LimitViolation = 5,
-    /// The set-point buffer ran empty while running (the host did not keep up).
-    Underrun = 10,
-    /// No frame from the peer within the heartbeat timeout.
-    HeartbeatTimeout = 11,
-    /// Response amplitude over its abort limit.
-    AbortAmplitude = 20,
-    /// Leg tracking error over its abort limit.
-    AbortTracking = 21,
-    /// Actuator reading (pressure or current) out of its band.
-    AbortActuator = 22,
-    /// The host asked for an abort.
-    AbortRequested = 23,
-    /// The host asked for a stop.
-    StopRequested = 24,
-    /// Emergency stop.
-    EmergencyStop = 25,
-    /// The controller's own control loop failed.
-    ControllerFault = 30,
-    /// Any code this build does not know.
-    Unknown = 0xFFFF,
-}
-
-impl Code {
-    /// The code of a number.
-    pub fn from_u16(v: u16) -> Code {
-        use Code::*;
-        match v {
-            0 => Ok,
-            1 => VersionMismatch,
-            2 => MalformedFrame,
-            3 => UnexpectedMessage,
-            4 => BadSetup,
-            5 => LimitViolation,
-            10 => Underrun,
-            11 => HeartbeatTimeout,
-            20 => AbortAmplitude,
-            21 => AbortTracking,
-            22 => AbortActuator,
-            23 => AbortRequested,
-            24 => StopRequested,
-            25 => EmergencyStop,
-            30 => ControllerFault,
-            _ => Unknown,
-        }
-    }
-}
-
-/// Controller states reported in STATUS frames.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum State {
-    /// Connected, nothing loaded.
-    Idle = 0,
-    /// A trajectory is loaded (set points may be buffered), not started.
-    Loaded = 1,
-    /// Following the trajectory.
-    Running = 2,
-    /// Ramping down to neutral after a stop, abort or e-stop.
-    Ramping = 3,
-    /// The trajectory ran to its end.
-    Done = 4,
-    /// Ended early (see the code); at neutral.
-    Aborted = 5,
-    /// At neutral with the actuators held safe (after a link loss or an e-stop).
-    Safe = 6,
-}
-
-impl State {
-    fn from_u8(v: u8) -> Option<State> {
-        Some(match v {
-            0 => State::Idle,
-            1 => State::Loaded,
-            2 => State::Running,
-            3 => State::Ramping,
-            4 => State::Done,
-            5 => State::Aborted,
-            6 => State::Safe,
-            _ => return None,
-        })
-    }
-}
+pub use wire::{
+    AbortLimits, Code, EncodeError, FrameError, HEADER_LEN, MAGIC, MAX_CHANNELS, MAX_CHUNK, MAX_PAYLOAD, PROTOCOL_VERSION, PayloadError,
+    SETPOINT_VALUES, State,
+};
 
 /// One channel a bench streams.
 #[derive(Debug, Clone, PartialEq)]
@@ -131,6 +17,13 @@ pub struct ChannelInfo {
     pub name: String,
     /// Unit (`m`, `Pa`, `A`, `rad`).
     pub unit: String,
+}
+
+impl ChannelInfo {
+    /// The channels of a bench's declared layout, in sample order.
+    pub fn of_layout(layout: &hexbench_core::BenchLayout) -> Vec<ChannelInfo> {
+        layout.channels.iter().map(|c| ChannelInfo { name: c.name.to_owned(), unit: c.unit.to_owned() }).collect()
+    }
 }
 
 /// What the controller declares in its handshake.
@@ -162,21 +55,6 @@ pub struct Welcome {
     pub heartbeat_timeout_ms: u32,
     /// Streamed channels, in sample order.
     pub channels: Vec<ChannelInfo>,
-}
-
-/// Abort limits the host sends with a trajectory (the controller applies them in its loop).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AbortLimits {
-    /// Largest measured translation from neutral, m.
-    pub amplitude_m: f64,
-    /// Largest leg tracking error (commanded minus measured), m.
-    pub tracking_error_m: f64,
-    /// Lowest allowed actuator reading.
-    pub actuator_min: f64,
-    /// Highest allowed actuator reading.
-    pub actuator_max: f64,
-    /// Duration of the abort ramp to neutral, s.
-    pub ramp_s: f64,
 }
 
 /// A trajectory announcement.
@@ -216,7 +94,7 @@ pub struct Samples {
     pub values: Vec<f64>,
 }
 
-/// Every message.
+/// Every message (see [`wire::Frame`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Frame {
     /// Host -> controller: opens the session.
@@ -277,284 +155,145 @@ pub enum Frame {
     },
 }
 
-mod ty {
-    pub const HELLO: u8 = 0x01;
-    pub const WELCOME: u8 = 0x02;
-    pub const LOAD: u8 = 0x10;
-    pub const CHUNK: u8 = 0x11;
-    pub const CREDIT: u8 = 0x12;
-    pub const START: u8 = 0x20;
-    pub const STOP: u8 = 0x21;
-    pub const ABORT: u8 = 0x22;
-    pub const ESTOP: u8 = 0x23;
-    pub const SAMPLES: u8 = 0x30;
-    pub const HEARTBEAT: u8 = 0x40;
-    pub const STATUS: u8 = 0x50;
-    pub const ERROR: u8 = 0x7F;
-}
-
-/// Why a frame could not be decoded.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum FrameError {
-    /// The first two bytes are not `HB`.
-    #[error("bad magic {0:02x?}")]
-    BadMagic([u8; 2]),
-    /// Another protocol version.
-    #[error("protocol version {got}, this side speaks {PROTOCOL_VERSION}")]
-    Version {
-        /// The version in the header.
-        got: u8,
-    },
-    /// The length field is over [`MAX_PAYLOAD`].
-    #[error("payload length {0} over the maximum {MAX_PAYLOAD}")]
-    TooLong(u32),
-    /// Unknown message type.
-    #[error("unknown message type 0x{0:02x}")]
-    UnknownType(u8),
-    /// The payload does not match its message's layout.
-    #[error("message 0x{ty:02x}: {what}")]
-    Payload {
-        /// Message type.
-        ty: u8,
-        /// What is wrong.
-        what: String,
-    },
-}
-
-impl FrameError {
-    /// The code to report to the peer.
-    pub fn code(&self) -> Code {
-        match self {
-            FrameError::Version { .. } => Code::VersionMismatch,
-            _ => Code::MalformedFrame,
-        }
-    }
-}
-
-struct W(Vec<u8>);
-
-impl W {
-    fn u8(&mut self, v: u8) {
-        self.0.push(v);
-    }
-    fn u16(&mut self, v: u16) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn u32(&mut self, v: u32) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn str(&mut self, s: &str) {
-        let b = &s.as_bytes()[..s.len().min(u16::MAX as usize)];
-        self.u16(b.len() as u16);
-        self.0.extend_from_slice(b);
-    }
-    /// Long strings (JSON): u32 length.
-    fn text(&mut self, s: &str) {
-        self.u32(s.len() as u32);
-        self.0.extend_from_slice(s.as_bytes());
-    }
-}
-
-struct R<'a> {
-    b: &'a [u8],
-    ty: u8,
-}
-
-impl<'a> R<'a> {
-    fn err(&self, what: impl Into<String>) -> FrameError {
-        FrameError::Payload { ty: self.ty, what: what.into() }
-    }
-    fn take(&mut self, n: usize) -> Result<&'a [u8], FrameError> {
-        if self.b.len() < n {
-            return Err(self.err(format!("truncated: needs {n} more bytes, has {}", self.b.len())));
-        }
-        let (h, t) = self.b.split_at(n);
-        self.b = t;
-        Ok(h)
-    }
-    fn arr<const N: usize>(&mut self) -> Result<[u8; N], FrameError> {
-        let s = self.take(N)?;
-        let mut a = [0u8; N];
-        a.copy_from_slice(s);
-        Ok(a)
-    }
-    fn u8(&mut self) -> Result<u8, FrameError> {
-        Ok(self.take(1)?[0])
-    }
-    fn u16(&mut self) -> Result<u16, FrameError> {
-        Ok(u16::from_le_bytes(self.arr()?))
-    }
-    fn u32(&mut self) -> Result<u32, FrameError> {
-        Ok(u32::from_le_bytes(self.arr()?))
-    }
-    fn u64(&mut self) -> Result<u64, FrameError> {
-        Ok(u64::from_le_bytes(self.arr()?))
-    }
-    fn f64(&mut self) -> Result<f64, FrameError> {
-        Ok(f64::from_le_bytes(self.arr()?))
-    }
-    fn bytes_str(&mut self, n: usize) -> Result<String, FrameError> {
-        let b = self.take(n)?;
-        String::from_utf8(b.to_vec()).map_err(|_| self.err("string is not UTF-8"))
-    }
-    fn str(&mut self) -> Result<String, FrameError> {
-        let n = self.u16()? as usize;
-        self.bytes_str(n)
-    }
-    fn text(&mut self) -> Result<String, FrameError> {
-        let n = self.u32()? as usize;
-        self.bytes_str(n)
-    }
-    fn finite(&mut self, what: &str) -> Result<f64, FrameError> {
-        let v = self.f64()?;
-        if v.is_finite() { Ok(v) } else { Err(self.err(format!("{what} is not finite"))) }
-    }
-    fn count(&mut self, max: usize, what: &str) -> Result<usize, FrameError> {
-        let n = self.u16()? as usize;
-        if n > max {
-            return Err(self.err(format!("{what} {n} over the maximum {max}")));
-        }
-        Ok(n)
-    }
-    fn end(&self) -> Result<(), FrameError> {
-        if self.b.is_empty() { Ok(()) } else { Err(self.err(format!("{} trailing bytes", self.b.len()))) }
-    }
-}
-
 impl Frame {
-    fn type_byte(&self) -> u8 {
-        match self {
-            Frame::Hello { .. } => ty::HELLO,
-            Frame::Welcome(_) => ty::WELCOME,
-            Frame::Load(_) => ty::LOAD,
-            Frame::Chunk(_) => ty::CHUNK,
-            Frame::Credit { .. } => ty::CREDIT,
-            Frame::Start => ty::START,
-            Frame::Stop => ty::STOP,
-            Frame::Abort { .. } => ty::ABORT,
-            Frame::EStop => ty::ESTOP,
-            Frame::Samples(_) => ty::SAMPLES,
-            Frame::Heartbeat { .. } => ty::HEARTBEAT,
-            Frame::Status { .. } => ty::STATUS,
-            Frame::Error { .. } => ty::ERROR,
-        }
-    }
-
     /// The message's name, for logs.
     pub fn name(&self) -> &'static str {
-        match self {
-            Frame::Hello { .. } => "HELLO",
-            Frame::Welcome(_) => "WELCOME",
-            Frame::Load(_) => "LOAD",
-            Frame::Chunk(_) => "CHUNK",
-            Frame::Credit { .. } => "CREDIT",
-            Frame::Start => "START",
-            Frame::Stop => "STOP",
-            Frame::Abort { .. } => "ABORT",
-            Frame::EStop => "ESTOP",
-            Frame::Samples(_) => "SAMPLES",
-            Frame::Heartbeat { .. } => "HEARTBEAT",
-            Frame::Status { .. } => "STATUS",
-            Frame::Error { .. } => "ERROR",
+        let ty = match self {
+            Frame::Hello { .. } => wire::ty::HELLO,
+            Frame::Welcome(_) => wire::ty::WELCOME,
+            Frame::Load(_) => wire::ty::LOAD,
+            Frame::Chunk(_) => wire::ty::CHUNK,
+            Frame::Credit { .. } => wire::ty::CREDIT,
+            Frame::Start => wire::ty::START,
+            Frame::Stop => wire::ty::STOP,
+            Frame::Abort { .. } => wire::ty::ABORT,
+            Frame::EStop => wire::ty::ESTOP,
+            Frame::Samples(_) => wire::ty::SAMPLES,
+            Frame::Heartbeat { .. } => wire::ty::HEARTBEAT,
+            Frame::Status { .. } => wire::ty::STATUS,
+            Frame::Error { .. } => wire::ty::ERROR,
+        };
+        wire::message_name(ty)
+    }
+
+    /// Calls `f` with this frame as the codec's borrowed frame.
+    ///
+    /// # Errors
+    /// Set points that are not whole, or samples whose values are not one per channel.
+    fn with_wire<R>(&self, f: impl FnOnce(&wire::Frame<'_>) -> R) -> Result<R, EncodeError> {
+        let names: Vec<wire::ChannelName<'_>>;
+        let w = match self {
+            Frame::Hello { client } => wire::Frame::Hello { client },
+            Frame::Welcome(h) => {
+                names = h.channels.iter().map(|c| wire::ChannelName { name: &c.name, unit: &c.unit }).collect();
+                wire::Frame::Welcome(wire::Welcome {
+                    bench_id: &h.bench_id,
+                    model: &h.model,
+                    geometry_json: &h.geometry_json,
+                    min_leg_m: h.min_leg_m,
+                    max_leg_m: h.max_leg_m,
+                    max_leg_velocity_m_s: h.max_leg_velocity_m_s,
+                    max_leg_acceleration_m_s2: h.max_leg_acceleration_m_s2,
+                    actuator_min: h.actuator_min,
+                    actuator_max: h.actuator_max,
+                    sample_rate_hz: h.sample_rate_hz,
+                    window: h.window,
+                    heartbeat_timeout_ms: h.heartbeat_timeout_ms,
+                    channels: wire::Channels::Names(&names),
+                })
+            }
+            Frame::Load(l) => wire::Frame::Load(wire::Load {
+                job_id: l.job_id,
+                total: l.total,
+                sample_rate_hz: l.sample_rate_hz,
+                limits: l.limits,
+                setup_json: &l.setup_json,
+            }),
+            Frame::Chunk(c) => wire::Frame::Chunk(wire::Chunk::new(c.first, &c.values)?),
+            Frame::Credit { next, window } => wire::Frame::Credit { next: *next, window: *window },
+            Frame::Start => wire::Frame::Start,
+            Frame::Stop => wire::Frame::Stop,
+            Frame::Abort { code } => wire::Frame::Abort { code: *code },
+            Frame::EStop => wire::Frame::EStop,
+            Frame::Samples(s) => wire::Frame::Samples(wire::Samples::new(s.first, s.channels, &s.timestamps_us, &s.values)?),
+            Frame::Heartbeat { seq, time_us } => wire::Frame::Heartbeat { seq: *seq, time_us: *time_us },
+            Frame::Status { state, code, samples, message } => {
+                wire::Frame::Status { state: *state, code: *code, samples: *samples, message }
+            }
+            Frame::Error { code, message } => wire::Frame::Error { code: *code, message },
+        };
+        Ok(f(&w))
+    }
+
+    /// The owned copy of a decoded frame.
+    pub fn from_wire(f: &wire::Frame<'_>) -> Frame {
+        match *f {
+            wire::Frame::Hello { client } => Frame::Hello { client: client.to_owned() },
+            wire::Frame::Welcome(h) => Frame::Welcome(Welcome {
+                bench_id: h.bench_id.to_owned(),
+                model: h.model.to_owned(),
+                geometry_json: h.geometry_json.to_owned(),
+                min_leg_m: h.min_leg_m,
+                max_leg_m: h.max_leg_m,
+                max_leg_velocity_m_s: h.max_leg_velocity_m_s,
+                max_leg_acceleration_m_s2: h.max_leg_acceleration_m_s2,
+                actuator_min: h.actuator_min,
+                actuator_max: h.actuator_max,
+                sample_rate_hz: h.sample_rate_hz,
+                window: h.window,
+                heartbeat_timeout_ms: h.heartbeat_timeout_ms,
+                channels: h.channels.iter().map(|c| ChannelInfo { name: c.name.to_owned(), unit: c.unit.to_owned() }).collect(),
+            }),
+            wire::Frame::Load(l) => Frame::Load(Load {
+                job_id: l.job_id,
+                total: l.total,
+                sample_rate_hz: l.sample_rate_hz,
+                limits: l.limits,
+                setup_json: l.setup_json.to_owned(),
+            }),
+            wire::Frame::Chunk(c) => Frame::Chunk(Chunk { first: c.first, values: c.values().iter().collect() }),
+            wire::Frame::Credit { next, window } => Frame::Credit { next, window },
+            wire::Frame::Start => Frame::Start,
+            wire::Frame::Stop => Frame::Stop,
+            wire::Frame::Abort { code } => Frame::Abort { code },
+            wire::Frame::EStop => Frame::EStop,
+            wire::Frame::Samples(s) => {
+                let c = s.channels() as usize;
+                let mut values = Vec::with_capacity(s.len() * c);
+                for k in 0..s.len() {
+                    values.extend(s.row(k).iter());
+                }
+                Frame::Samples(Samples {
+                    first: s.first,
+                    channels: s.channels(),
+                    timestamps_us: (0..s.len()).map(|k| s.timestamp_us(k)).collect(),
+                    values,
+                })
+            }
+            wire::Frame::Heartbeat { seq, time_us } => Frame::Heartbeat { seq, time_us },
+            wire::Frame::Status { state, code, samples, message } => Frame::Status { state, code, samples, message: message.to_owned() },
+            wire::Frame::Error { code, message } => Frame::Error { code, message: message.to_owned() },
         }
     }
 
     /// Encodes with this build's protocol version.
-    pub fn encode(&self) -> Vec<u8> {
+    ///
+    /// # Errors
+    /// Set points that are not whole (18 values each, at most 4096), samples whose values are
+    /// not one per channel, or a frame over the protocol's limits.
+    pub fn encode(&self) -> Result<Vec<u8>, EncodeError> {
         self.encode_version(PROTOCOL_VERSION)
     }
 
     /// Encodes with a given version in the header (tests of version handling).
-    pub fn encode_version(&self, version: u8) -> Vec<u8> {
-        let mut w = W(Vec::with_capacity(64));
-        w.0.extend_from_slice(&MAGIC);
-        w.u8(version);
-        w.u8(self.type_byte());
-        w.u32(0);
-        match self {
-            Frame::Hello { client } => w.str(client),
-            Frame::Welcome(h) => {
-                w.str(&h.bench_id);
-                w.str(&h.model);
-                w.text(&h.geometry_json);
-                for v in [
-                    h.min_leg_m,
-                    h.max_leg_m,
-                    h.max_leg_velocity_m_s,
-                    h.max_leg_acceleration_m_s2,
-                    h.actuator_min,
-                    h.actuator_max,
-                    h.sample_rate_hz,
-                ] {
-                    w.f64(v);
-                }
-                w.u32(h.window);
-                w.u32(h.heartbeat_timeout_ms);
-                w.u16(h.channels.len() as u16);
-                for c in &h.channels {
-                    w.str(&c.name);
-                    w.str(&c.unit);
-                }
-            }
-            Frame::Load(l) => {
-                w.u64(l.job_id);
-                w.u32(l.total);
-                w.f64(l.sample_rate_hz);
-                let a = &l.limits;
-                for v in [a.amplitude_m, a.tracking_error_m, a.actuator_min, a.actuator_max, a.ramp_s] {
-                    w.f64(v);
-                }
-                w.text(&l.setup_json);
-            }
-            Frame::Chunk(c) => {
-                w.u32(c.first);
-                w.u16((c.values.len() / SETPOINT_VALUES) as u16);
-                for v in &c.values {
-                    w.f64(*v);
-                }
-            }
-            Frame::Credit { next, window } => {
-                w.u32(*next);
-                w.u32(*window);
-            }
-            Frame::Start | Frame::Stop | Frame::EStop => {}
-            Frame::Abort { code } => w.u16(*code as u16),
-            Frame::Samples(s) => {
-                w.u32(s.first);
-                w.u16(s.timestamps_us.len() as u16);
-                w.u16(s.channels);
-                for (k, t) in s.timestamps_us.iter().enumerate() {
-                    w.u64(*t);
-                    let c = s.channels as usize;
-                    for v in &s.values[k * c..(k + 1) * c] {
-                        w.f64(*v);
-                    }
-                }
-            }
-            Frame::Heartbeat { seq, time_us } => {
-                w.u32(*seq);
-                w.u64(*time_us);
-            }
-            Frame::Status { state, code, samples, message } => {
-                w.u8(*state as u8);
-                w.u16(*code as u16);
-                w.u32(*samples);
-                w.str(message);
-            }
-            Frame::Error { code, message } => {
-                w.u16(*code as u16);
-                w.str(message);
-            }
-        }
-        let len = (w.0.len() - HEADER_LEN) as u32;
-        w.0[4..8].copy_from_slice(&len.to_le_bytes());
-        w.0
+    ///
+    /// # Errors
+    /// As [`Frame::encode`].
+    pub fn encode_version(&self, version: u8) -> Result<Vec<u8>, EncodeError> {
+        self.with_wire(|w| {
+            let mut buf = vec![0u8; w.encoded_len()];
+            w.encode_version_into(version, &mut buf).map(|_| buf)
+        })?
     }
 }
 
@@ -564,127 +303,7 @@ impl Frame {
 /// # Errors
 /// A bad header (magic, version, length) or a payload that does not match its type.
 pub fn decode(buf: &[u8]) -> Result<Option<(Frame, usize)>, FrameError> {
-    if buf.len() >= 2 && buf[..2] != MAGIC {
-        return Err(FrameError::BadMagic([buf[0], buf[1]]));
-    }
-    if buf.len() < HEADER_LEN {
-        return Ok(None);
-    }
-    if buf[2] != PROTOCOL_VERSION {
-        return Err(FrameError::Version { got: buf[2] });
-    }
-    let t = buf[3];
-    let len = u32::from_le_bytes([buf[4], buf[5], buf[6], buf[7]]);
-    if len as usize > MAX_PAYLOAD {
-        return Err(FrameError::TooLong(len));
-    }
-    let total = HEADER_LEN + len as usize;
-    if buf.len() < total {
-        return Ok(None);
-    }
-    let frame = decode_payload(t, &buf[HEADER_LEN..total])?;
-    Ok(Some((frame, total)))
-}
-
-fn decode_payload(t: u8, payload: &[u8]) -> Result<Frame, FrameError> {
-    let mut r = R { b: payload, ty: t };
-    let f = match t {
-        ty::HELLO => Frame::Hello { client: r.str()? },
-        ty::WELCOME => {
-            let bench_id = r.str()?;
-            let model = r.str()?;
-            let geometry_json = r.text()?;
-            let min_leg_m = r.finite("min_leg_m")?;
-            let max_leg_m = r.finite("max_leg_m")?;
-            let max_leg_velocity_m_s = r.finite("max_leg_velocity_m_s")?;
-            let max_leg_acceleration_m_s2 = r.finite("max_leg_acceleration_m_s2")?;
-            let actuator_min = r.finite("actuator_min")?;
-            let actuator_max = r.finite("actuator_max")?;
-            let sample_rate_hz = r.finite("sample_rate_hz")?;
-            if sample_rate_hz <= 0.0 {
-                return Err(r.err("sample_rate_hz must be positive"));
-            }
-            let window = r.u32()?;
-            let heartbeat_timeout_ms = r.u32()?;
-            let n = r.count(MAX_CHANNELS, "channel count")?;
-            let mut channels = Vec::with_capacity(n);
-            for _ in 0..n {
-                channels.push(ChannelInfo { name: r.str()?, unit: r.str()? });
-            }
-            Frame::Welcome(Welcome {
-                bench_id,
-                model,
-                geometry_json,
-                min_leg_m,
-                max_leg_m,
-                max_leg_velocity_m_s,
-                max_leg_acceleration_m_s2,
-                actuator_min,
-                actuator_max,
-                sample_rate_hz,
-                window,
-                heartbeat_timeout_ms,
-                channels,
-            })
-        }
-        ty::LOAD => {
-            let job_id = r.u64()?;
-            let total = r.u32()?;
-            let sample_rate_hz = r.finite("sample_rate_hz")?;
-            let limits = AbortLimits {
-                amplitude_m: r.finite("amplitude_m")?,
-                tracking_error_m: r.finite("tracking_error_m")?,
-                actuator_min: r.finite("actuator_min")?,
-                actuator_max: r.finite("actuator_max")?,
-                ramp_s: r.finite("ramp_s")?,
-            };
-            Frame::Load(Load { job_id, total, sample_rate_hz, limits, setup_json: r.text()? })
-        }
-        ty::CHUNK => {
-            let first = r.u32()?;
-            let n = r.count(MAX_CHUNK, "set point count")?;
-            let mut values = Vec::with_capacity(n * SETPOINT_VALUES);
-            for _ in 0..n * SETPOINT_VALUES {
-                values.push(r.finite("set point value")?);
-            }
-            Frame::Chunk(Chunk { first, values })
-        }
-        ty::CREDIT => Frame::Credit { next: r.u32()?, window: r.u32()? },
-        ty::START => Frame::Start,
-        ty::STOP => Frame::Stop,
-        ty::ESTOP => Frame::EStop,
-        ty::ABORT => Frame::Abort { code: Code::from_u16(r.u16()?) },
-        ty::SAMPLES => {
-            let first = r.u32()?;
-            let n = r.count(MAX_CHUNK, "sample count")?;
-            let channels = r.count(MAX_CHANNELS, "channel count")? as u16;
-            let mut timestamps_us = Vec::with_capacity(n);
-            let mut values = Vec::with_capacity(n * channels as usize);
-            for _ in 0..n {
-                timestamps_us.push(r.u64()?);
-                for _ in 0..channels {
-                    values.push(r.f64()?);
-                }
-            }
-            Frame::Samples(Samples { first, channels, timestamps_us, values })
-        }
-        ty::HEARTBEAT => Frame::Heartbeat { seq: r.u32()?, time_us: r.u64()? },
-        ty::STATUS => {
-            let s = r.u8()?;
-            let state = State::from_u8(s).ok_or_else(|| r.err(format!("unknown state {s}")))?;
-            Frame::Status { state, code: Code::from_u16(r.u16()?), samples: r.u32()?, message: r.str()? }
-        }
-        ty::ERROR => Frame::Error { code: Code::from_u16(r.u16()?), message: r.str()? },
-        other => return Err(FrameError::UnknownType(other)),
-    };
-    r.end()?;
-    Ok(f)
-}
-
-impl fmt::Display for Code {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{self:?} ({})", *self as u16)
-    }
+    Ok(wire::decode(buf)?.map(|(f, n)| (Frame::from_wire(&f), n)))
 }
 
 #[cfg(test)]
@@ -730,6 +349,10 @@ mod tests {
         ]
     }
 
+    /// FNV-1a over every frame's bytes, as the Vec-based encoder this codec replaced wrote
+    /// them (the wire format must not change).
+    const WIRE_BYTES_FNV: u64 = 0xc7b3_ab30_c73f_910c;
+
     fn same(a: &Frame, b: &Frame) -> bool {
         // NaN samples compare by bits.
         match (a, b) {
@@ -746,7 +369,7 @@ mod tests {
     #[test]
     fn every_frame_type_round_trips() {
         for f in every_frame() {
-            let bytes = f.encode();
+            let bytes = f.encode().unwrap();
             let (g, n) = decode(&bytes).unwrap().unwrap();
             assert_eq!(n, bytes.len());
             assert!(same(&f, &g), "{f:?} != {g:?}");
@@ -758,55 +381,57 @@ mod tests {
     }
 
     #[test]
+    fn the_bytes_are_those_of_protocol_version_1() {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for f in every_frame() {
+            for b in f.encode().unwrap() {
+                h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        assert_eq!(h, WIRE_BYTES_FNV, "{h:#018x}");
+    }
+
+    #[test]
+    fn shapes_that_are_no_frame_are_refused() {
+        let c = Frame::Chunk(Chunk { first: 0, values: vec![0.0; 17] });
+        assert!(matches!(c.encode(), Err(EncodeError::Shape(_))));
+        let s = Frame::Samples(Samples { first: 0, channels: 2, timestamps_us: vec![1], values: vec![0.0; 3] });
+        assert!(matches!(s.encode(), Err(EncodeError::Shape(_))));
+    }
+
+    #[test]
     fn bad_headers_are_named() {
-        let mut b = Frame::Start.encode();
+        let mut b = Frame::Start.encode().unwrap();
         b[2] = 2;
         assert_eq!(decode(&b), Err(FrameError::Version { got: 2 }));
-        assert_eq!(decode(&Frame::Start.encode_version(9)).unwrap_err().code(), Code::VersionMismatch);
+        assert_eq!(decode(&Frame::Start.encode_version(9).unwrap()).unwrap_err().code(), Code::VersionMismatch);
         assert!(matches!(decode(b"GET / HTTP/1.1\r\n"), Err(FrameError::BadMagic(_))));
-        let mut b = Frame::Start.encode();
+        let mut b = Frame::Start.encode().unwrap();
         b[4..8].copy_from_slice(&(MAX_PAYLOAD as u32 + 1).to_le_bytes());
         assert!(matches!(decode(&b), Err(FrameError::TooLong(_))));
-        let mut b = Frame::Credit { next: 1, window: 2 }.encode();
+        let mut b = Frame::Credit { next: 1, window: 2 }.encode().unwrap();
         b[4] = 4;
         b.truncate(12);
         assert!(matches!(decode(&b), Err(FrameError::Payload { .. })));
-        let mut b = Frame::Start.encode();
+        let mut b = Frame::Start.encode().unwrap();
         b[3] = 0x66;
         assert_eq!(decode(&b), Err(FrameError::UnknownType(0x66)));
     }
 
     #[test]
     fn non_finite_set_points_are_refused() {
-        let b = Frame::Chunk(Chunk { first: 0, values: vec![f64::INFINITY; SETPOINT_VALUES] }).encode();
+        let b = Frame::Chunk(Chunk { first: 0, values: vec![f64::INFINITY; SETPOINT_VALUES] }).encode().unwrap();
         assert!(matches!(decode(&b), Err(FrameError::Payload { .. })));
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 20_000, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: 2_000, ..ProptestConfig::default() })]
 
-        /// Arbitrary bytes never panic the decoder; a decoded frame never claims more bytes than given.
-        #[test]
-        fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
-            if let Ok(Some((_, n))) = decode(&bytes) {
-                prop_assert!(n <= bytes.len());
-            }
-        }
-
-        /// A valid header with an arbitrary payload never panics either (reaches every payload decoder).
-        #[test]
-        fn arbitrary_payloads_never_panic(t in prop::sample::select(vec![0x01u8, 0x02, 0x10, 0x11, 0x12, 0x20, 0x21, 0x22, 0x23, 0x30, 0x40, 0x50, 0x7F]),
-                                          payload in proptest::collection::vec(any::<u8>(), 0..400)) {
-            let mut b = vec![b'H', b'B', PROTOCOL_VERSION, t];
-            b.extend_from_slice(&(payload.len() as u32).to_le_bytes());
-            b.extend_from_slice(&payload);
-            let _ = decode(&b);
-        }
-
-        /// Mutating one byte of a valid frame gives a frame, an error or "need more", never a panic.
+        /// Mutating one byte of a valid frame gives a frame, an error or "need more", never a
+        /// panic (the codec's own fuzzing is in hexbench-core).
         #[test]
         fn mutated_frames_never_panic(k in 0usize..13, pos in any::<prop::sample::Index>(), byte in any::<u8>()) {
-            let mut b = every_frame()[k].encode();
+            let mut b = every_frame()[k].encode().unwrap();
             let i = pos.index(b.len());
             b[i] = byte;
             let _ = decode(&b);

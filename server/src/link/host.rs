@@ -7,8 +7,10 @@ use std::net::{TcpStream, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use hexbench_core::BenchLayout;
+use hexbench_core::layout::COMMANDS;
 use hexbench_sim::excitation::{LegLimits, check_profile};
-use hexbench_sim::output::{DOF_NAMES, DOF_UNITS, RunStats};
+use hexbench_sim::output::RunStats;
 use hexbench_sim::trajectory::Trajectory;
 use hexbench_sim::{Geometry, Hexapod, RunOutput, Signal, ValidJob};
 
@@ -97,7 +99,8 @@ fn connect(addr: &str) -> Result<TcpStream, LinkError> {
     Err(LinkError::Handshake(last))
 }
 
-/// Checks the handshake against the job; returns the bench's hexapod.
+/// Checks the handshake against the job: model, sample rate, window, geometry, the declared
+/// channels against the model's layout, and the whole trajectory against the reported limits.
 fn check_welcome(w: &Welcome, job: &ValidJob) -> Result<(), LinkError> {
     if w.model != job.spec().bench.model() {
         return Err(LinkError::Handshake(format!("the bench is a {} bench, the job is for {}", w.model, job.spec().bench.model())));
@@ -112,6 +115,7 @@ fn check_welcome(w: &Welcome, job: &ValidJob) -> Result<(), LinkError> {
     if w.window < CHUNK as u32 {
         return Err(LinkError::Handshake(format!("credit window {} is below one chunk ({CHUNK})", w.window)));
     }
+    check_channels(w, job.bench().layout())?;
     let geometry: Geometry =
         serde_json::from_str(&w.geometry_json).map_err(|e| LinkError::Handshake(format!("geometry in the handshake: {e}")))?;
     geometry.validate("geometry").map_err(|e| LinkError::Handshake(format!("geometry in the handshake: {e}")))?;
@@ -126,18 +130,40 @@ fn check_welcome(w: &Welcome, job: &ValidJob) -> Result<(), LinkError> {
     Ok(())
 }
 
+/// The channels a bench declares must be its model's layout, in order (a recording is read by
+/// name and its rows by the layout's index).
+fn check_channels(w: &Welcome, layout: &BenchLayout) -> Result<(), LinkError> {
+    if w.channels.len() != layout.len() {
+        return Err(LinkError::Handshake(format!(
+            "the bench streams {} channels, a {} bench has {}",
+            w.channels.len(),
+            w.model,
+            layout.len()
+        )));
+    }
+    for (c, want) in w.channels.iter().zip(layout.channels) {
+        if c.name != want.name || c.unit != want.unit {
+            return Err(LinkError::Handshake(format!(
+                "the bench streams `{}` ({}) as channel {}, a {} bench has `{}` ({}) there",
+                c.name, c.unit, want.index, layout.model, want.name, want.unit
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Service-side abort checks on the streamed samples.
 struct Watch {
     limits: super::AbortLimits,
-    act: (usize, usize),
-    pose_at: usize,
+    layout: &'static BenchLayout,
     neutral: hexbench_sim::Pose,
 }
 
 impl Watch {
     fn check(&self, legs_cmd: &[f64; 6], row: &[f64], t: f64) -> Option<(Code, String)> {
-        let track = (0..6).map(|i| (legs_cmd[i] - row[i]).abs()).fold(0.0, f64::max);
-        let p = self.pose_at;
+        let legs = self.layout.legs();
+        let track = (0..6).map(|i| (legs_cmd[i] - row[legs.at(i)]).abs()).fold(0.0, f64::max);
+        let p = self.layout.pose().start;
         let amp =
             ((row[p] - self.neutral[0]).powi(2) + (row[p + 1] - self.neutral[1]).powi(2) + (row[p + 2] - self.neutral[2]).powi(2)).sqrt();
         let l = &self.limits;
@@ -153,7 +179,7 @@ impl Watch {
                 format!("tracking error {track:.5} m over the limit {} m at t = {t:.3} s", l.tracking_error_m),
             ));
         }
-        let act = &row[self.act.0..self.act.0 + self.act.1];
+        let act = &row[self.layout.actuators().range()];
         if let Some(v) = act.iter().find(|v| **v < l.actuator_min || **v > l.actuator_max) {
             return Some((
                 Code::AbortActuator,
@@ -219,17 +245,10 @@ pub fn run_job(
 
     let hex = job.bench().hexapod().clone();
     let neutral = hex.neutral_pose();
-    let nch = welcome.channels.len();
-    let act = match job.bench() {
-        hexbench_sim::Bench::Pneumatic(_) => (6, 6),
-        hexbench_sim::Bench::Electric(_) => (6, 12),
-    };
-    let watch = Watch { limits, act, pose_at: 6 + act.1, neutral };
-    let expected = crate::link::channels_of(job.bench()).len();
-    if nch != expected {
-        wr.shutdown();
-        return Err(hs(format!("the bench streams {nch} channels, a {} bench has {expected}", welcome.model)));
-    }
+    let layout = job.bench().layout();
+    let nch = layout.len();
+    let (legs, act) = (layout.legs(), layout.actuators());
+    let watch = Watch { limits, layout, neutral };
     let mut values: Vec<Vec<f64>> = (0..nch).map(|_| Vec::with_capacity(n)).collect();
     let mut commands: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(n)).collect();
     let mut legs_cmd: Vec<[f64; 6]> = Vec::with_capacity(n);
@@ -319,9 +338,9 @@ pub fn run_job(
                             let lc = hex.leg_lengths(&sp.pose);
                             let lc = [lc[0], lc[1], lc[2], lc[3], lc[4], lc[5]];
                             for i in 0..6 {
-                                stats.max_leg_error_m = stats.max_leg_error_m.max((lc[i] - row[i]).abs());
+                                stats.max_leg_error_m = stats.max_leg_error_m.max((lc[i] - row[legs.at(i)]).abs());
                             }
-                            for v in &row[act.0..act.0 + act.1] {
+                            for v in &row[act.range()] {
                                 stats.actuator_range.0 = stats.actuator_range.0.min(*v);
                                 stats.actuator_range.1 = stats.actuator_range.1.max(*v);
                             }
@@ -400,13 +419,8 @@ pub fn run_job(
         failure = Some(format!("the bench reported done after {received} of {n} samples"));
     }
     let channels =
-        welcome.channels.iter().zip(values).map(|(c, samples)| Signal { name: c.name.clone(), unit: c.unit.clone(), samples }).collect();
-    let commands = DOF_NAMES
-        .iter()
-        .zip(DOF_UNITS)
-        .zip(commands)
-        .map(|((d, u), samples)| Signal { name: format!("cmd_{d}"), unit: u.into(), samples })
-        .collect();
+        layout.channels.iter().zip(values).map(|(c, samples)| Signal { name: c.name.into(), unit: c.unit.into(), samples }).collect();
+    let commands = COMMANDS.iter().zip(commands).map(|(c, samples)| Signal { name: c.name.into(), unit: c.unit.into(), samples }).collect();
     if completed {
         progress(1.0);
     }
@@ -426,7 +440,7 @@ mod tests {
         let neutral = hexbench_sim::Pose::new(0.0, 0.0, 0.4, 0.0, 0.0, 0.0);
         let limits =
             super::super::AbortLimits { amplitude_m: 0.01, tracking_error_m: 0.001, actuator_min: 0.0, actuator_max: 5e5, ramp_s: 1.0 };
-        let w = Watch { limits, act: (6, 6), pose_at: 12, neutral };
+        let w = Watch { limits, layout: &hexbench_core::layout::PNEUMATIC, neutral };
         let cmd = [0.42; 6];
         let mut row = vec![0.42; 18];
         row[6..12].fill(2e5);
@@ -443,5 +457,31 @@ mod tests {
         let mut r = row;
         r[8] = 6e5;
         assert_eq!(w.check(&cmd, &r, 0.0).map(|c| c.0), Some(Code::AbortActuator));
+    }
+
+    #[test]
+    fn a_bench_must_declare_its_models_layout() {
+        use hexbench_core::layout::{ELECTRIC, PNEUMATIC};
+        let mut w = Welcome {
+            bench_id: "rig".into(),
+            model: "electric".into(),
+            geometry_json: "{}".into(),
+            min_leg_m: 0.3,
+            max_leg_m: 0.5,
+            max_leg_velocity_m_s: 1.0,
+            max_leg_acceleration_m_s2: 10.0,
+            actuator_min: -5.0,
+            actuator_max: 5.0,
+            sample_rate_hz: 1000.0,
+            window: 2000,
+            heartbeat_timeout_ms: 500,
+            channels: super::super::frame::ChannelInfo::of_layout(&ELECTRIC),
+        };
+        assert!(check_channels(&w, &ELECTRIC).is_ok());
+        let e = check_channels(&w, &PNEUMATIC).unwrap_err().to_string();
+        assert_eq!(e, "bench link: the bench streams 30 channels, a electric bench has 18");
+        w.channels[6].name = "pressure_1".into();
+        let e = check_channels(&w, &ELECTRIC).unwrap_err().to_string();
+        assert!(e.contains("`pressure_1` (A) as channel 6, a electric bench has `current_a_1` (A)"), "{e}");
     }
 }

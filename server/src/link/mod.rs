@@ -95,34 +95,6 @@ impl AbortConfig {
     }
 }
 
-/// Channels a bench model streams, in sample order: `(name, unit)`.
-pub fn channels_of(bench: &Bench) -> Vec<(String, &'static str)> {
-    let mut c: Vec<(String, &'static str)> = (1..=6).map(|i| (format!("leg_{i}"), "m")).collect();
-    match bench {
-        Bench::Pneumatic(_) => c.extend((1..=6).map(|i| (format!("pressure_{i}"), "Pa"))),
-        Bench::Electric(_) => {
-            c.extend((1..=6).map(|i| (format!("current_a_{i}"), "A")));
-            c.extend((1..=6).map(|i| (format!("current_b_{i}"), "A")));
-        }
-    }
-    for (d, u) in hexbench_sim::output::DOF_NAMES.iter().zip(hexbench_sim::output::DOF_UNITS) {
-        c.push(((*d).to_owned(), u));
-    }
-    if let Bench::Electric(_) = bench {
-        // The drive's I_q telemetry (averaged over each sample period) follows the pose.
-        c.extend((1..=6).map(|i| (format!("current_q_{i}"), "A")));
-    }
-    c
-}
-
-/// Range of a channel group the actuator limits apply to: `(first, count)` in the sample row.
-pub fn actuator_span(bench: &Bench) -> (usize, usize) {
-    match bench {
-        Bench::Pneumatic(_) => (6, 6),
-        Bench::Electric(_) => (6, 12),
-    }
-}
-
 /// The actuator band a bench allows: gauge pressure from slightly below ambient up to the
 /// supply (pneumatic), or twice the rated phase current either way (electric).
 pub fn actuator_band(bench: &Bench) -> (f64, f64) {
