@@ -13,6 +13,8 @@
 //! - Detection: [`Detector::analyze`] / [`detect()`] compare a run against baselines and return a
 //!   [`Verdict`] with [`Finding`]s (frequency, damping, strength, DOFs, legs, location, onset,
 //!   harmonics, kind) plus plot-ready curves ([`Analysis`]).
+//! - Positioning: [`positioning_report`] judges a move to a set pose (seed 000's accuracy test):
+//!   settling time and steady-state errors against a [`PositioningTolerance`].
 //! - Text I/O: [`write_csv`] / [`read_csv`] (bit-exact round trip).
 #![deny(missing_docs)]
 
@@ -24,6 +26,7 @@ pub mod error;
 pub mod hilbert;
 pub mod onset;
 pub mod peaks;
+pub mod positioning;
 pub mod recording;
 pub mod resonance;
 mod simd;
@@ -43,6 +46,7 @@ pub use error::{AnalysisError, CsvError, Result};
 pub use hilbert::{Instantaneous, analytic_signal, instantaneous};
 pub use onset::{ChangePoint, ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks, residual_blocks};
 pub use peaks::{HalfPowerBand, Peak, find_peaks, half_power_band};
+pub use positioning::{ARCSEC_RAD, PositioningReport, PositioningTolerance, final_command_pose, positioning_report};
 pub use recording::{Channel, Recording};
 pub use resonance::{
     ChannelFit, FitChannel, ResonanceFit, ResonanceFitConfig, added_resonance_snr, fit_at, fit_resonance, resonance_shape,

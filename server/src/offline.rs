@@ -109,11 +109,13 @@ pub fn run_positioning(job: &ValidJob) -> anyhow::Result<(RunOutput, Positioning
 /// # Errors
 /// A run without the channels the report needs.
 pub fn positioning_summary(job: &ValidJob, output: &RunOutput) -> anyhow::Result<PositioningSummary> {
-    use hexbench_sim::electric::{ARCSEC_RAD, PositioningSource, PositioningTolerance, final_command_pose, positioning_report};
+    use hexbench_analysis::{ARCSEC_RAD, PositioningTolerance, final_command_pose, positioning_report};
+    // Judged by analysis from the recording (measured legs, pose, commands), as a real rig's is.
+    let recording = crate::bridge::recording_of(output);
     let hex = job.bench().hexapod();
-    let target = final_command_pose(output, &hex.neutral_pose()).context("the run has no command channels")?;
+    let target = final_command_pose(&recording, &hex.neutral_pose()).context("the run has no command channels")?;
     let tol = PositioningTolerance::default();
-    let r = positioning_report(output, hex, &target, &tol, PositioningSource::Measured).context("the run lacks leg or pose channels")?;
+    let r = positioning_report(&recording, hex, &target, &tol).context("the run lacks leg or pose channels")?;
     let summary = PositioningSummary {
         settling_time_s: r.settling_time_s,
         steady_leg_error_m: r.steady_leg_error_m,

@@ -11,7 +11,6 @@
 //! | [`friction`] | elasto-plastic (Dupont et al. 2000) friction, implicit bristle update | eqs. 5-7 |
 //! | [`drive`] | [`LinearDrive`]: one leg = motor + controller + screw + friction + load | |
 //! | [`bench`] | [`ElectricBench`]: six drives on the hexapod mechanics (`"model": "electric"`) | |
-//! | [`positioning`] | the positioning job's report: errors, settling, tolerance | seed 000 test |
 //!
 //! # Parameters (defaults = the seed's)
 //!
@@ -54,7 +53,6 @@ pub mod control;
 pub mod drive;
 pub mod friction;
 pub mod park;
-pub mod positioning;
 pub mod stepper;
 pub mod transmission;
 
@@ -65,7 +63,6 @@ pub use control::{ControlOutput, ControllerParams, VectorController, VoltageLimi
 pub use drive::{DriveOutput, DriveState, EnergyLedger, LinearDrive};
 pub use friction::{FrictionParams, FrictionState};
 pub use park::{AbFrame, DqFrame, inverse_park, park};
-pub use positioning::{ARCSEC_RAD, PositioningReport, PositioningSource, PositioningTolerance, final_command_pose, positioning_report};
 pub use stepper::{
     StepperParams, back_emf_v, copper_loss_w, current_derivatives, detent_energy_j, detent_torque_n_m, electrical_power_w,
     electromagnetic_torque, magnetic_energy_j,

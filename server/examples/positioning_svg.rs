@@ -1,17 +1,19 @@
 //! Plots seed 000's positioning case without friction, with the seed's friction and with friction
 //! scaled to 25 % of the drive's rated force: the linear and angular pose errors over time
 //! (from the bench's own encoders), on log axes, against the +-0.01 mm / +-30 arcsec tolerance.
-//! Writes an SVG to stdout (the README's PNG is this SVG rendered by headless Chromium):
+//! The run is the simulator's, the judgement analysis's (from the run's recording, as a real
+//! rig's). Writes an SVG to stdout (the README's PNG is this SVG rendered by headless Chromium):
 //!
 //! ```sh
-//! cargo run --release -p hexbench-sim --example positioning_svg > docs/positioning.svg
+//! cargo run --release -p hexbench-server --example positioning_svg > docs/positioning.svg
 //! chromium --headless --no-sandbox --disable-gpu --window-size=960,640 \
 //!     --screenshot=docs/positioning.png docs/positioning.svg
 //! ```
 
 use std::fmt::Write;
 
-use hexbench_sim::electric::{ARCSEC_RAD, PositioningSource, PositioningTolerance, final_command_pose, positioning_report};
+use hexbench_analysis::{ARCSEC_RAD, PositioningTolerance, final_command_pose, positioning_report};
+use hexbench_server::bridge::recording_of;
 use hexbench_sim::{BenchSpec, JobSpec};
 
 const CASE: &str = include_str!("../../tests/faults/seed000-positioning.json");
@@ -36,8 +38,9 @@ fn curve(friction_scale: f64, label: &str, colour: &'static str) -> Curve {
     let job = spec.validate().expect("the case is valid");
     let out = job.run(&mut |_| true).expect("the case runs");
     let hex = job.bench().hexapod();
-    let target = final_command_pose(&out, &hex.neutral_pose()).expect("commands");
-    let r = positioning_report(&out, hex, &target, &PositioningTolerance::default(), PositioningSource::Measured).expect("report");
+    let rec = recording_of(&out);
+    let target = final_command_pose(&rec, &hex.neutral_pose()).expect("commands");
+    let r = positioning_report(&rec, hex, &target, &PositioningTolerance::default()).expect("report");
     let n = r.time_s.len();
     let linear_um = (0..n).map(|k| (0..3).map(|d| r.pose_errors[d][k].abs()).fold(0.0, f64::max) * 1e6).collect();
     let angular_arcsec = (0..n).map(|k| (3..6).map(|d| r.pose_errors[d][k].abs()).fold(0.0, f64::max) / ARCSEC_RAD).collect();
