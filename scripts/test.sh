@@ -15,6 +15,17 @@ fi
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
+# hexbench-core builds without std (a controller's firmware runs it): no dependency may bring
+# std in, and where the Cortex-M3 target is installed it must build for it (CI never fetches it).
+cargo build -p hexbench-core --no-default-features
+if cargo tree -p hexbench-core --no-default-features -e normal,features,no-proc-macro | grep -q 'feature "std"'; then
+    echo "hexbench-core without its std feature still pulls in std:" >&2
+    cargo tree -p hexbench-core --no-default-features -e normal,features,no-proc-macro | grep -B4 'feature "std"' >&2
+    exit 1
+fi
+if rustup target list --installed 2>/dev/null | grep -qx thumbv7m-none-eabi; then
+    cargo build -p hexbench-core --no-default-features --target thumbv7m-none-eabi
+fi
 # The end-to-end tests run the real binary: build it first.
 cargo build --bin hexbench
 cargo test --workspace
