@@ -20,7 +20,8 @@ pub(crate) fn router() -> Router<AppState> {
         .route("/api/signatures/{id}", get(get_one).put(put).patch(patch).delete(delete))
 }
 
-const DOFS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+/// A signature's DOFs are pose channels.
+const DOFS: [&str; 6] = hexbench_core::layout::DOF_NAMES;
 
 /// The body of `POST /api/signatures`: "this finding is fault `name`".
 #[derive(Debug, Deserialize, utoipa::ToSchema)]
