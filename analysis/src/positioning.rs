@@ -197,24 +197,25 @@ mod tests {
         assert_eq!(final_command_pose(&bare, &hex.neutral_pose()), Err(AnalysisError::MissingChannel { channel: "cmd_z".into() }));
     }
 
-    /// Hand-checkable: a leg error of 20 um decaying by half every sample settles into
-    /// +-10 um after the first sample (20, 10, 5, ...: the last outside is sample 0), so at
-    /// 1 / fs; the steady window (0.2 s = 20 samples of 100 Hz) holds the tail's largest
-    /// error, 20 um / 2^80.
+    /// Hand-checkable: an error of 1 um plus 25 um halving every sample (26, 13.5, 7.25, ...
+    /// um) is last outside +-10 um at sample 1, so it settles at sample 2 (0.02 s at 100 Hz);
+    /// over the steady window (the last 0.2 s) and at the end it is 1 um.
     #[test]
     fn settling_is_the_first_time_after_the_last_excursion() {
         let (hex, target) = setup();
         let n = 100;
         let err = |k: usize| {
-            let e = 2e-5 / 2f64.powi(k as i32);
+            let e = 1e-6 + 2.5e-5 / 2f64.powi(k as i32);
             [e, 0.0, 0.0, 0.0, 0.0, 0.0]
         };
         let tol = PositioningTolerance::default();
         let r = positioning_report(&recording(&hex, &target, n, 100.0, err), &hex, &target, &tol).unwrap();
-        assert_eq!(r.settling_time_s, Some(0.01));
+        assert_eq!(r.settling_time_s, Some(0.02));
         assert!(r.within_tolerance);
-        assert_relative_eq!(r.steady_leg_error_m, 2e-5 / 2f64.powi(80), max_relative = 1e-6);
-        assert_relative_eq!(r.final_leg_errors_m[0], 2e-5 / 2f64.powi(99), max_relative = 1e-6);
+        assert_relative_eq!(r.steady_leg_error_m, 1e-6, max_relative = 1e-8);
+        assert_relative_eq!(r.steady_linear_error_m, 1e-6, max_relative = 1e-8);
+        assert_relative_eq!(r.final_leg_errors_m[0], 1e-6, max_relative = 1e-8);
+        assert_eq!(r.steady_angular_error_rad, 0.0);
         assert_eq!(r.time_s.len(), n);
     }
 
