@@ -1,28 +1,30 @@
 //! The channel names analysis reads and writes, in one place.
 //!
-//! Every channel-name literal and prefix of the crate is here (tests aside), so that taking
-//! them from the benches' declared channel layout later changes this file only. What a name
-//! means (unit, kind) is documented at [`crate::Recording`].
+//! Every channel name and prefix the crate uses comes through here (tests aside), taken from
+//! the benches' declared channel layout ([`hexbench_core::layout`]), so analysis spells no
+//! channel name itself. What a name means (unit, kind) is documented at [`crate::Recording`].
+
+use hexbench_core::layout;
 
 /// Name of the time column of a CSV recording (s; not a channel: the sample rate comes from it).
 pub const TIME_COLUMN: &str = "time_s";
 
 /// Prefix of a command channel: `cmd_<dof>` is the commanded motion of pose DOF `<dof>`
 /// (relative to the neutral pose); a CSV column with this prefix is a command.
-pub const COMMAND_PREFIX: &str = "cmd_";
+pub const COMMAND_PREFIX: &str = layout::COMMAND_PREFIX;
 
 /// Prefix of a wrench DOF's channel: `wrench_<dof>` is the platform wrench on pose DOF `<dof>`.
-pub const WRENCH_PREFIX: &str = "wrench_";
+pub const WRENCH_PREFIX: &str = layout::WRENCH_PREFIX;
 
 /// Names of the measured pose channels in DOF order (x, y, z in m; roll, pitch, yaw in rad).
-pub const POSE_CHANNELS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+pub const POSE_CHANNELS: [&str; 6] = layout::DOF_NAMES;
 
 /// Names of the leg length channels (m), leg 1 first.
-pub const LEG_CHANNELS: [&str; 6] = ["leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6"];
+pub const LEG_CHANNELS: [&str; 6] = layout::LEG_NAMES;
 
 /// Names given to the wrench DOFs (N for forces, N m for moments), in DOF order: the pose
 /// channels' names with [`WRENCH_PREFIX`].
-pub const WRENCH_CHANNELS: [&str; 6] = ["wrench_x", "wrench_y", "wrench_z", "wrench_roll", "wrench_pitch", "wrench_yaw"];
+pub const WRENCH_CHANNELS: [&str; 6] = layout::WRENCH_NAMES;
 
 /// Index of the vertical translation `z` in DOF order.
 pub const DOF_Z: usize = 2;

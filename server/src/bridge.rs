@@ -4,6 +4,7 @@
 //! and the commanded excitation. Simulator truth never does.
 
 use hexbench_analysis::{BenchModel, Channel, Recording};
+use hexbench_core::layout::ChannelKind;
 use hexbench_sim::electric::ElectricBench;
 use hexbench_sim::pneumatic::PneumaticBench;
 use hexbench_sim::{Bench, Pose, RunOutput};
@@ -16,6 +17,12 @@ pub fn recording_of(run: &RunOutput) -> Recording {
         channels: run.channels.iter().map(conv).collect(),
         commands: run.commands.iter().map(conv).collect(),
     }
+}
+
+/// The channels a bench's leg forces are computed from, leg by leg (its layout's force kind:
+/// the pressures, or the drive's `I_q` telemetry).
+fn force_channels(layout: &hexbench_core::BenchLayout) -> Vec<String> {
+    layout.of(layout.forces()).iter().map(|c| c.name.to_owned()).collect()
 }
 
 /// The analysis model of a job's bench.
@@ -43,7 +50,7 @@ impl ElectricModel {
 
 impl BenchModel for ElectricModel {
     fn actuator_channels(&self) -> Vec<String> {
-        (1..=6).map(|i| format!("current_q_{i}")).collect()
+        force_channels(&hexbench_core::layout::ELECTRIC)
     }
 
     fn leg_forces_n(&self, _legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]) {
@@ -78,7 +85,7 @@ impl PneumaticModel {
 
 impl BenchModel for PneumaticModel {
     fn actuator_channels(&self) -> Vec<String> {
-        (1..=6).map(|i| format!("pressure_{i}")).collect()
+        force_channels(&hexbench_core::layout::PNEUMATIC)
     }
 
     fn leg_forces_n(&self, legs_m: &[f64; 6], actuator: &[f64], out: &mut [f64; 6]) {
@@ -94,22 +101,32 @@ impl BenchModel for PneumaticModel {
 }
 
 /// The sensor resolution of each recorded channel of a bench, by channel name (`None`: not
-/// quantised), for the store's lossless integer coding.
-///
-/// LAYOUT: the one place that knows which channels are quantised and by how much; the declared
-/// channel layout of each bench (hexbench-core, issue 17 item 1) replaces this function.
+/// quantised), for the store's lossless integer coding. Which channels are quantised comes
+/// from the bench's declared layout (their [`ChannelKind`]); the step from the bench's own
+/// sensor parameters (a job may change them). The electric bench's channels are stored
+/// unquantised (its encoder steps start from each leg's zero length, not from 0 m).
 pub fn sensor_resolution(bench: &Bench) -> impl Fn(&str) -> Option<f64> + use<> {
-    let (leg_step, pressure_step) = match bench.as_pneumatic() {
+    let layout = bench.layout();
+    let (leg_step, actuator_step) = match bench.as_pneumatic() {
         Some(b) => (Some(b.params().sensors.leg_resolution_m), Some(b.params().sensors.pressure_resolution_pa)),
         None => (None, None),
     };
-    move |name: &str| {
-        if name.starts_with("leg_") {
-            leg_step
-        } else if name.starts_with("pressure_") {
-            pressure_step
-        } else {
-            None
-        }
+    move |name: &str| match layout.find(name).map(|c| c.kind) {
+        Some(ChannelKind::Leg) => leg_step,
+        Some(ChannelKind::Actuator) => actuator_step,
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leg_forces_come_from_the_pressures_or_the_drive_telemetry() {
+        let p = force_channels(&hexbench_core::layout::PNEUMATIC);
+        assert_eq!(p, ["pressure_1", "pressure_2", "pressure_3", "pressure_4", "pressure_5", "pressure_6"]);
+        let e = force_channels(&hexbench_core::layout::ELECTRIC);
+        assert_eq!(e, ["current_q_1", "current_q_2", "current_q_3", "current_q_4", "current_q_5", "current_q_6"]);
     }
 }
