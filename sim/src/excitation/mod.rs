@@ -15,15 +15,18 @@
 mod check;
 mod profile;
 mod sweep;
+mod valid;
 
 pub use check::{LegLimits, ProfileReport, check_profile};
 pub use profile::{Command, Profile};
+pub use valid::ValidExcitation;
 
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use sweep::{AmplitudeLaw, Envelope, FrequencyLaw};
+use valid::Motion;
 
 /// One excitation of a job: `{"type": "sweep" | "dwell" | "move", ...}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -204,36 +207,6 @@ pub struct MoveSpec {
     /// target is the pose of P).
     #[serde(default, skip_serializing_if = "is_default_pivot")]
     pub pivot_m: [f64; 3],
-}
-
-/// A validated excitation: every number finite and in range. Build a [`Profile`] from it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ValidExcitation {
-    pub(crate) motion: Motion,
-    pub(crate) pivot_m: Vector3<f64>,
-    pub(crate) duration_s: f64,
-    pub(crate) sample_rate_hz: f64,
-}
-
-/// The validated motion.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Motion {
-    /// `m(t) = direction * s(t)`, `s = a(f) e(t) sin(phi(t))`.
-    Oscillation { direction: Vector6<f64>, freq: FrequencyLaw, amplitude: AmplitudeLaw, envelope: Envelope },
-    /// `m(t) = target * s(t / move_s)`, quintic `s`.
-    Move { target: Vector6<f64>, move_s: f64 },
-}
-
-impl ValidExcitation {
-    /// Total duration of the excitation, in s.
-    pub fn duration_s(&self) -> f64 {
-        self.duration_s
-    }
-
-    /// The sample rate it was validated for (its frequencies are below half of it), in Hz.
-    pub fn sample_rate_hz(&self) -> f64 {
-        self.sample_rate_hz
-    }
 }
 
 fn finite(field: &str, v: f64) -> Result<f64, SimError> {

@@ -3,7 +3,7 @@
 use nalgebra::{Vector3, Vector6};
 
 use super::sweep::signal;
-use super::{Motion, ValidExcitation};
+use super::valid::{Motion, ValidExcitation};
 use crate::kinematics::Pose;
 use crate::rotation::{angular_velocity_bias, angular_velocity_matrix, cardan_matrix};
 
