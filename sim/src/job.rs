@@ -24,7 +24,8 @@ use crate::excitation::{Excitation, LegLimits, Profile, ProfileReport, check_pro
 use crate::kinematics::Hexapod;
 use crate::output::{CycleObserver, RunOutput};
 use crate::payload::Payload;
-use crate::pneumatic::{PneumaticBench, PneumaticParams, RunOptions};
+use crate::pneumatic::{PneumaticBench, PneumaticParams};
+use crate::run::RunOptions;
 use crate::trajectory::Trajectory;
 
 /// The job-spec version this build reads and writes.

@@ -1,6 +1,17 @@
 //! `hexbench-sim`: the hexapod test-bench simulator.
 //!
 //! A pure library: typed configs in, typed results out; no I/O, no async, no database.
+//!
+//! | module | concept |
+//! |---|---|
+//! | [`job`] | the job spec, validated into a [`ValidJob`]; [`Bench`], either model |
+//! | [`run`] | one run: [`RunOptions`], the payload models, the sample loop both benches share, RK4 |
+//! | [`pneumatic`] | seed 001's muscle hexapod: muscles, valves, controllers, channels |
+//! | [`electric`] | seed 000's stepper hexapod: drives, vector control, friction, channels, positioning report |
+//! | [`mechanics`], [`payload`], [`spring`] | platform and loose-part dynamics, payload, centre spring |
+//! | [`geometry`], [`kinematics`], [`rotation`] | the hexapod's geometry, inverse and forward kinematics |
+//! | [`excitation`], [`trajectory`] | sweeps, dwells and moves; set points over time |
+//! | [`sensors`], [`output`] | sensor noise and quantisation; a run's recorded channels, [`CycleObserver`] |
 
 pub mod error;
 pub mod excitation;
@@ -17,6 +28,7 @@ pub mod mechanics;
 pub mod output;
 pub mod payload;
 pub mod pneumatic;
+pub mod run;
 pub mod sensors;
 pub mod spring;
 pub mod trajectory;
@@ -24,3 +36,4 @@ pub mod trajectory;
 pub use job::{Bench, BenchSpec, JobSpec, NoiseSpec, ValidJob};
 pub use output::{CycleObserver, RunOutput, Signal};
 pub use payload::{LoosePart, Payload};
+pub use run::RunOptions;

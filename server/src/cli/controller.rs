@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, AtomicU16, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use hexbench_sim::pneumatic::RunOptions;
+use hexbench_sim::RunOptions;
 use hexbench_sim::trajectory::{Setpoint, Trajectory};
 use hexbench_sim::{Bench, BenchSpec, CycleObserver, Pose};
 use nalgebra::Vector6;

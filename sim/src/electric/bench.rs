@@ -36,7 +36,8 @@
 //! * each drive's friction is advanced by its implicit bristle update with the leg velocity at
 //!   the start of the step and held over the step (operator splitting, as in `LinearDrive`);
 //! * the platform, the loose parts and the twelve winding currents are advanced together by
-//!   classical RK4: currents, back-EMF and torque see the leg length and speed of every stage.
+//!   classical RK4 ([`crate::run::rk4_step`]): currents, back-EMF and torque see the leg length
+//!   and speed of every stage.
 //!   The mass matrix, Jacobian and `J' q'` (and, for a payload without loose parts, the
 //!   rigid composite's gravity and velocity terms) are evaluated once per step: they change by
 //!   < 1e-8 relative over 1e-4 s at the drives' 0.38 mm/s.
@@ -46,26 +47,33 @@
 //! default 4000, i.e. 1.0e-8 m of leg per count), `current_a_i`, `current_b_i` are the phase
 //! currents with Gaussian noise (`current_noise_a`, default 5 mA) and quantisation
 //! (`current_resolution_a`, default 1 mA), seeded. The measured pose is forward kinematics of
-//! the measured legs, warm-started from the previous sample.
+//! the measured legs, warm-started from the previous sample. The channels and their order are
+//! in [`channels`](mod@super::channels).
+//!
+//! # The run
+//! [`ElectricBench`] implements [`Plant`]: the loop itself (progress, onsets, sensors, forward
+//! kinematics, observer, divergence check) is [`crate::run`]'s, shared with the pneumatic
+//! bench.
 
 use nalgebra::{Cholesky, Matrix6, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
+use super::channels::{self, PhaseCurrents};
 use super::control::VectorController;
-use super::friction::FrictionState;
-use super::park::{AbFrame, inverse_park, park};
+use super::friction::{FrictionParams, FrictionState};
+use super::params::DriveParams;
+use super::park::{AbFrame, DqFrame, inverse_park, park};
 use super::stepper::{current_derivatives, detent_torque_n_m, electromagnetic_torque};
-use super::{DriveParams, park::DqFrame};
 use crate::error::SimError;
 use crate::excitation::LegLimits;
 use crate::geometry::Geometry;
 use crate::kinematics::{FkOptions, Hexapod, LegState, Pose};
 use crate::mechanics::{MechState, Mechanics, PartState};
-use crate::output::{CycleObserver, DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
-use crate::payload::{MAX_LOOSE_PARTS, MassProperties, Payload};
-use crate::pneumatic::{RunOptions, payload_models};
+use crate::output::{CycleObserver, RunOutput, RunStats, Signal};
+use crate::payload::{MassProperties, Payload};
+use crate::run::{self, Channels, Measured, Plant, PlantState, RunOptions, mech_add_scaled, mech_set_axpy};
 use crate::sensors::{NoiseSource, SensorModel};
-use crate::trajectory::Trajectory;
+use crate::trajectory::{Setpoint, Trajectory};
 
 /// A solid cylinder (one half of a leg).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -181,30 +189,121 @@ pub struct ElectricBench {
 
 /// Plant state integrated by RK4: mechanics and the winding currents `(I_a, I_b)` per leg.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-struct PlantState {
+pub(crate) struct State {
     mech: MechState,
     cur: [[f64; 2]; 6],
 }
 
-impl PlantState {
-    fn axpy(&self, d: &PlantState, h: f64) -> PlantState {
-        let mut o = *self;
-        o.mech.q += d.mech.q * h;
-        o.mech.qd += d.mech.qd * h;
-        for k in 0..MAX_LOOSE_PARTS {
-            o.mech.parts[k].q += d.mech.parts[k].q * h;
-            o.mech.parts[k].qd += d.mech.parts[k].qd * h;
-        }
+impl PlantState for State {
+    fn mech(&self) -> &MechState {
+        &self.mech
+    }
+
+    fn mech_mut(&mut self) -> &mut MechState {
+        &mut self.mech
+    }
+
+    fn set_axpy(&mut self, s: &State, d: &State, h: f64, parts: usize) {
+        mech_set_axpy(&mut self.mech, &s.mech, &d.mech, h, parts);
         for i in 0..6 {
-            o.cur[i][0] += d.cur[i][0] * h;
-            o.cur[i][1] += d.cur[i][1] * h;
+            self.cur[i][0] = s.cur[i][0] + d.cur[i][0] * h;
+            self.cur[i][1] = s.cur[i][1] + d.cur[i][1] * h;
         }
-        o
+    }
+
+    fn add_scaled(&mut self, d: &State, h: f64, parts: usize) {
+        mech_add_scaled(&mut self.mech, &d.mech, h, parts);
+        for i in 0..6 {
+            self.cur[i][0] += d.cur[i][0] * h;
+            self.cur[i][1] += d.cur[i][1] * h;
+        }
     }
 }
 
+/// The drive's q-axis current telemetry: `I_q` averaged over each sample period centred on the
+/// sample instant ([`sample_window_weights`]), with its own noise stream (so the other
+/// channels' noise does not depend on it).
+#[derive(Debug, Clone)]
+struct IqTelemetry {
+    /// Per substep, its weight in this sample's window and in the next one's.
+    w_this: Vec<f64>,
+    w_next: Vec<f64>,
+    /// The substep after which this sample's window is complete.
+    close_at: usize,
+    /// Running sums of this window and the next.
+    acc: [f64; 6],
+    weight: f64,
+    acc_next: [f64; 6],
+    weight_next: f64,
+    /// Noise of the average: the phase-current noise averaged over the substeps, A.
+    noise_sd: f64,
+    noise: NoiseSource,
+    /// The last complete window's value per drive, A.
+    sample_a: [f64; 6],
+}
+
+impl IqTelemetry {
+    fn new(substeps: usize, noise_sd: f64, seed: u64) -> Self {
+        let (w_this, w_next, close_at) = sample_window_weights(substeps);
+        Self {
+            w_this,
+            w_next,
+            close_at,
+            acc: [0.0; 6],
+            weight: 0.0,
+            acc_next: [0.0; 6],
+            weight_next: 0.0,
+            noise_sd,
+            noise: NoiseSource::new(seed),
+            sample_a: [0.0; 6],
+        }
+    }
+
+    /// Adds the drives' `I_q` at substep `sub`; closes the sample's window after its last
+    /// substep.
+    fn add(&mut self, sub: usize, iq: &[f64; 6]) {
+        for i in 0..6 {
+            self.acc[i] += self.w_this[sub] * iq[i];
+            self.acc_next[i] += self.w_next[sub] * iq[i];
+        }
+        self.weight += self.w_this[sub];
+        self.weight_next += self.w_next[sub];
+        if sub == self.close_at {
+            for i in 0..6 {
+                self.sample_a[i] = self.acc[i] / self.weight + self.noise_sd * self.noise.normal();
+            }
+            self.acc = self.acc_next;
+            self.weight = self.weight_next;
+            self.acc_next = [0.0; 6];
+            self.weight_next = 0.0;
+        }
+    }
+}
+
+/// What an electric run carries from cycle to cycle.
+#[derive(Debug, Clone)]
+pub(crate) struct Cycle {
+    /// Integration step, s.
+    h: f64,
+    /// Each drive's vector controller, its next due time and its held phase voltages.
+    ctl: [VectorController; 6],
+    next_ctl_s: f64,
+    voltages: [[f64; 2]; 6],
+    /// Per sample: shaft-angle references and feed-forward currents.
+    theta_ref: Vector6<f64>,
+    i_ff: Vector6<f64>,
+    /// Drive friction (`None` when off) and each drive's bristle state.
+    friction_on: bool,
+    fric: [FrictionState; 6],
+    /// Encoder step, rad.
+    enc_step: f64,
+    current_sensor: SensorModel,
+    iq: IqTelemetry,
+}
+
 /// What stays fixed over one integration step.
-struct StepFrame {
+#[derive(Debug, Clone)]
+pub(crate) struct StepFrame {
     j: Matrix6<f64>,
     m_p: Matrix6<f64>,
     chol: Cholesky<f64, nalgebra::Const<6>>,
@@ -314,13 +413,13 @@ impl ElectricBench {
 
     /// The friction parameters in effect (the drive's, scaled by `friction_scale`), or `None`
     /// when friction is off.
-    pub fn effective_friction(&self) -> Option<super::FrictionParams> {
+    pub fn effective_friction(&self) -> Option<FrictionParams> {
         let k = self.params.friction_scale;
         if k == 0.0 {
             return None;
         }
         let f = self.params.drive.friction;
-        Some(super::FrictionParams {
+        Some(FrictionParams {
             sigma0_n_per_m: f.sigma0_n_per_m * k,
             sigma1_n_s_per_m: f.sigma1_n_s_per_m * k,
             sigma2_n_s_per_m: f.sigma2_n_s_per_m * k,
@@ -332,7 +431,7 @@ impl ElectricBench {
 
     /// Mass of the plate with the upper legs lumped at the platform joints (relative to the
     /// platform frame's origin).
-    fn plate(&self) -> MassProperties {
+    fn plate_with_upper_legs(&self) -> MassProperties {
         let p = &self.params;
         let mut plate = MassProperties::new(p.platform_mass_kg, Vector3::from(p.platform_cog_m), p.platform_inertia_kg_m2);
         let m_up = p.upper_leg.mass_kg();
@@ -361,7 +460,7 @@ impl ElectricBench {
     fn frame(
         &self,
         plant: &Mechanics,
-        s: &PlantState,
+        s: &State,
         legs: &LegState,
         j: Matrix6<f64>,
         voltages: [[f64; 2]; 6],
@@ -376,14 +475,13 @@ impl ElectricBench {
         StepFrame { j, m_p, chol, bias_q, q_rigid: -id0, any_loose, voltages, friction_n }
     }
 
-    /// Plant derivative over one step's frame.
-    fn derivative(&self, plant: &Mechanics, f: &StepFrame, s: &PlantState) -> PlantState {
+    /// Plant derivative over one step's frame, at `s` whose leg lengths are `l`.
+    fn plant_derivative(&self, plant: &Mechanics, f: &StepFrame, s: &State, l: &Vector6<f64>) -> State {
         let d = &self.params.drive;
         let k_w = d.transmission.k_w();
-        let l = self.hex.leg_lengths(&s.mech.q);
         let ldot = f.j * s.mech.qd;
         let mut force = Vector6::zeros();
-        let mut out = PlantState::default();
+        let mut out = State::default();
         for i in 0..6 {
             let theta = k_w * (l[i] - self.l0[i]);
             let omega = k_w * ldot[i];
@@ -407,15 +505,16 @@ impl ElectricBench {
         out
     }
 
-    /// Runs a trajectory with a payload. Same contract as the pneumatic bench's `run`:
-    /// `progress` gets the fraction done about every 0.1 s of simulated time and returns
-    /// `false` to cancel.
+    /// Runs a trajectory with a payload ([`crate::run`]'s loop). Same contract as the
+    /// pneumatic bench's `run`: `progress` gets the fraction done about every 0.1 s of simulated
+    /// time and returns `false` to cancel.
     ///
-    /// Channels: `leg_1..6` (m, encoder), `current_a_1..6`, `current_b_1..6` (A, phase currents
-    /// sampled at the sample instant), `current_q_1..6` (A, the drive's q-axis current averaged
-    /// over one sample period centred on the sample instant, see [`sample_window_weights`]), the
-    /// measured pose `x .. yaw`; commands `cmd_x .. cmd_yaw`; truth (on request) `true_x .. true_yaw`,
-    /// `true_leg_1..6`, `friction_1..6` (N) and `part{k}_w`.
+    /// Channels ([`channels`](mod@super::channels)): `leg_1..6` (m, encoder), `current_a_1..6`,
+    /// `current_b_1..6` (A, phase currents sampled at the sample instant), the measured pose
+    /// `x .. yaw`, `current_q_1..6` (A, the drive's q-axis current averaged over one sample
+    /// period centred on the sample instant, see [`sample_window_weights`]); commands
+    /// `cmd_x .. cmd_yaw`; truth (on request) `true_x .. true_yaw`, `true_leg_1..6`,
+    /// `friction_1..6` (N) and `part{k}_w`.
     ///
     /// # Errors
     /// [`SimError::Diverged`] when the state becomes non-finite or forward kinematics fails.
@@ -426,7 +525,7 @@ impl ElectricBench {
         opts: &RunOptions,
         progress: &mut dyn FnMut(f64) -> bool,
     ) -> Result<RunOutput, SimError> {
-        self.run_observed(payload, traj, opts, progress, None)
+        run::run(self, payload, traj, opts, progress, None)
     }
 
     /// [`Self::run`] with a [`CycleObserver`] called once per control cycle (the real-time
@@ -440,35 +539,52 @@ impl ElectricBench {
         traj: &dyn Trajectory,
         opts: &RunOptions,
         progress: &mut dyn FnMut(f64) -> bool,
-        mut observer: Option<&mut dyn CycleObserver>,
+        observer: Option<&mut dyn CycleObserver>,
     ) -> Result<RunOutput, SimError> {
+        run::run(self, payload, traj, opts, progress, observer)
+    }
+}
+
+/// The electric bench in the shared run loop: encoders and phase currents at the sample
+/// instant, the set point turned into shaft-angle references and feed-forward currents once per
+/// sample, and per integration step the drives' controllers (when due), friction and `I_q`
+/// telemetry.
+impl Plant for ElectricBench {
+    type State = State;
+    type Cycle = Cycle;
+    type Actuators = PhaseCurrents;
+    type Row = channels::Row;
+    type Held = StepFrame;
+
+    fn hexapod(&self) -> &Hexapod {
+        &self.hex
+    }
+
+    fn plate(&self) -> MassProperties {
+        self.plate_with_upper_legs()
+    }
+
+    fn substeps(&self) -> usize {
+        self.params.substeps
+    }
+
+    fn fk_options(&self) -> FkOptions {
+        FkOptions { tolerance_m: 1e-12, max_iterations: 30, singular_rcond: 1e-9 }
+    }
+
+    fn channels(&self, n: usize, record_truth: bool, parts: usize) -> Channels {
+        channels::channels(n, record_truth, parts)
+    }
+
+    /// Winding currents holding the statics of the nominal model on the first set point
+    /// (`I_d = 0`), the current loops' integrators preset to hold them.
+    fn start(&self, nominal: &Mechanics, sp0: &Setpoint, s: &mut State, opts: &RunOptions) -> Result<Cycle, SimError> {
         let p = &self.params;
         let d = &p.drive;
         let k_w = d.transmission.k_w();
         let k_m = d.motor.torque_constant_n_m_per_a;
-        let m_r = d.reflected_inertia_kg();
-        let dt = 1.0 / opts.sample_rate_hz;
-        let h = dt / p.substeps as f64;
-        let n = (traj.duration_s() * opts.sample_rate_hz).round() as usize + 1;
-        let models = payload_models(self.plate(), Vector3::from(p.geometry.tcp_offset_m), payload);
-        let mut plant = models.plant;
-        let nominal = &models.nominal;
-        let neutral = self.hex.neutral_pose();
-
-        // Initial state: at rest on the first set point, parts sagged, currents holding the
-        // statics of the nominal model.
-        let sp0 = traj.setpoint(0.0);
-        let mut s = PlantState::default();
-        s.mech.q = sp0.pose;
-        let g_k = nalgebra::Matrix3::identity() * plant.gravity();
-        for k in 0..plant.part_count() {
-            if plant.is_loose(k) {
-                s.mech.parts[k].q = plant.part(k).static_deflection(&g_k);
-            }
-        }
         let mut ctl = [VectorController::default(); 6];
         let friction = self.effective_friction();
-        let mut fric = [FrictionState::new(friction.unwrap_or(d.friction)); 6];
         let j0 = self.hex.jacobian(&sp0.pose);
         let f0 = j0
             .transpose()
@@ -483,226 +599,147 @@ impl ElectricBench {
             s.cur[i] = [ab.a, ab.b];
             ctl[i].integral_q_v = d.motor.resistance_ohm * iq;
         }
-
         let ns = opts.noise_scale;
-        let enc_step = std::f64::consts::TAU / p.sensors.encoder_counts_per_rev;
-        let i_sensor = SensorModel { noise_sd: p.sensors.current_noise_a * ns, resolution: p.sensors.current_resolution_a };
-        let mut noise = NoiseSource::new(opts.seed);
-
-        let mut channels: Vec<Signal> = Vec::with_capacity(24);
-        for i in 1..=6 {
-            channels.push(Signal::with_capacity(&format!("leg_{i}"), "m", n));
-        }
-        for i in 1..=6 {
-            channels.push(Signal::with_capacity(&format!("current_a_{i}"), "A", n));
-        }
-        for i in 1..=6 {
-            channels.push(Signal::with_capacity(&format!("current_b_{i}"), "A", n));
-        }
-        for (name, unit) in DOF_NAMES.iter().zip(DOF_UNITS) {
-            channels.push(Signal::with_capacity(name, unit, n));
-        }
-        // The drive's own I_q telemetry: its vector controller computes I_q at every cycle; the
-        // logger records the mean over the sample period (an anti-aliasing boxcar). Noise: the
-        // phase-current noise averaged over the substeps; its own random stream, so the other
-        // channels' noise does not depend on it.
-        let q_first = channels.len();
-        for i in 1..=6 {
-            channels.push(Signal::with_capacity(&format!("current_q_{i}"), "A", n));
-        }
         let iq_noise_sd = p.sensors.current_noise_a * ns / (p.substeps as f64).sqrt();
-        let mut iq_noise = NoiseSource::new(opts.seed ^ 0x4951_5f54_454c_454d);
-        let (w_this, w_next, close_at) = sample_window_weights(p.substeps);
-        let mut iq_acc = [0.0f64; 6];
-        let mut iq_weight = 0.0f64;
-        let mut iq_acc_next = [0.0f64; 6];
-        let mut iq_weight_next = 0.0f64;
-        let mut commands: Vec<Signal> =
-            DOF_NAMES.iter().zip(DOF_UNITS).map(|(dn, u)| Signal::with_capacity(&format!("cmd_{dn}"), u, n)).collect();
-        let mut truth: Vec<Signal> = Vec::new();
-        if opts.record_truth {
-            for (name, unit) in DOF_NAMES.iter().zip(DOF_UNITS) {
-                truth.push(Signal::with_capacity(&format!("true_{name}"), unit, n));
-            }
-            for i in 1..=6 {
-                truth.push(Signal::with_capacity(&format!("true_leg_{i}"), "m", n));
-            }
-            for i in 1..=6 {
-                truth.push(Signal::with_capacity(&format!("friction_{i}"), "N", n));
-            }
-            for k in 0..plant.part_count() {
-                truth.push(Signal::with_capacity(&format!("part{k}_w"), "m", n));
+        Ok(Cycle {
+            h: 1.0 / opts.sample_rate_hz / p.substeps as f64,
+            ctl,
+            next_ctl_s: 0.0,
+            voltages: [[0.0; 2]; 6],
+            theta_ref: Vector6::zeros(),
+            i_ff: Vector6::zeros(),
+            friction_on: friction.is_some(),
+            fric: [FrictionState::new(friction.unwrap_or(d.friction)); 6],
+            enc_step: std::f64::consts::TAU / p.sensors.encoder_counts_per_rev,
+            current_sensor: SensorModel { noise_sd: p.sensors.current_noise_a * ns, resolution: p.sensors.current_resolution_a },
+            iq: IqTelemetry::new(p.substeps, iq_noise_sd, opts.seed ^ 0x4951_5f54_454c_454d),
+        })
+    }
+
+    /// The encoders (quantised shaft angles, as leg lengths), then per drive phases A and B.
+    fn sense(
+        &self,
+        c: &mut Cycle,
+        s: &State,
+        legs_m: &Vector6<f64>,
+        noise: &mut NoiseSource,
+        stats: &mut RunStats,
+    ) -> (Vector6<f64>, PhaseCurrents) {
+        let k_w = self.params.drive.transmission.k_w();
+        let mut legs_meas = Vector6::zeros();
+        for i in 0..6 {
+            let theta = k_w * (legs_m[i] - self.l0[i]);
+            legs_meas[i] = self.l0[i] + (theta / c.enc_step).round() * c.enc_step / k_w;
+        }
+        let mut cur = PhaseCurrents { a: [0.0; 6], b: [0.0; 6] };
+        for i in 0..6 {
+            cur.a[i] = c.current_sensor.read(s.cur[i][0], noise);
+            cur.b[i] = c.current_sensor.read(s.cur[i][1], noise);
+            for v in [cur.a[i], cur.b[i]] {
+                stats.actuator_range.0 = stats.actuator_range.0.min(v);
+                stats.actuator_range.1 = stats.actuator_range.1.max(v);
             }
         }
+        (legs_meas, cur)
+    }
 
-        let fk_opts = FkOptions { tolerance_m: 1e-12, max_iterations: 30, singular_rcond: 1e-9 };
-        let mut pose_meas = sp0.pose;
-        let mut stats = RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() };
-        let report_every = ((0.1 * opts.sample_rate_hz) as usize).max(1);
+    fn record_truth(&self, c: &Cycle, s: &State, legs_m: &Vector6<f64>, parts: usize, truth: &mut [Signal]) {
+        channels::record_truth(truth, &s.mech, legs_m, &c.fric.map(|f| f.force_n), parts);
+    }
+
+    /// Set point -> shaft-angle references and feed-forward currents (held over the sample).
+    fn control(
+        &self,
+        c: &mut Cycle,
+        nominal: &Mechanics,
+        t: f64,
+        sp: &Setpoint,
+        _m: &Measured<PhaseCurrents>,
+    ) -> Result<Vector6<f64>, SimError> {
+        let d = &self.params.drive;
+        let k_w = d.transmission.k_w();
+        let k_m = d.motor.torque_constant_n_m_per_a;
+        let m_r = d.reflected_inertia_kg();
+        let legs_d = self.hex.legs(&sp.pose);
+        let j_d = self.hex.jacobian_from(&sp.pose, &legs_d);
+        let ldot_d = j_d * sp.velocity;
+        for i in 0..6 {
+            c.theta_ref[i] = k_w * (legs_d.lengths_m[i] - self.l0[i]);
+        }
+        if self.params.feed_forward {
+            let lddot_d = j_d * sp.acceleration + self.leg_bias(&sp.pose, &sp.velocity, &legs_d.lengths_m);
+            let q_id = nominal.rigid_inverse_dynamics(&sp.pose, &sp.velocity, &sp.acceleration);
+            let f_id = j_d
+                .transpose()
+                .lu()
+                .solve(&q_id)
+                .ok_or_else(|| SimError::Diverged { time_s: t, what: "singular Jacobian at the set point".into() })?;
+            for i in 0..6 {
+                let f = f_id[i] + m_r * lddot_d[i];
+                c.i_ff[i] = f / (k_w * k_m) + d.control.position_kd_a_s_per_rad * k_w * ldot_d[i];
+            }
+        }
+        Ok(legs_d.lengths_m)
+    }
+
+    /// At the start of each step: the `I_q` telemetry of this state, each drive's controller
+    /// when due (on the true shaft angle, speed and currents), its friction advanced by one
+    /// implicit bristle step, and the step's frame.
+    fn hold(&self, c: &mut Cycle, plant: &Mechanics, s: &State, legs: &LegState, sub: usize, t_s: f64) -> StepFrame {
+        let d = &self.params.drive;
+        let k_w = d.transmission.k_w();
+        let h = c.h;
+        let j = self.hex.jacobian_from(&s.mech.q, legs);
+        let l = legs.lengths_m;
+        let ldot = j * s.mech.qd;
+        let mut iq = [0.0; 6];
+        for i in 0..6 {
+            let theta = k_w * (l[i] - self.l0[i]);
+            iq[i] = park(AbFrame { a: s.cur[i][0], b: s.cur[i][1] }, d.motor.electrical_angle_rad(theta)).q;
+        }
+        c.iq.add(sub, &iq);
         let ctl_period = d.control.sample_time_s;
-        let mut next_ctl = 0.0f64;
-        let mut voltages = [[0.0f64; 2]; 6];
-        let mut i_ff = Vector6::zeros();
-        let mut theta_ref = Vector6::zeros();
-        let mut completed = true;
-        let mut stopped = false;
-
-        for step in 0..n {
-            let t = step as f64 * dt;
-            if step % report_every == 0 && !progress(step as f64 / n as f64) {
-                completed = false;
-                break;
-            }
-            for k in 0..plant.part_count() {
-                if let Some(t_on) = models.onset_s[k]
-                    && !plant.is_loose(k)
-                    && t >= t_on
-                {
-                    plant.set_loose(k, true);
-                    s.mech.parts[k] = PartState::default();
-                }
-            }
-            // Sensors.
-            let legs_true = self.hex.leg_lengths(&s.mech.q);
-            let mut legs_meas = Vector6::zeros();
+        if t_s + 0.5 * h.min(ctl_period) >= c.next_ctl_s {
             for i in 0..6 {
-                let theta = k_w * (legs_true[i] - self.l0[i]);
-                legs_meas[i] = self.l0[i] + (theta / enc_step).round() * enc_step / k_w;
+                let out = c.ctl[i].update(
+                    &d.control,
+                    &d.motor,
+                    c.theta_ref[i],
+                    k_w * (l[i] - self.l0[i]),
+                    k_w * ldot[i],
+                    AbFrame { a: s.cur[i][0], b: s.cur[i][1] },
+                    c.i_ff[i],
+                );
+                c.voltages[i] = out.voltage_ab_v.to_array();
             }
-            let (pose, iters) = self
-                .hex
-                .forward(&legs_meas, &pose_meas, &fk_opts)
-                .map_err(|e| SimError::Diverged { time_s: t, what: format!("forward kinematics of the measured legs: {e}") })?;
-            pose_meas = pose;
-            stats.max_fk_iterations = stats.max_fk_iterations.max(iters);
-            let sp = traj.setpoint(t);
-            for i in 0..6 {
-                let ia = i_sensor.read(s.cur[i][0], &mut noise);
-                let ib = i_sensor.read(s.cur[i][1], &mut noise);
-                channels[i].samples.push(legs_meas[i]);
-                channels[6 + i].samples.push(ia);
-                channels[12 + i].samples.push(ib);
-                channels[18 + i].samples.push(pose_meas[i]);
-                commands[i].samples.push(sp.pose[i] - neutral[i]);
-                for v in [ia, ib] {
-                    stats.actuator_range.0 = stats.actuator_range.0.min(v);
-                    stats.actuator_range.1 = stats.actuator_range.1.max(v);
-                }
+            c.next_ctl_s += ctl_period;
+            if c.next_ctl_s <= t_s {
+                c.next_ctl_s = t_s + ctl_period;
             }
-            if opts.record_truth {
-                for i in 0..6 {
-                    truth[i].samples.push(s.mech.q[i]);
-                    truth[6 + i].samples.push(legs_true[i]);
-                    truth[12 + i].samples.push(fric[i].force_n);
-                }
-                for k in 0..plant.part_count() {
-                    truth[18 + k].samples.push(s.mech.parts[k].q[2]);
-                }
-            }
-
-            // Set point -> shaft-angle references and feed-forward currents (held per sample).
-            let legs_d = self.hex.legs(&sp.pose);
-            let j_d = self.hex.jacobian_from(&sp.pose, &legs_d);
-            let ldot_d = j_d * sp.velocity;
-            for i in 0..6 {
-                theta_ref[i] = k_w * (legs_d.lengths_m[i] - self.l0[i]);
-                stats.max_leg_error_m = stats.max_leg_error_m.max((legs_d.lengths_m[i] - legs_meas[i]).abs());
-            }
-            if p.feed_forward {
-                let lddot_d = j_d * sp.acceleration + self.leg_bias(&sp.pose, &sp.velocity, &legs_d.lengths_m);
-                let q_id = nominal.rigid_inverse_dynamics(&sp.pose, &sp.velocity, &sp.acceleration);
-                let f_id = j_d
-                    .transpose()
-                    .lu()
-                    .solve(&q_id)
-                    .ok_or_else(|| SimError::Diverged { time_s: t, what: "singular Jacobian at the set point".into() })?;
-                for i in 0..6 {
-                    let f = f_id[i] + m_r * lddot_d[i];
-                    i_ff[i] = f / (k_w * k_m) + d.control.position_kd_a_s_per_rad * k_w * ldot_d[i];
-                }
-            }
-
-            for sub in 0..p.substeps {
-                let ts = t + sub as f64 * h;
-                let leg_state = self.hex.legs(&s.mech.q);
-                let j = self.hex.jacobian_from(&s.mech.q, &leg_state);
-                let legs = leg_state.lengths_m;
-                let ldot = j * s.mech.qd;
-                // I_q telemetry: this state (at t + sub h) in the windows of this sample and the next.
-                for i in 0..6 {
-                    let theta = k_w * (legs[i] - self.l0[i]);
-                    let iq = park(AbFrame { a: s.cur[i][0], b: s.cur[i][1] }, d.motor.electrical_angle_rad(theta)).q;
-                    iq_acc[i] += w_this[sub] * iq;
-                    iq_acc_next[i] += w_next[sub] * iq;
-                }
-                iq_weight += w_this[sub];
-                iq_weight_next += w_next[sub];
-                if sub == close_at {
-                    for i in 0..6 {
-                        let v = iq_acc[i] / iq_weight + iq_noise_sd * iq_noise.normal();
-                        channels[q_first + i].samples.push(v);
-                    }
-                    iq_acc = iq_acc_next;
-                    iq_weight = iq_weight_next;
-                    iq_acc_next = [0.0; 6];
-                    iq_weight_next = 0.0;
-                    // This sample is complete (its I_q window closes half a period after the
-                    // sample instant): hand it to the observer.
-                    if let Some(obs) = observer.as_deref_mut() {
-                        let mut row = [0.0; 30];
-                        for (k, c) in channels.iter().enumerate() {
-                            row[k] = c.samples[step];
-                        }
-                        if !obs.cycle(step, &row) {
-                            stopped = true;
-                            break;
-                        }
-                    }
-                }
-                if ts + 0.5 * h.min(ctl_period) >= next_ctl {
-                    for i in 0..6 {
-                        let out = ctl[i].update(
-                            &d.control,
-                            &d.motor,
-                            theta_ref[i],
-                            k_w * (legs[i] - self.l0[i]),
-                            k_w * ldot[i],
-                            AbFrame { a: s.cur[i][0], b: s.cur[i][1] },
-                            i_ff[i],
-                        );
-                        voltages[i] = out.voltage_ab_v.to_array();
-                    }
-                    next_ctl += ctl_period;
-                    if next_ctl <= ts {
-                        next_ctl = ts + ctl_period;
-                    }
-                }
-                let mut friction_n = Vector6::zeros();
-                for i in 0..6 {
-                    if friction.is_some() {
-                        friction_n[i] = fric[i].step(ldot[i], h);
-                    }
-                }
-                let f = self.frame(&plant, &s, &leg_state, j, voltages, friction_n);
-                let k1 = self.derivative(&plant, &f, &s);
-                let k2 = self.derivative(&plant, &f, &s.axpy(&k1, h / 2.0));
-                let k3 = self.derivative(&plant, &f, &s.axpy(&k2, h / 2.0));
-                let k4 = self.derivative(&plant, &f, &s.axpy(&k3, h));
-                s = s.axpy(&k1, h / 6.0).axpy(&k2, h / 3.0).axpy(&k3, h / 3.0).axpy(&k4, h / 6.0);
-            }
-            if stopped {
-                completed = false;
-                break;
-            }
-            if !(s.mech.q.iter().all(|x| x.is_finite()) && s.cur.iter().flatten().all(|x| x.is_finite())) {
-                return Err(SimError::Diverged { time_s: t, what: "non-finite platform or current state".into() });
-            }
-            stats.cycles += 1;
         }
-        if completed {
-            progress(1.0);
+        let mut friction_n = Vector6::zeros();
+        for i in 0..6 {
+            if c.friction_on {
+                friction_n[i] = c.fric[i].step(ldot[i], h);
+            }
         }
-        Ok(RunOutput { sample_rate_hz: opts.sample_rate_hz, channels, commands, truth, completed, stats })
+        self.frame(plant, s, legs, j, c.voltages, friction_n)
+    }
+
+    fn derivative(&self, plant: &Mechanics, f: &StepFrame, s: &State, legs: &LegState, d: &mut State) {
+        *d = self.plant_derivative(plant, f, s, &legs.lengths_m);
+    }
+
+    fn row(&self, c: &Cycle, m: &Measured<PhaseCurrents>) -> channels::Row {
+        channels::row(m, &c.iq.sample_a)
+    }
+
+    fn end_cycle(&self, s: &mut State) -> Result<(), &'static str> {
+        if s.mech.q.iter().all(|x| x.is_finite()) && s.cur.iter().flatten().all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err("non-finite platform or current state")
+        }
     }
 }
 

@@ -26,7 +26,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::ElectricError;
+use super::error::ElectricError;
 use super::park::{AbFrame, DqFrame, inverse_park, park};
 use super::stepper::StepperParams;
 

@@ -36,10 +36,11 @@
 use serde::{Deserialize, Serialize};
 
 use super::control::{ControlOutput, VectorController};
+use super::error::ElectricError;
 use super::friction::FrictionState;
+use super::params::DriveParams;
 use super::park::{AbFrame, DqFrame, park};
 use super::stepper::{copper_loss_w, current_derivatives, electrical_power_w, electromagnetic_torque};
-use super::{DriveParams, ElectricError};
 
 /// Continuous state of a drive.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

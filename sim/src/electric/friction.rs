@@ -50,7 +50,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::ElectricError;
+use super::error::ElectricError;
 
 /// Elasto-plastic friction parameters; defaults are the seed's (seed 000 §3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -15,7 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::ElectricError;
+use super::error::ElectricError;
 
 /// Parameters of a two-phase hybrid stepper. Defaults: the seed's FL57STH56 (seed 000 §3).
 ///

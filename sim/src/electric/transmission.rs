@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::ElectricError;
+use super::error::ElectricError;
 use super::stepper::StepperParams;
 
 /// Screw-nut transmission parameters.

@@ -1,14 +1,23 @@
-//! The pneumatic muscle hexapod of seed 001: muscles, valves, centre spring, controllers and
-//! the simulation loop.
+//! The pneumatic muscle hexapod of seed 001: muscles, valves, centre spring and controllers,
+//! and the bench that runs them in the shared loop of [`crate::run`].
+//!
+//! | file | concept | seed 001 |
+//! |---|---|---|
+//! | [`muscle`] | muscle force (eq. 15), contraction (eq. 14), chamber volume, a leg | eqs. 14-15 |
+//! | [`valve`] | ISO 6358 flow, spool, polytropic chamber, the valve look-up table | |
+//! | [`control`] | position controller (feed-forward + pose PID) and pressure controllers | Fig. 4 |
+//! | [`channels`](mod@channels) | the recorded channels and the row layout | |
+//! | this module | [`PneumaticParams`], [`PneumaticBench`]: plant derivative, sensors, the [`Plant`] the loop drives | eqs. 9-13 |
 //!
 //! # Integration scheme
 //! The controller runs once per sample (the control cycle, 1 ms at the default 1 kHz) on the
 //! sensor readings taken at the start of the cycle; its valve commands are held for the
 //! cycle (zero-order hold). The plant (mechanics, six chamber pressures, six spool positions)
-//! is integrated over the cycle by classical fourth-order Runge-Kutta with `substeps` fixed
-//! steps (default 1). Muscle forces, flows and volumes are re-evaluated at every Runge-Kutta
-//! stage.
+//! is integrated over the cycle by classical fourth-order Runge-Kutta ([`crate::run::rk4_step`])
+//! with `substeps` fixed steps (default 1). Muscle forces, flows and volumes are re-evaluated at
+//! every Runge-Kutta stage.
 
+pub mod channels;
 pub mod control;
 pub mod muscle;
 pub mod valve;
@@ -16,20 +25,21 @@ pub mod valve;
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-pub use control::{Pid, PidGains, PneumaticControl};
-pub use muscle::{MuscleForce, MuscleGeometry, contraction_pct};
+pub use control::{ControlModel, Pid, PidGains, PneumaticControl, PositionController, PressureController, PressureDemand};
+pub use muscle::{MuscleForce, MuscleGeometry, MuscleLeg, contraction_pct};
 pub use valve::{ValveLut, ValveParams};
 
 use crate::error::SimError;
 use crate::excitation::LegLimits;
 use crate::geometry::Geometry;
 use crate::kinematics::{FkOptions, Hexapod, LegState, Pose};
-use crate::mechanics::{MechState, Mechanics, PartModel, PartState, STANDARD_GRAVITY_M_S2};
-use crate::output::{CycleObserver, DOF_NAMES, DOF_UNITS, RunOutput, RunStats, Signal};
-use crate::payload::{MAX_LOOSE_PARTS, MassProperties, Payload};
+use crate::mechanics::{MechState, Mechanics, PartState};
+use crate::output::{CycleObserver, RunOutput, RunStats, Signal};
+use crate::payload::{MassProperties, Payload};
+use crate::run::{self, Channels, Measured, Plant, PlantState, RunOptions, mech_add_scaled, mech_set_axpy};
 use crate::sensors::{NoiseSource, SensorModel};
 use crate::spring::CentreSpring;
-use crate::trajectory::Trajectory;
+use crate::trajectory::{Setpoint, Trajectory};
 
 /// Sensor parameters of the pneumatic bench (noise is scaled by the job's noise factor).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -115,22 +125,9 @@ impl Default for PneumaticParams {
     }
 }
 
-/// Options of one run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RunOptions {
-    /// Sample rate = control rate, in Hz.
-    pub sample_rate_hz: f64,
-    /// Factor on every sensor noise (1 = the bench's own noise).
-    pub noise_scale: f64,
-    /// Seed of the sensor noise.
-    pub seed: u64,
-    /// Also record simulator truth channels (tests and diagnostics only).
-    pub record_truth: bool,
-}
-
-/// The plant state integrated by Runge-Kutta.
+/// The pneumatic plant's integrated state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-struct PlantState {
+pub(crate) struct State {
     mech: MechState,
     /// Absolute chamber pressures, Pa.
     p: Vector6<f64>,
@@ -138,28 +135,23 @@ struct PlantState {
     spool: Vector6<f64>,
 }
 
-impl PlantState {
-    /// `self = s + h d` over the platform, the first `parts` part slots, pressures and spools
-    /// (other part slots are left as they are).
-    fn set_axpy(&mut self, s: &PlantState, d: &PlantState, h: f64, parts: usize) {
-        self.mech.q = s.mech.q + d.mech.q * h;
-        self.mech.qd = s.mech.qd + d.mech.qd * h;
-        for k in 0..parts {
-            self.mech.parts[k].q = s.mech.parts[k].q + d.mech.parts[k].q * h;
-            self.mech.parts[k].qd = s.mech.parts[k].qd + d.mech.parts[k].qd * h;
-        }
+impl PlantState for State {
+    fn mech(&self) -> &MechState {
+        &self.mech
+    }
+
+    fn mech_mut(&mut self) -> &mut MechState {
+        &mut self.mech
+    }
+
+    fn set_axpy(&mut self, s: &State, d: &State, h: f64, parts: usize) {
+        mech_set_axpy(&mut self.mech, &s.mech, &d.mech, h, parts);
         self.p = s.p + d.p * h;
         self.spool = s.spool + d.spool * h;
     }
 
-    /// `self += h d` in place (as [`PlantState::axpy`], without copying the state).
-    fn add_scaled(&mut self, d: &PlantState, h: f64, parts: usize) {
-        self.mech.q += d.mech.q * h;
-        self.mech.qd += d.mech.qd * h;
-        for k in 0..parts {
-            self.mech.parts[k].q += d.mech.parts[k].q * h;
-            self.mech.parts[k].qd += d.mech.parts[k].qd * h;
-        }
+    fn add_scaled(&mut self, d: &State, h: f64, parts: usize) {
+        mech_add_scaled(&mut self.mech, &d.mech, h, parts);
         self.p += d.p * h;
         self.spool += d.spool * h;
     }
@@ -171,50 +163,20 @@ pub struct PneumaticBench {
     params: PneumaticParams,
     hex: Hexapod,
     lut: ValveLut,
-    /// Rigid length of the leg hardware in series with the muscle, m.
-    fixed_length_m: f64,
+    /// Rigid leg hardware in series with each muscle.
+    leg: MuscleLeg,
     q_free: Pose,
 }
 
-/// Mechanics of a payload on a plate: the true plant (with loose parts) and the
-/// controller's rigid model (every part merged, as the operator knows only the total).
-pub(crate) struct PayloadModels {
-    pub plant: Mechanics,
-    pub nominal: Mechanics,
-    pub onset_s: [Option<f64>; MAX_LOOSE_PARTS],
-}
-
-pub(crate) fn payload_models(plate: MassProperties, tcp: Vector3<f64>, payload: &Payload) -> PayloadModels {
-    let g = Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2);
-    let p_inertia = payload.inertia_kg_m2.unwrap_or_else(|| crate::payload::steel_cube_inertia(payload.mass_kg));
-    let body_p = MassProperties::new(payload.mass_kg, Vector3::from(payload.cog_m), p_inertia);
-    let mut carrier = plate.merge(&body_p);
-    carrier.cog_m -= tcp;
-    let parts: Vec<PartModel> = payload
-        .loose_parts
-        .iter()
-        .map(|lp| PartModel {
-            mount_m: Vector3::from(lp.position_m) - tcp,
-            mass_kg: lp.mass_kg,
-            inertia_kg_m2: nalgebra::Matrix3::from_diagonal(&Vector3::from(lp.inertia())),
-            stiffness: lp.stiffness(),
-            damping: lp.damping(),
-            gap_m: lp.gap_m.unwrap_or(0.0),
-        })
-        .collect();
-    let mut plant = Mechanics::new(carrier, &parts, g);
-    let mut onset_s = [None; MAX_LOOSE_PARTS];
-    for (k, lp) in payload.loose_parts.iter().enumerate() {
-        if lp.rigid {
-            plant.set_loose(k, false);
-            onset_s[k] = Some(f64::INFINITY);
-        } else if let Some(t) = lp.onset_s.filter(|t| *t > 0.0) {
-            plant.set_loose(k, false);
-            onset_s[k] = Some(t);
-        }
-    }
-    let all = parts.iter().fold(carrier, |b, p| b.merge(&p.rigid_mass()));
-    PayloadModels { plant, nominal: Mechanics::new(all, &[], g), onset_s }
+/// What a pneumatic run carries from cycle to cycle.
+#[derive(Debug, Clone)]
+pub(crate) struct Cycle {
+    position: PositionController,
+    pressure: PressureController,
+    /// Spool commands held over the cycle.
+    u: Vector6<f64>,
+    leg_sensor: SensorModel,
+    pressure_sensor: SensorModel,
 }
 
 impl PneumaticBench {
@@ -257,7 +219,8 @@ impl PneumaticBench {
         let neutral = hex.neutral_pose();
         let l_neutral = hex.leg_lengths(&neutral)[0];
         let fixed_length_m = l_neutral - params.muscle.nominal_length_m * (1.0 - params.muscle.neutral_contraction_pct / 100.0);
-        Ok(Self { params, lut: ValveLut::calibrate(&params.valve), hex, fixed_length_m, q_free: params.spring.free_pose(&neutral) })
+        let leg = MuscleLeg { fixed_length_m, nominal_length_m: params.muscle.nominal_length_m };
+        Ok(Self { params, lut: ValveLut::calibrate(&params.valve), hex, leg, q_free: params.spring.free_pose(&neutral) })
     }
 
     /// The parameters.
@@ -274,8 +237,8 @@ impl PneumaticBench {
     pub fn leg_limits(&self) -> LegLimits {
         let l0 = self.params.muscle.nominal_length_m;
         LegLimits {
-            min_length_m: self.fixed_length_m + l0 * (1.0 - self.params.max_contraction_pct / 100.0),
-            max_length_m: self.fixed_length_m + l0 * (1.0 - self.params.min_contraction_pct / 100.0),
+            min_length_m: self.leg.fixed_length_m + l0 * (1.0 - self.params.max_contraction_pct / 100.0),
+            max_length_m: self.leg.fixed_length_m + l0 * (1.0 - self.params.min_contraction_pct / 100.0),
             max_velocity_m_s: self.params.max_leg_velocity_m_s,
             max_acceleration_m_s2: self.params.max_leg_acceleration_m_s2,
         }
@@ -283,7 +246,7 @@ impl PneumaticBench {
 
     /// Contraction (%) of the muscle in a leg of a given length.
     pub fn contraction_pct(&self, leg_length_m: f64) -> f64 {
-        contraction_pct(leg_length_m - self.fixed_length_m, self.params.muscle.nominal_length_m)
+        self.leg.contraction_pct(leg_length_m)
     }
 
     /// Pulling force of a muscle from the leg length and the gauge pressure (eq. 15, clipped
@@ -292,14 +255,10 @@ impl PneumaticBench {
         self.params.force.pull_n(self.contraction_pct(leg_length_m), gauge_pressure_pa)
     }
 
-    fn plate(&self) -> MassProperties {
-        MassProperties::new(self.params.platform_mass_kg, Vector3::from(self.params.platform_cog_m), self.params.platform_inertia_kg_m2)
-    }
-
     /// Plant derivative `d` for spool commands `u`, given the inverse kinematics `legs` of
     /// the platform pose `s.mech.q`. Writes the platform, the model's part slots, pressures
     /// and spools of `d` (other part slots are left as they are).
-    fn derivative(&self, mech: &Mechanics, s: &PlantState, legs: &LegState, u: &Vector6<f64>, d: &mut PlantState) {
+    fn plant_derivative(&self, mech: &Mechanics, s: &State, legs: &LegState, u: &Vector6<f64>, d: &mut State) {
         let j = self.hex.jacobian_from(&s.mech.q, legs);
         let ldot = j * s.mech.qd;
         let v = &self.params.valve;
@@ -340,10 +299,27 @@ impl PneumaticBench {
         j.transpose().lu().solve(&q_needed).map(|f| -f).ok_or(SimError::Singular { iterations: 0, residual_m: 0.0 })
     }
 
-    /// Runs a trajectory with a payload.
+    /// What the controllers are designed on, with the nominal rigid model `nominal`.
+    fn control_model<'a>(&'a self, nominal: &'a Mechanics) -> ControlModel<'a> {
+        let p = &self.params;
+        ControlModel {
+            hexapod: &self.hex,
+            nominal,
+            spring: &p.spring,
+            spring_free_pose: &self.q_free,
+            leg: &self.leg,
+            force: &p.force,
+            muscle: &p.muscle,
+            valve: &p.valve,
+            lut: &self.lut,
+        }
+    }
+
+    /// Runs a trajectory with a payload ([`crate::run`]'s loop).
     ///
     /// `progress` is called about every 0.1 s of simulated time with the fraction done; it
     /// returns `false` to cancel (the samples so far are returned with `completed = false`).
+    /// The channels are listed in [`channels`](mod@channels).
     ///
     /// # Errors
     /// [`SimError::Diverged`] when the state becomes non-finite or forward kinematics of the
@@ -355,7 +331,7 @@ impl PneumaticBench {
         opts: &RunOptions,
         progress: &mut dyn FnMut(f64) -> bool,
     ) -> Result<RunOutput, SimError> {
-        self.run_observed(payload, traj, opts, progress, None)
+        run::run(self, payload, traj, opts, progress, None)
     }
 
     /// [`Self::run`] with a [`CycleObserver`] called once per control cycle (the real-time
@@ -369,251 +345,130 @@ impl PneumaticBench {
         traj: &dyn Trajectory,
         opts: &RunOptions,
         progress: &mut dyn FnMut(f64) -> bool,
-        mut observer: Option<&mut dyn CycleObserver>,
+        observer: Option<&mut dyn CycleObserver>,
     ) -> Result<RunOutput, SimError> {
-        let p = &self.params;
-        let v = &p.valve;
-        let ctl = &p.control;
-        let dt = 1.0 / opts.sample_rate_hz;
-        let n = (traj.duration_s() * opts.sample_rate_hz).round() as usize + 1;
-        let models = payload_models(self.plate(), Vector3::from(p.geometry.tcp_offset_m), payload);
-        let mut plant = models.plant;
-        let nominal = &models.nominal;
-        let neutral = self.hex.neutral_pose();
+        run::run(self, payload, traj, opts, progress, observer)
+    }
+}
 
-        // Initial state: at rest on the first set point, parts sagged on their mounts,
-        // pressures holding the statics.
-        let sp0 = traj.setpoint(0.0);
-        let mut s = PlantState::default();
-        s.mech.q = sp0.pose;
-        let g_k = nalgebra::Matrix3::identity() * plant.gravity();
-        for k in 0..plant.part_count() {
-            if plant.is_loose(k) {
-                s.mech.parts[k].q = plant.part(k).static_deflection(&g_k);
-            }
-        }
+/// The pneumatic bench in the shared run loop: sensors with noise and quantisation, the
+/// position and pressure controllers once per cycle, the spool commands held over it.
+impl Plant for PneumaticBench {
+    type State = State;
+    type Cycle = Cycle;
+    /// Measured gauge pressures, Pa.
+    type Actuators = Vector6<f64>;
+    type Row = channels::Row;
+    /// Spool commands.
+    type Held = Vector6<f64>;
+
+    fn hexapod(&self) -> &Hexapod {
+        &self.hex
+    }
+
+    fn plate(&self) -> MassProperties {
+        MassProperties::new(self.params.platform_mass_kg, Vector3::from(self.params.platform_cog_m), self.params.platform_inertia_kg_m2)
+    }
+
+    fn substeps(&self) -> usize {
+        self.params.substeps
+    }
+
+    fn fk_options(&self) -> FkOptions {
+        FkOptions { tolerance_m: 1e-10, max_iterations: 30, singular_rcond: 1e-9 }
+    }
+
+    fn channels(&self, n: usize, record_truth: bool, parts: usize) -> Channels {
+        channels::channels(n, record_truth, parts)
+    }
+
+    /// Pressures holding the statics of the nominal model on the first set point; spools
+    /// closed.
+    fn start(&self, nominal: &Mechanics, sp0: &Setpoint, s: &mut State, opts: &RunOptions) -> Result<Cycle, SimError> {
+        let p = &self.params;
+        let ctl = &p.control;
         let pull0 = self.feed_forward_pull(nominal, &sp0.pose, &Vector6::zeros(), &Vector6::zeros())?;
         let legs0 = self.hex.leg_lengths(&sp0.pose);
         for i in 0..6 {
             let h = self.contraction_pct(legs0[i]);
             let pg = p.force.pressure_for_pa(h, pull0[i]).unwrap_or(0.0).clamp(ctl.min_pressure_pa, ctl.max_pressure_pa);
-            s.p[i] = pg + v.ambient_pressure_pa;
+            s.p[i] = pg + p.valve.ambient_pressure_pa;
         }
-
-        let ns = opts.noise_scale;
-        let leg_sensor = SensorModel { noise_sd: p.sensors.leg_noise_m * ns, resolution: p.sensors.leg_resolution_m };
-        let p_sensor = SensorModel { noise_sd: p.sensors.pressure_noise_pa * ns, resolution: p.sensors.pressure_resolution_pa };
-        let mut noise = NoiseSource::new(opts.seed);
-
-        let mut channels: Vec<Signal> = Vec::with_capacity(18);
-        for i in 1..=6 {
-            channels.push(Signal::with_capacity(&format!("leg_{i}"), "m", n));
-        }
-        for i in 1..=6 {
-            channels.push(Signal::with_capacity(&format!("pressure_{i}"), "Pa", n));
-        }
-        for (name, unit) in DOF_NAMES.iter().zip(DOF_UNITS) {
-            channels.push(Signal::with_capacity(name, unit, n));
-        }
-        let mut commands: Vec<Signal> =
-            DOF_NAMES.iter().zip(DOF_UNITS).map(|(d, u)| Signal::with_capacity(&format!("cmd_{d}"), u, n)).collect();
-        let mut truth: Vec<Signal> = Vec::new();
-        if opts.record_truth {
-            for (name, unit) in DOF_NAMES.iter().zip(DOF_UNITS) {
-                truth.push(Signal::with_capacity(&format!("true_{name}"), unit, n));
-            }
-            for k in 0..plant.part_count() {
-                truth.push(Signal::with_capacity(&format!("part{k}_w"), "m", n));
-            }
-        }
-
-        let fk_opts = FkOptions { tolerance_m: 1e-10, max_iterations: 30, singular_rcond: 1e-9 };
-        let alpha_v = control::low_pass_alpha(ctl.velocity_filter_hz, dt);
-        let mut pose_meas = sp0.pose;
-        let mut pose_meas_legs = self.hex.legs(&pose_meas);
-        let mut prev_legs_meas: Option<Vector6<f64>> = None;
-        let mut legvel_f = Vector6::zeros();
-        let mut prev_pose_meas: Option<Pose> = None;
-        let mut pose_rate_f = Vector6::zeros();
-        let mut pose_integral = Vector6::zeros();
-        let w = std::f64::consts::TAU * ctl.position_bandwidth_hz;
-        let w2 = w * w;
-        let wi = std::f64::consts::TAU * ctl.integral_corner_hz;
+        let dt = 1.0 / opts.sample_rate_hz;
         let q_static =
             nominal.rigid_inverse_dynamics(&sp0.pose, &Vector6::zeros(), &Vector6::zeros()) - p.spring.force(&sp0.pose, &self.q_free);
-        let mut p_pid = [Pid::default(); 6];
-        let pressure_gains = PidGains { kp: ctl.pressure_kp_per_s, ki: ctl.pressure_ki_per_s2, kd: 0.0 };
-        let mut prev_p_ff: Option<Vector6<f64>> = None;
-        // Gas constant times temperature, and the valve's flow coefficient (ISO 6358).
-        let rt = valve::R_AIR_J_KG_K * v.temperature_k;
-        let k_flow = v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt();
-        let mut stats = RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() };
-        let h_sub = dt / p.substeps as f64;
-        // Runge-Kutta stage derivatives and stage state, allocated once for the run.
-        let mut rk = [PlantState::default(); 4];
-        let mut stage_state = PlantState::default();
-        let report_every = ((0.1 * opts.sample_rate_hz) as usize).max(1);
-        let mut completed = true;
+        let ns = opts.noise_scale;
+        Ok(Cycle {
+            position: PositionController::new(ctl, dt, q_static),
+            pressure: PressureController::new(ctl, dt),
+            u: Vector6::zeros(),
+            leg_sensor: SensorModel { noise_sd: p.sensors.leg_noise_m * ns, resolution: p.sensors.leg_resolution_m },
+            pressure_sensor: SensorModel { noise_sd: p.sensors.pressure_noise_pa * ns, resolution: p.sensors.pressure_resolution_pa },
+        })
+    }
 
-        for step in 0..n {
-            let t = step as f64 * dt;
-            if step % report_every == 0 && !progress(step as f64 / n as f64) {
-                completed = false;
-                break;
-            }
-            for k in 0..plant.part_count() {
-                if let Some(t_on) = models.onset_s[k]
-                    && !plant.is_loose(k)
-                    && t >= t_on
-                {
-                    plant.set_loose(k, true);
-                    s.mech.parts[k] = PartState::default();
-                }
-            }
-            // Sensors (the inverse kinematics of the true pose also serves the first
-            // Runge-Kutta stage).
-            let mut legs_now = self.hex.legs(&s.mech.q);
-            let legs_true = legs_now.lengths_m;
-            let mut legs_meas = Vector6::zeros();
-            let mut p_meas = Vector6::zeros();
-            for i in 0..6 {
-                legs_meas[i] = leg_sensor.read(legs_true[i], &mut noise);
-            }
-            for i in 0..6 {
-                p_meas[i] = p_sensor.read(s.p[i] - v.ambient_pressure_pa, &mut noise);
-            }
-            let (pose, iters) = self
-                .hex
-                .forward_warm(&legs_meas, &pose_meas, &mut pose_meas_legs, &fk_opts)
-                .map_err(|e| SimError::Diverged { time_s: t, what: format!("forward kinematics of the measured legs: {e}") })?;
-            pose_meas = pose;
-            stats.max_fk_iterations = stats.max_fk_iterations.max(iters);
-
-            let sp = traj.setpoint(t);
-            for i in 0..6 {
-                channels[i].samples.push(legs_meas[i]);
-                channels[6 + i].samples.push(p_meas[i]);
-                channels[12 + i].samples.push(pose_meas[i]);
-                commands[i].samples.push(sp.pose[i] - neutral[i]);
-                stats.actuator_range.0 = stats.actuator_range.0.min(p_meas[i]);
-                stats.actuator_range.1 = stats.actuator_range.1.max(p_meas[i]);
-            }
-            if let Some(obs) = observer.as_deref_mut() {
-                let mut row = [0.0; 18];
-                for i in 0..6 {
-                    row[i] = legs_meas[i];
-                    row[6 + i] = p_meas[i];
-                    row[12 + i] = pose_meas[i];
-                }
-                if !obs.cycle(step, &row) {
-                    completed = false;
-                    break;
-                }
-            }
-            if opts.record_truth {
-                for i in 0..6 {
-                    truth[i].samples.push(s.mech.q[i]);
-                }
-                for k in 0..plant.part_count() {
-                    truth[6 + k].samples.push(s.mech.parts[k].q[2]);
-                }
-            }
-
-            // Position controller: feed-forward plus pose-space PID -> muscle pulls.
-            let legs_d = self.hex.legs(&sp.pose);
-            if let Some(prev) = prev_pose_meas {
-                let raw = (pose_meas - prev) / dt;
-                pose_rate_f += (raw - pose_rate_f) * alpha_v;
-            }
-            prev_pose_meas = Some(pose_meas);
-            if let Some(prev) = prev_legs_meas {
-                let raw = (legs_meas - prev) / dt;
-                legvel_f += (raw - legvel_f) * alpha_v;
-            }
-            prev_legs_meas = Some(legs_meas);
-            let e = sp.pose - pose_meas;
-            let de = sp.velocity - pose_rate_f;
-            let tentative = e * dt;
-            let (m_d, q_id) = nominal.rigid_mass_and_inverse_dynamics_with_legs(&legs_d, &sp.velocity, &sp.acceleration);
-            let q_fb = m_d * (e * w2 + de * (2.0 * ctl.position_damping * w) + (pose_integral + tentative) * (w2 * wi));
-            let q_ff = if ctl.feed_forward { q_id - p.spring.force(&sp.pose, &self.q_free) } else { q_static };
-            let j_d = self.hex.jacobian_from(&sp.pose, &legs_d);
-            let jt = j_d.transpose().lu();
-            let pull_ff =
-                -jt.solve(&q_ff).ok_or_else(|| SimError::Diverged { time_s: t, what: "singular Jacobian at the set point".into() })?;
-            let pull_cmd = -jt
-                .solve(&(q_ff + q_fb))
-                .ok_or_else(|| SimError::Diverged { time_s: t, what: "singular Jacobian at the set point".into() })?;
-            let mut u = Vector6::zeros();
-            let mut p_ff = Vector6::zeros();
-            let mut saturated = false;
-            let mut p_d = Vector6::zeros();
-            for i in 0..6 {
-                stats.max_leg_error_m = stats.max_leg_error_m.max((legs_d.lengths_m[i] - legs_meas[i]).abs());
-                let h = self.contraction_pct(legs_meas[i]);
-                let h_d = self.contraction_pct(legs_d.lengths_m[i]);
-                p_ff[i] = p.force.pressure_for_pa(h_d, pull_ff[i]).unwrap_or(0.0);
-                let p_raw = p.force.pressure_for_pa(h, pull_cmd[i]).unwrap_or(ctl.max_pressure_pa);
-                saturated |= p_raw <= ctl.min_pressure_pa || p_raw >= ctl.max_pressure_pa;
-                p_d[i] = p_raw.clamp(ctl.min_pressure_pa, ctl.max_pressure_pa);
-            }
-            // Anti-windup: integrate only while no pressure is saturated.
-            if !saturated {
-                pose_integral += tentative;
-            }
-            for i in 0..6 {
-                let h = self.contraction_pct(legs_meas[i]);
-                let p_d = p_d[i];
-                // Pressure controller: PID on pressure -> mass flow -> LUT -> spool.
-                let pdot_ff = prev_p_ff.map_or(0.0, |pp: Vector6<f64>| (p_ff[i] - pp[i]) / dt);
-                let ep = p_d - p_meas[i];
-                let pdot_cmd = pdot_ff + p_pid[i].update(&pressure_gains, ep, 0.0, dt, true);
-                let p_abs = p_meas[i] + v.ambient_pressure_pa;
-                let hdot = -legvel_f[i] / p.muscle.nominal_length_m * 100.0;
-                let vol = p.muscle.volume_m3(h);
-                let vdot = p.muscle.volume_slope_m3_per_pct() * hdot;
-                let mdot = vol / (v.polytropic_exponent * rt) * pdot_cmd + p_abs * vdot / rt;
-                u[i] = if mdot >= 0.0 {
-                    let cap = k_flow * v.supply_pressure_pa * valve::iso6358_psi(p_abs / v.supply_pressure_pa, v.critical_pressure_ratio);
-                    if cap > 0.0 { self.lut.spool_for(mdot / cap) } else { 1.0 }
-                } else {
-                    let cap = k_flow
-                        * p_abs
-                        * valve::iso6358_psi(v.ambient_pressure_pa / p_abs.max(v.ambient_pressure_pa), v.critical_pressure_ratio);
-                    if cap > 0.0 { -self.lut.spool_for(-mdot / cap) } else { 0.0 }
-                };
-            }
-            prev_p_ff = Some(p_ff);
-
-            // Plant over one control cycle.
-            let np = plant.part_count();
-            for sub in 0..p.substeps {
-                if sub > 0 {
-                    legs_now = self.hex.legs(&s.mech.q);
-                }
-                self.derivative(&plant, &s, &legs_now, &u, &mut rk[0]);
-                for (stage, h) in [(1, h_sub / 2.0), (2, h_sub / 2.0), (3, h_sub)] {
-                    stage_state.set_axpy(&s, &rk[stage - 1], h, np);
-                    let legs = self.hex.legs(&stage_state.mech.q);
-                    self.derivative(&plant, &stage_state, &legs, &u, &mut rk[stage]);
-                }
-                s.add_scaled(&rk[0], h_sub / 6.0, np);
-                s.add_scaled(&rk[1], h_sub / 3.0, np);
-                s.add_scaled(&rk[2], h_sub / 3.0, np);
-                s.add_scaled(&rk[3], h_sub / 6.0, np);
-            }
-            for i in 0..6 {
-                s.p[i] = s.p[i].max(1.0);
-            }
-            if !(s.mech.q.iter().all(|x| x.is_finite()) && s.p.iter().all(|x| x.is_finite())) {
-                return Err(SimError::Diverged { time_s: t, what: "non-finite platform state".into() });
-            }
-            stats.cycles += 1;
+    /// The six leg sensors, then the six pressure sensors (gauge).
+    fn sense(
+        &self,
+        c: &mut Cycle,
+        s: &State,
+        legs_m: &Vector6<f64>,
+        noise: &mut NoiseSource,
+        stats: &mut RunStats,
+    ) -> (Vector6<f64>, Vector6<f64>) {
+        let mut legs_meas = Vector6::zeros();
+        let mut p_meas = Vector6::zeros();
+        for i in 0..6 {
+            legs_meas[i] = c.leg_sensor.read(legs_m[i], noise);
         }
-        if completed {
-            progress(1.0);
+        for i in 0..6 {
+            p_meas[i] = c.pressure_sensor.read(s.p[i] - self.params.valve.ambient_pressure_pa, noise);
         }
-        Ok(RunOutput { sample_rate_hz: opts.sample_rate_hz, channels, commands, truth, completed, stats })
+        for i in 0..6 {
+            stats.actuator_range.0 = stats.actuator_range.0.min(p_meas[i]);
+            stats.actuator_range.1 = stats.actuator_range.1.max(p_meas[i]);
+        }
+        (legs_meas, p_meas)
+    }
+
+    fn record_truth(&self, _c: &Cycle, s: &State, _legs_m: &Vector6<f64>, parts: usize, truth: &mut [Signal]) {
+        channels::record_truth(truth, &s.mech, parts);
+    }
+
+    /// Position controller (feed-forward plus pose-space PID, to pressure set points), then
+    /// the pressure controllers (to spool commands).
+    fn control(
+        &self,
+        c: &mut Cycle,
+        nominal: &Mechanics,
+        t: f64,
+        sp: &Setpoint,
+        m: &Measured<Vector6<f64>>,
+    ) -> Result<Vector6<f64>, SimError> {
+        let model = self.control_model(nominal);
+        let demand = c.position.update(&model, t, sp, &m.pose, &m.legs_m)?;
+        c.u = c.pressure.update(&model, &demand, &m.actuators, &m.legs_m);
+        Ok(demand.legs_m)
+    }
+
+    fn hold(&self, c: &mut Cycle, _plant: &Mechanics, _s: &State, _legs: &LegState, _sub: usize, _t_s: f64) -> Vector6<f64> {
+        c.u
+    }
+
+    fn derivative(&self, plant: &Mechanics, u: &Vector6<f64>, s: &State, legs: &LegState, d: &mut State) {
+        self.plant_derivative(plant, s, legs, u, d);
+    }
+
+    fn row(&self, _c: &Cycle, m: &Measured<Vector6<f64>>) -> channels::Row {
+        channels::row(m)
+    }
+
+    /// Chamber pressures stay above 1 Pa (absolute).
+    fn end_cycle(&self, s: &mut State) -> Result<(), &'static str> {
+        for i in 0..6 {
+            s.p[i] = s.p[i].max(1.0);
+        }
+        if s.mech.q.iter().all(|x| x.is_finite()) && s.p.iter().all(|x| x.is_finite()) { Ok(()) } else { Err("non-finite platform state") }
     }
 }
 

@@ -178,6 +178,23 @@ impl MuscleGeometry {
     }
 }
 
+/// One leg of the pneumatic bench: rigid hardware of a fixed length in series with a muscle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MuscleLeg {
+    /// Length of the rigid hardware, m.
+    pub fixed_length_m: f64,
+    /// Nominal (uncontracted) muscle length `l_0`, m.
+    pub nominal_length_m: f64,
+}
+
+impl MuscleLeg {
+    /// Contraction (%) of the muscle in a leg of a given length (eq. 14 on the muscle's part
+    /// of the leg).
+    pub fn contraction_pct(&self, leg_length_m: f64) -> f64 {
+        contraction_pct(leg_length_m - self.fixed_length_m, self.nominal_length_m)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,6 +203,9 @@ mod tests {
     #[test]
     fn contraction_of_a_hand_checkable_length() {
         assert_relative_eq!(contraction_pct(0.27, 0.3), 10.0, epsilon = 1e-12);
+        // A 0.4 m leg with 0.13 m of hardware holds a 0.27 m muscle.
+        let leg = MuscleLeg { fixed_length_m: 0.13, nominal_length_m: 0.3 };
+        assert_relative_eq!(leg.contraction_pct(0.4), 10.0, epsilon = 1e-12);
     }
 
     #[test]
