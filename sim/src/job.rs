@@ -387,6 +387,11 @@ mod tests {
             let mut rows = Rows(Vec::new(), 100);
             let c = j.bench().run_observed(&j.spec().payload, j.profile(), &opts, &mut |_| true, &mut rows).unwrap();
             assert!(!c.completed && c.len() == 100, "{model}");
+            // With truth recorded too: every channel, truth included, ends at the same sample.
+            let mut rows = Rows(Vec::new(), 100);
+            let truth = RunOptions { record_truth: true, ..opts };
+            let c = j.bench().run_observed(&j.spec().payload, j.profile(), &truth, &mut |_| true, &mut rows).unwrap();
+            assert!(!c.truth.is_empty() && c.channels.iter().chain(&c.commands).chain(&c.truth).all(|s| s.samples.len() == 100), "{model}");
         }
     }
 

@@ -76,9 +76,12 @@ pub const DOF_UNITS: [&str; 6] = ["m", "m", "m", "rad", "rad", "rad"];
 /// Watches a run cycle by cycle. A real-time controller paces its loop against the clock
 /// and streams the samples out with it; the simulator itself stays free of I/O.
 pub trait CycleObserver {
-    /// Called once per control cycle, right after the sensors are read, with the cycle index
-    /// and this cycle's measured values in channel order (`leg_1..6`, then the actuator
-    /// channels, then the measured pose). Returns `false` to end the run there (the samples
-    /// so far are kept and the output is marked `completed = false`).
+    /// Called once per control cycle, when the cycle's samples are complete (after the plant
+    /// has been advanced over the cycle: the electric bench's `I_q` telemetry averages over
+    /// it), with the cycle index and this cycle's measured values in channel order (`leg_1..6`,
+    /// then the actuator channels, then the measured pose, then the electric bench's telemetry;
+    /// each bench's `channels` module lists them). Returns `false` to end the run there (the
+    /// samples so far, this cycle's included, are kept and the output is marked
+    /// `completed = false`).
     fn cycle(&mut self, step: usize, measured: &[f64]) -> bool;
 }

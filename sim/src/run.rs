@@ -313,32 +313,38 @@ fn at_rest<S: PlantState>(plant: &Mechanics, pose: &Pose) -> S {
     s
 }
 
-/// Advances `s` over one cycle from `t`: `substeps` RK4 steps of `h`, each with what the
-/// bench holds over it. `legs` is the inverse kinematics of `s` at `t`.
-fn advance<P: Plant>(
-    bench: &P,
-    c: &mut P::Cycle,
-    plant: &Mechanics,
-    s: &mut P::State,
-    mut legs: LegState,
-    t: f64,
+/// The cycle's integrator: `substeps` RK4 steps of `h`, with their buffers.
+#[derive(Debug, Clone, Copy)]
+struct Integrator<S> {
+    substeps: usize,
+    /// Step, s.
     h: f64,
-    buf: &mut Rk4Buffers<P::State>,
-) {
-    let hex = bench.hexapod();
-    let parts = plant.part_count();
-    for sub in 0..bench.substeps() {
-        if sub > 0 {
-            legs = hex.legs(&s.mech().q);
-        }
-        let held = bench.hold(c, plant, s, &legs, sub, t + sub as f64 * h);
-        rk4_step(s, h, parts, buf, |stage, x, d| {
-            if stage == 0 {
-                bench.derivative(plant, &held, x, &legs, d);
-            } else {
-                bench.derivative(plant, &held, x, &hex.legs(&x.mech().q), d);
+    buf: Rk4Buffers<S>,
+}
+
+impl<S: PlantState> Integrator<S> {
+    fn new(substeps: usize, dt: f64) -> Self {
+        Self { substeps, h: dt / substeps as f64, buf: Rk4Buffers::default() }
+    }
+
+    /// Advances `s` over the cycle from `t`, each step with what the bench holds over it.
+    /// `legs` is the inverse kinematics of `s` at `t`.
+    fn advance<P: Plant<State = S>>(&mut self, bench: &P, c: &mut P::Cycle, plant: &Mechanics, s: &mut S, mut legs: LegState, t: f64) {
+        let hex = bench.hexapod();
+        let parts = plant.part_count();
+        for sub in 0..self.substeps {
+            if sub > 0 {
+                legs = hex.legs(&s.mech().q);
             }
-        });
+            let held = bench.hold(c, plant, s, &legs, sub, t + sub as f64 * self.h);
+            rk4_step(s, self.h, parts, &mut self.buf, |stage, x, d| {
+                if stage == 0 {
+                    bench.derivative(plant, &held, x, &legs, d);
+                } else {
+                    bench.derivative(plant, &held, x, &hex.legs(&x.mech().q), d);
+                }
+            });
+        }
     }
 }
 
@@ -362,7 +368,6 @@ pub(crate) fn run<P: Plant>(
 ) -> Result<RunOutput, SimError> {
     let hex = bench.hexapod();
     let dt = 1.0 / opts.sample_rate_hz;
-    let h = dt / bench.substeps() as f64;
     let n = (traj.duration_s() * opts.sample_rate_hz).round() as usize + 1;
     let PayloadModels { mut plant, nominal, onset_s } = payload_models(bench.plate(), Vector3::from(hex.geometry().tcp_offset_m), payload);
     let neutral = hex.neutral_pose();
@@ -374,7 +379,7 @@ pub(crate) fn run<P: Plant>(
     let mut out = bench.channels(n, opts.record_truth, plant.part_count());
     let mut fk = MeasuredPose::new(hex, sp0.pose, bench.fk_options());
     let mut stats = RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() };
-    let mut buf = Rk4Buffers::<P::State>::default();
+    let mut integrator = Integrator::new(bench.substeps(), dt);
     let report_every = ((0.1 * opts.sample_rate_hz) as usize).max(1);
     let mut completed = true;
 
@@ -400,7 +405,7 @@ pub(crate) fn run<P: Plant>(
         for i in 0..6 {
             stats.max_leg_error_m = stats.max_leg_error_m.max((legs_d[i] - legs_m[i]).abs());
         }
-        advance(bench, &mut c, &plant, &mut s, legs, t, h, &mut buf);
+        integrator.advance(bench, &mut c, &plant, &mut s, legs, t);
 
         let row = bench.row(&c, &m);
         out.push(row.as_ref(), &(sp.pose - neutral));

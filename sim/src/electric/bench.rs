@@ -283,7 +283,7 @@ impl IqTelemetry {
 /// What an electric run carries from cycle to cycle.
 #[derive(Debug, Clone)]
 pub(crate) struct Cycle {
-    /// Integration step, s.
+    /// Integration step, s (the loop's: the sample period over `substeps`).
     h: f64,
     /// Each drive's vector controller, its next due time and its held phase voltages.
     ctl: [VectorController; 6],
@@ -292,7 +292,7 @@ pub(crate) struct Cycle {
     /// Per sample: shaft-angle references and feed-forward currents.
     theta_ref: Vector6<f64>,
     i_ff: Vector6<f64>,
-    /// Drive friction (`None` when off) and each drive's bristle state.
+    /// Whether the drives have friction (`friction_scale > 0`), and each drive's bristle state.
     friction_on: bool,
     fric: [FrictionState; 6],
     /// Encoder step, rad.
@@ -601,8 +601,9 @@ impl Plant for ElectricBench {
         }
         let ns = opts.noise_scale;
         let iq_noise_sd = p.sensors.current_noise_a * ns / (p.substeps as f64).sqrt();
+        let dt = 1.0 / opts.sample_rate_hz;
         Ok(Cycle {
-            h: 1.0 / opts.sample_rate_hz / p.substeps as f64,
+            h: dt / p.substeps as f64,
             ctl,
             next_ctl_s: 0.0,
             voltages: [[0.0; 2]; 6],

@@ -7,7 +7,7 @@
 //! | [`valve`] | ISO 6358 flow, spool, polytropic chamber, the valve look-up table | |
 //! | [`control`] | position controller (feed-forward + pose PID) and pressure controllers | Fig. 4 |
 //! | [`channels`](mod@channels) | the recorded channels and the row layout | |
-//! | this module | [`PneumaticParams`], [`PneumaticBench`]: plant derivative, sensors, the [`Plant`] the loop drives | eqs. 9-13 |
+//! | this module | [`PneumaticParams`], [`PneumaticBench`]: plant derivative, sensors, the [`Plant`] the loop drives | |
 //!
 //! # Integration scheme
 //! The controller runs once per sample (the control cycle, 1 ms at the default 1 kHz) on the
@@ -520,5 +520,63 @@ mod tests {
         let out = hold(1.0, 2.0);
         let (lo, hi) = out.stats.actuator_range;
         assert!(lo > 0.0 && hi < 6.0e5, "pressures {lo}..{hi} Pa");
+    }
+
+    /// The nominal model of `payload()` on the bench's plate.
+    fn nominal(bench: &PneumaticBench) -> Mechanics {
+        crate::run::payload_models(Plant::plate(bench), Vector3::from(bench.params.geometry.tcp_offset_m), &payload()).nominal
+    }
+
+    #[test]
+    fn on_its_set_point_the_position_controller_asks_for_the_pressures_of_the_statics() {
+        let bench = PneumaticBench::new(PneumaticParams::default()).unwrap();
+        let nominal = nominal(&bench);
+        let model = bench.control_model(&nominal);
+        let pose = bench.hexapod().neutral_pose();
+        let sp = Setpoint { pose, velocity: Vector6::zeros(), acceleration: Vector6::zeros() };
+        let legs = bench.hexapod().leg_lengths(&pose);
+        let ctl = PneumaticControl::default();
+        let mut position = PositionController::new(&ctl, 1e-3, Vector6::zeros());
+        let d = position.update(&model, 0.0, &sp, &pose, &legs).unwrap();
+        // No error: the feedback is zero, the set points are the feed-forward pressures.
+        assert_eq!(d.set_pa, d.feed_forward_pa);
+        assert_eq!(d.legs_m, legs);
+        // Those pressures pull the muscles so that, with the spring, they hold the weight:
+        // J^T (-pull) + Q_spring = Q_gravity (the nominal model's inverse dynamics at rest).
+        let pull = Vector6::from_fn(|i, _| bench.muscle_pull_n(legs[i], d.set_pa[i]));
+        let q = bench.hexapod().jacobian(&pose).transpose() * (-pull) + bench.params.spring.force(&pose, &bench.q_free);
+        let q_id = nominal.rigid_inverse_dynamics(&pose, &Vector6::zeros(), &Vector6::zeros());
+        assert!((q - q_id).amax() < 1e-6 * q_id.amax(), "{q} vs {q_id}");
+        assert!(d.set_pa.iter().all(|p| *p > ctl.min_pressure_pa && *p < ctl.max_pressure_pa));
+    }
+
+    #[test]
+    fn the_pressure_controller_opens_the_supply_of_a_muscle_below_its_set_point_only() {
+        let bench = PneumaticBench::new(PneumaticParams::default()).unwrap();
+        let nominal = nominal(&bench);
+        let model = bench.control_model(&nominal);
+        let legs = bench.hexapod().leg_lengths(&bench.hexapod().neutral_pose());
+        let ctl = PneumaticControl::default();
+        let p_d = Vector6::repeat(2.5e5);
+        let demand = PressureDemand { set_pa: p_d, feed_forward_pa: p_d, legs_m: legs };
+        // On the set point, legs at rest: no flow asked, every valve closed.
+        let mut pressure = PressureController::new(&ctl, 1e-3);
+        assert_eq!(pressure.update(&model, &demand, &p_d, &legs), Vector6::zeros());
+        // 0.1 bar low on muscle 1: p'_cmd = kp e + ki e dt = 500 * 1e4 + 5000 * 1e4 * 1e-3
+        // = 5.05e6 Pa/s, m' = V p'_cmd / (n R T) (legs at rest: V' = 0), through the supply
+        // side: the spool opens the fraction m' / (C rho_0 sqrt(T_0 / T) p_s psi(p / p_s)).
+        let mut pressure = PressureController::new(&ctl, 1e-3);
+        let mut p = p_d;
+        p[0] -= 1e4;
+        let u = pressure.update(&model, &demand, &p, &legs);
+        assert!(u[0] > 0.0 && u.iter().skip(1).all(|x| *x == 0.0), "{u}");
+        let v = &bench.params.valve;
+        let rt = valve::R_AIR_J_KG_K * v.temperature_k;
+        let mdot = bench.params.muscle.volume_m3(bench.contraction_pct(legs[0])) / (v.polytropic_exponent * rt) * 5.05e6;
+        let psi = valve::iso6358_psi((p[0] + v.ambient_pressure_pa) / v.supply_pressure_pa, v.critical_pressure_ratio);
+        let cap =
+            v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt() * v.supply_pressure_pa * psi;
+        let opening = v.opening(u[0]);
+        assert!((opening / (mdot / cap) - 1.0).abs() < 1e-2, "open fraction {opening} for {}", mdot / cap);
     }
 }
