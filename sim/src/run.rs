@@ -106,6 +106,7 @@ pub(crate) trait PlantState: Copy + Default {
 }
 
 /// `out = s + h d` for the platform and the first `parts` part slots of a mechanical state.
+#[inline]
 pub(crate) fn mech_set_axpy(out: &mut MechState, s: &MechState, d: &MechState, h: f64, parts: usize) {
     out.q = s.q + d.q * h;
     out.qd = s.qd + d.qd * h;
@@ -116,6 +117,7 @@ pub(crate) fn mech_set_axpy(out: &mut MechState, s: &MechState, d: &MechState, h
 }
 
 /// `s += h d` for the platform and the first `parts` part slots of a mechanical state.
+#[inline]
 pub(crate) fn mech_add_scaled(s: &mut MechState, d: &MechState, h: f64, parts: usize) {
     s.q += d.q * h;
     s.qd += d.qd * h;
@@ -184,6 +186,7 @@ pub(crate) struct Channels {
 
 impl Channels {
     /// Appends one sample: the measured row (in channel order) and the command.
+    #[inline]
     fn push(&mut self, row: &[f64], command: &Vector6<f64>) {
         for (c, v) in self.measured.iter_mut().zip(row) {
             c.samples.push(*v);
@@ -329,17 +332,21 @@ impl<S: PlantState> Integrator<S> {
 
     /// Advances `s` over the cycle from `t`, each step with what the bench holds over it.
     /// `legs` is the inverse kinematics of `s` at `t`.
-    fn advance<P: Plant<State = S>>(&mut self, bench: &P, c: &mut P::Cycle, plant: &Mechanics, s: &mut S, mut legs: LegState, t: f64) {
+    fn advance<P: Plant<State = S>>(&mut self, bench: &P, c: &mut P::Cycle, plant: &Mechanics, s: &mut S, legs_t: &LegState, t: f64) {
         let hex = bench.hexapod();
         let parts = plant.part_count();
+        let mut later;
         for sub in 0..self.substeps {
-            if sub > 0 {
-                legs = hex.legs(&s.mech().q);
-            }
-            let held = bench.hold(c, plant, s, &legs, sub, t + sub as f64 * self.h);
+            let legs = if sub == 0 {
+                legs_t
+            } else {
+                later = hex.legs(&s.mech().q);
+                &later
+            };
+            let held = bench.hold(c, plant, s, legs, sub, t + sub as f64 * self.h);
             rk4_step(s, self.h, parts, &mut self.buf, |stage, x, d| {
                 if stage == 0 {
-                    bench.derivative(plant, &held, x, &legs, d);
+                    bench.derivative(plant, &held, x, legs, d);
                 } else {
                     bench.derivative(plant, &held, x, &hex.legs(&x.mech().q), d);
                 }
@@ -405,7 +412,7 @@ pub(crate) fn run<P: Plant>(
         for i in 0..6 {
             stats.max_leg_error_m = stats.max_leg_error_m.max((legs_d[i] - legs_m[i]).abs());
         }
-        integrator.advance(bench, &mut c, &plant, &mut s, legs, t);
+        integrator.advance(bench, &mut c, &plant, &mut s, &legs, t);
 
         let row = bench.row(&c, &m);
         out.push(row.as_ref(), &(sp.pose - neutral));

@@ -277,17 +277,23 @@ pub struct PressureController {
     leg_rate: RateFilter,
     /// The previous cycle's feed-forward pressures (none before the first).
     prev_feed_forward_pa: Option<Vector6<f64>>,
+    /// Gas constant times temperature `R T`, J/kg.
+    rt: f64,
+    /// The valve's flow coefficient `C rho_0 sqrt(T_0 / T)` (ISO 6358), kg/(s Pa).
+    k_flow: f64,
 }
 
 impl PressureController {
-    /// Controllers with gains `ctl` at control period `dt_s`.
-    pub fn new(ctl: &PneumaticControl, dt_s: f64) -> Self {
+    /// Controllers with gains `ctl` at control period `dt_s`, for valves `v`.
+    pub fn new(ctl: &PneumaticControl, dt_s: f64, v: &ValveParams) -> Self {
         Self {
             dt_s,
             gains: PidGains { kp: ctl.pressure_kp_per_s, ki: ctl.pressure_ki_per_s2, kd: 0.0 },
             pid: [Pid::default(); 6],
             leg_rate: RateFilter::new(low_pass_alpha(ctl.velocity_filter_hz, dt_s)),
             prev_feed_forward_pa: None,
+            rt: valve::R_AIR_J_KG_K * v.temperature_k,
+            k_flow: v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt(),
         }
     }
 
@@ -296,9 +302,7 @@ impl PressureController {
     pub fn update(&mut self, m: &ControlModel<'_>, demand: &PressureDemand, p_m: &Vector6<f64>, legs_m: &Vector6<f64>) -> Vector6<f64> {
         let v = m.valve;
         let leg_rate = self.leg_rate.update(legs_m, self.dt_s);
-        // Gas constant times temperature, and the valve's flow coefficient (ISO 6358).
-        let rt = valve::R_AIR_J_KG_K * v.temperature_k;
-        let k_flow = v.sonic_conductance_m3_s_pa * valve::RHO_ANR_KG_M3 * (valve::T_ANR_K / v.temperature_k).sqrt();
+        let (rt, k_flow) = (self.rt, self.k_flow);
         let mut u = Vector6::zeros();
         for i in 0..6 {
             let h = m.leg.contraction_pct(legs_m[i]);

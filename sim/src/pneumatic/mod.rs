@@ -144,12 +144,14 @@ impl PlantState for State {
         &mut self.mech
     }
 
+    #[inline]
     fn set_axpy(&mut self, s: &State, d: &State, h: f64, parts: usize) {
         mech_set_axpy(&mut self.mech, &s.mech, &d.mech, h, parts);
         self.p = s.p + d.p * h;
         self.spool = s.spool + d.spool * h;
     }
 
+    #[inline]
     fn add_scaled(&mut self, d: &State, h: f64, parts: usize) {
         mech_add_scaled(&mut self.mech, &d.mech, h, parts);
         self.p += d.p * h;
@@ -400,7 +402,7 @@ impl Plant for PneumaticBench {
         let ns = opts.noise_scale;
         Ok(Cycle {
             position: PositionController::new(ctl, dt, q_static),
-            pressure: PressureController::new(ctl, dt),
+            pressure: PressureController::new(ctl, dt, &p.valve),
             u: Vector6::zeros(),
             leg_sensor: SensorModel { noise_sd: p.sensors.leg_noise_m * ns, resolution: p.sensors.leg_resolution_m },
             pressure_sensor: SensorModel { noise_sd: p.sensors.pressure_noise_pa * ns, resolution: p.sensors.pressure_resolution_pa },
@@ -560,12 +562,12 @@ mod tests {
         let p_d = Vector6::repeat(2.5e5);
         let demand = PressureDemand { set_pa: p_d, feed_forward_pa: p_d, legs_m: legs };
         // On the set point, legs at rest: no flow asked, every valve closed.
-        let mut pressure = PressureController::new(&ctl, 1e-3);
+        let mut pressure = PressureController::new(&ctl, 1e-3, &bench.params.valve);
         assert_eq!(pressure.update(&model, &demand, &p_d, &legs), Vector6::zeros());
         // 0.1 bar low on muscle 1: p'_cmd = kp e + ki e dt = 500 * 1e4 + 5000 * 1e4 * 1e-3
         // = 5.05e6 Pa/s, m' = V p'_cmd / (n R T) (legs at rest: V' = 0), through the supply
         // side: the spool opens the fraction m' / (C rho_0 sqrt(T_0 / T) p_s psi(p / p_s)).
-        let mut pressure = PressureController::new(&ctl, 1e-3);
+        let mut pressure = PressureController::new(&ctl, 1e-3, &bench.params.valve);
         let mut p = p_d;
         p[0] -= 1e4;
         let u = pressure.update(&model, &demand, &p, &legs);
