@@ -1,5 +1,6 @@
 //! Runs the seed 001 config-1 90 s sweep once, for instruction-count profiling of the step loop:
-//! `valgrind --tool=callgrind --toggle-collect='*PneumaticBench*run*' target/release/examples/profile_sweep`.
+//! `valgrind --tool=callgrind --toggle-collect='hexbench_sim::job::ValidJob::run' target/release/examples/profile_sweep`
+//! (the run itself: the loop of `sim/src/run.rs` with the pneumatic bench; no parsing or validation).
 //! An optional argument repeats the run.
 use hexbench_sim::JobSpec;
 
