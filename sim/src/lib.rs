@@ -5,7 +5,7 @@
 //! | module | concept |
 //! |---|---|
 //! | [`job`] | the job spec, validated into a [`ValidJob`]; [`Bench`], either model |
-//! | [`run`] | one run: [`RunOptions`], the payload models, the sample loop both benches share, RK4 |
+//! | `run` | one run: [`RunOptions`], the payload models, the sample loop both benches share, RK4 |
 //! | [`pneumatic`] | seed 001's muscle hexapod: muscles, valves, controllers, channels |
 //! | [`electric`] | seed 000's stepper hexapod: drives, vector control, friction, channels, positioning report |
 //! | [`mechanics`], [`payload`], [`spring`] | platform and loose-part dynamics, payload, centre spring |
@@ -28,7 +28,7 @@ pub mod mechanics;
 pub mod output;
 pub mod payload;
 pub mod pneumatic;
-pub mod run;
+mod run;
 pub mod sensors;
 pub mod spring;
 pub mod trajectory;

@@ -36,7 +36,7 @@
 //! * each drive's friction is advanced by its implicit bristle update with the leg velocity at
 //!   the start of the step and held over the step (operator splitting, as in `LinearDrive`);
 //! * the platform, the loose parts and the twelve winding currents are advanced together by
-//!   classical RK4 ([`crate::run::rk4_step`]): currents, back-EMF and torque see the leg length
+//!   classical RK4 (`run::rk4_step`): currents, back-EMF and torque see the leg length
 //!   and speed of every stage.
 //!   The mass matrix, Jacobian and `J' q'` (and, for a payload without loose parts, the
 //!   rigid composite's gravity and velocity terms) are evaluated once per step: they change by
@@ -51,8 +51,8 @@
 //! in [`channels`](mod@super::channels).
 //!
 //! # The run
-//! [`ElectricBench`] implements [`Plant`]: the loop itself (progress, onsets, sensors, forward
-//! kinematics, observer, divergence check) is [`crate::run`]'s, shared with the pneumatic
+//! [`ElectricBench`] implements `run::Plant`: the loop itself (progress, onsets, sensors, forward
+//! kinematics, observer, divergence check) is `sim/src/run.rs`'s, shared with the pneumatic
 //! bench.
 
 use nalgebra::{Cholesky, Matrix6, Vector3, Vector6};
@@ -507,7 +507,7 @@ impl ElectricBench {
         out
     }
 
-    /// Runs a trajectory with a payload ([`crate::run`]'s loop). Same contract as the
+    /// Runs a trajectory with a payload (the shared loop of `sim/src/run.rs`). Same contract as the
     /// pneumatic bench's `run`: `progress` gets the fraction done about every 0.1 s of simulated
     /// time and returns `false` to cancel.
     ///

@@ -10,7 +10,7 @@
 //! | [`transmission`] | screw-nut `F = K_w T`, `theta = K_w L` | eq. 8 |
 //! | [`friction`] | elasto-plastic (Dupont et al. 2000) friction, implicit bristle update | eqs. 5-7 |
 //! | [`drive`] | [`LinearDrive`]: one leg = motor + controller + screw + friction + load | |
-//! | [`bench`] | [`ElectricBench`]: six drives on the hexapod mechanics (`"model": "electric"`), the [`crate::run::Plant`] the shared loop drives | |
+//! | [`bench`](mod@bench) | [`ElectricBench`]: six drives on the hexapod mechanics (`"model": "electric"`), the `Plant` the shared loop (`sim/src/run.rs`) drives | |
 //! | [`channels`](mod@channels) | the recorded channels and the row layout | |
 //! | `params`, `error` | [`DriveParams`] (one drive's parameters), [`ElectricError`] | |
 //!

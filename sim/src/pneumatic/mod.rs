@@ -1,5 +1,5 @@
 //! The pneumatic muscle hexapod of seed 001: muscles, valves, centre spring and controllers,
-//! and the bench that runs them in the shared loop of [`crate::run`].
+//! and the bench that runs them in the shared loop of `sim/src/run.rs`.
 //!
 //! | file | concept | seed 001 |
 //! |---|---|---|
@@ -7,13 +7,13 @@
 //! | [`valve`] | ISO 6358 flow, spool, polytropic chamber, the valve look-up table | |
 //! | [`control`] | position controller (feed-forward + pose PID) and pressure controllers | Fig. 4 |
 //! | [`channels`](mod@channels) | the recorded channels and the row layout | |
-//! | this module | [`PneumaticParams`], [`PneumaticBench`]: plant derivative, sensors, the [`Plant`] the loop drives | |
+//! | this module | [`PneumaticParams`], [`PneumaticBench`]: plant derivative, sensors, the `Plant` the shared loop drives | |
 //!
 //! # Integration scheme
 //! The controller runs once per sample (the control cycle, 1 ms at the default 1 kHz) on the
 //! sensor readings taken at the start of the cycle; its valve commands are held for the
 //! cycle (zero-order hold). The plant (mechanics, six chamber pressures, six spool positions)
-//! is integrated over the cycle by classical fourth-order Runge-Kutta ([`crate::run::rk4_step`])
+//! is integrated over the cycle by classical fourth-order Runge-Kutta (`run::rk4_step`)
 //! with `substeps` fixed steps (default 1). Muscle forces, flows and volumes are re-evaluated at
 //! every Runge-Kutta stage.
 
@@ -317,7 +317,7 @@ impl PneumaticBench {
         }
     }
 
-    /// Runs a trajectory with a payload ([`crate::run`]'s loop).
+    /// Runs a trajectory with a payload (the shared loop of `sim/src/run.rs`).
     ///
     /// `progress` is called about every 0.1 s of simulated time with the fraction done; it
     /// returns `false` to cancel (the samples so far are returned with `completed = false`).
