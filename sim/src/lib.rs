@@ -7,9 +7,9 @@
 //! | [`job`] | the job spec, validated into a [`ValidJob`]; [`Bench`], either model |
 //! | `run` | one run: [`RunOptions`], the payload models, the sample loop both benches share, RK4 |
 //! | [`pneumatic`] | seed 001's muscle hexapod: muscles, valves, controllers, channels |
-//! | [`electric`] | seed 000's stepper hexapod: drives, vector control, friction, channels, positioning report |
+//! | [`electric`] | seed 000's stepper hexapod: drives, vector control, friction, channels |
 //! | [`mechanics`], [`payload`], [`spring`] | platform and loose-part dynamics, payload, centre spring |
-//! | [`geometry`], [`kinematics`], [`rotation`] | the hexapod's geometry, inverse and forward kinematics |
+//! | [`geometry`], [`kinematics`], [`rotation`] | re-exported from `hexbench-core`: the hexapod's geometry, inverse and forward kinematics |
 //! | [`excitation`], [`trajectory`] | sweeps, dwells and moves; set points over time |
 //! | [`sensors`], [`output`] | sensor noise and quantisation; a run's recorded channels, [`CycleObserver`] |
 

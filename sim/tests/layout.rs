@@ -53,7 +53,7 @@ fn each_bench_records_its_declared_layout() {
     for model in ["pneumatic", "electric"] {
         let job = short_job(model);
         let mut rows = Rows(Vec::new());
-        let opts = hexbench_sim::pneumatic::RunOptions { sample_rate_hz: 1000.0, noise_scale: 1.0, seed: 3, record_truth: false };
+        let opts = hexbench_sim::RunOptions { sample_rate_hz: 1000.0, noise_scale: 1.0, seed: 3, record_truth: false };
         let out = job.bench().run_observed(&job.spec().payload, job.profile(), &opts, &mut |_| true, &mut rows).unwrap();
         assert!(out.completed);
         check(&job, &out, &rows);
