@@ -106,7 +106,7 @@ pub(crate) trait PlantState: Copy + Default {
 }
 
 /// `out = s + h d` for the platform and the first `parts` part slots of a mechanical state.
-#[inline]
+#[inline(always)]
 pub(crate) fn mech_set_axpy(out: &mut MechState, s: &MechState, d: &MechState, h: f64, parts: usize) {
     out.q = s.q + d.q * h;
     out.qd = s.qd + d.qd * h;
@@ -117,7 +117,7 @@ pub(crate) fn mech_set_axpy(out: &mut MechState, s: &MechState, d: &MechState, h
 }
 
 /// `s += h d` for the platform and the first `parts` part slots of a mechanical state.
-#[inline]
+#[inline(always)]
 pub(crate) fn mech_add_scaled(s: &mut MechState, d: &MechState, h: f64, parts: usize) {
     s.q += d.q * h;
     s.qd += d.qd * h;
@@ -186,7 +186,7 @@ pub(crate) struct Channels {
 
 impl Channels {
     /// Appends one sample: the measured row (in channel order) and the command.
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, row: &[f64], command: &Vector6<f64>) {
         for (c, v) in self.measured.iter_mut().zip(row) {
             c.samples.push(*v);

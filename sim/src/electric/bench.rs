@@ -203,7 +203,7 @@ impl PlantState for State {
         &mut self.mech
     }
 
-    #[inline]
+    #[inline(always)]
     fn set_axpy(&mut self, s: &State, d: &State, h: f64, parts: usize) {
         mech_set_axpy(&mut self.mech, &s.mech, &d.mech, h, parts);
         for i in 0..6 {
@@ -212,7 +212,7 @@ impl PlantState for State {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn add_scaled(&mut self, d: &State, h: f64, parts: usize) {
         mech_add_scaled(&mut self.mech, &d.mech, h, parts);
         for i in 0..6 {

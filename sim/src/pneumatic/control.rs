@@ -146,6 +146,7 @@ impl RateFilter {
     }
 
     /// Takes the next sample, `dt_s` after the previous one; returns the filtered rate.
+    #[inline(always)]
     fn update(&mut self, x: &Vector6<f64>, dt_s: f64) -> Vector6<f64> {
         if let Some(prev) = self.prev {
             let raw = (x - prev) / dt_s;

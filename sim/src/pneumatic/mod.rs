@@ -144,14 +144,14 @@ impl PlantState for State {
         &mut self.mech
     }
 
-    #[inline]
+    #[inline(always)]
     fn set_axpy(&mut self, s: &State, d: &State, h: f64, parts: usize) {
         mech_set_axpy(&mut self.mech, &s.mech, &d.mech, h, parts);
         self.p = s.p + d.p * h;
         self.spool = s.spool + d.spool * h;
     }
 
-    #[inline]
+    #[inline(always)]
     fn add_scaled(&mut self, d: &State, h: f64, parts: usize) {
         mech_add_scaled(&mut self.mech, &d.mech, h, parts);
         self.p += d.p * h;
