@@ -153,7 +153,7 @@ impl Hexapod {
 
     /// Inverse kinematics (seed 001 eqs. 1-2, seed 000 eq. 1):
     /// `l_i = r_OP + A_IK (b_i - r_TP) - a_i`, `L_i = |l_i|`.
-    #[inline]
+    #[inline(always)]
     pub fn legs(&self, q: &Pose) -> LegState {
         let r = Vector3::new(q[0], q[1], q[2]);
         let trig = CardanTrig::new(&Vector3::new(q[3], q[4], q[5]));
