@@ -40,6 +40,12 @@ pub const HEADER_LEN: usize = 8;
 pub const MAX_PAYLOAD: usize = 1 << 20;
 /// Values per set point in a trajectory chunk: pose, velocity, acceleration (6 each).
 pub const SETPOINT_VALUES: usize = 18;
+/// Where a set point's pose (x .. yaw, m and rad) sits in its [`SETPOINT_VALUES`] values.
+pub const SETPOINT_POSE: core::ops::Range<usize> = 0..6;
+/// Where its velocity (m/s, rad/s) sits.
+pub const SETPOINT_VELOCITY: core::ops::Range<usize> = 6..12;
+/// Where its acceleration (m/s^2, rad/s^2) sits.
+pub const SETPOINT_ACCELERATION: core::ops::Range<usize> = 12..18;
 /// Most set points or samples in one chunk.
 pub const MAX_CHUNK: usize = 4096;
 /// Most channels a bench may declare.
@@ -1146,6 +1152,12 @@ mod tests {
     use proptest::prelude::*;
     use std::vec::Vec;
     use std::{format, vec};
+
+    #[test]
+    fn a_setpoint_is_pose_velocity_acceleration_back_to_back() {
+        assert_eq!((SETPOINT_POSE.start, SETPOINT_POSE.end, SETPOINT_VELOCITY.start), (0, 6, 6));
+        assert_eq!((SETPOINT_VELOCITY.end, SETPOINT_ACCELERATION.start, SETPOINT_ACCELERATION.end), (12, 12, SETPOINT_VALUES));
+    }
 
     const SETPOINTS: [f64; 36] = {
         let mut v = [0.0; 36];

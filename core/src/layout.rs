@@ -85,7 +85,20 @@ impl Span {
         assert!(i < self.len, "channel index out of its span");
         self.start + i
     }
+
+    /// The `k`-th group of six consecutive channels, one per leg, of a span that holds several
+    /// (the electric bench's actuators: phase `a` of every leg, then phase `b`).
+    ///
+    /// # Panics
+    /// When the span has no `k`-th group of six.
+    pub const fn group(&self, k: usize) -> Span {
+        assert!((k + 1) * LEGS <= self.len, "group of six out of its span");
+        Span { start: self.start + k * LEGS, len: LEGS }
+    }
 }
+
+/// Legs of a hexapod: channels per per-leg group.
+pub const LEGS: usize = 6;
 
 /// The declared channels of one bench model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -147,6 +160,14 @@ impl BenchLayout {
     /// The channels analysis computes the leg forces from ([`BenchLayout::force_kind`]).
     pub const fn forces(&self) -> Span {
         self.span(self.force_kind)
+    }
+
+    /// The sensor resolution the layout declares for the channels of one kind (the first such
+    /// channel's; every channel of a group shares it). `None` when the bench has no channel of
+    /// that kind or they are not quantised: a bench's default sensor parameters take it from here.
+    pub const fn resolution(&self, kind: ChannelKind) -> Option<f64> {
+        let s = self.span(kind);
+        if s.len == 0 { None } else { self.channels[s.start].resolution }
     }
 
     /// The channels of a span, e.g. `layout.of(layout.forces())`.
@@ -365,6 +386,25 @@ mod tests {
             assert_eq!(COMMANDS[d].unit, DOF_UNITS[d]);
         }
         assert_eq!((WRENCH[2].unit, WRENCH[5].unit), ("N", "N m"));
+    }
+
+    #[test]
+    fn groups_of_six_and_resolutions() {
+        let act = ELECTRIC.actuators();
+        assert_eq!((act.group(0), act.group(1)), (Span { start: 6, len: 6 }, Span { start: 12, len: 6 }));
+        assert_eq!(ELECTRIC.channels[act.group(1).at(0)].name, "current_b_1");
+        assert_eq!(PNEUMATIC.pose().group(0), PNEUMATIC.pose());
+        assert_eq!(PNEUMATIC.resolution(ChannelKind::Leg), Some(1e-6));
+        assert_eq!(PNEUMATIC.resolution(ChannelKind::Actuator), Some(10.0));
+        assert_eq!(PNEUMATIC.resolution(ChannelKind::Telemetry), None);
+        assert_eq!(ELECTRIC.resolution(ChannelKind::Actuator), Some(1e-3));
+        assert_eq!(ELECTRIC.resolution(ChannelKind::Leg), None);
+    }
+
+    #[test]
+    #[should_panic(expected = "group of six out of its span")]
+    fn a_span_refuses_a_group_past_its_end() {
+        let _ = ELECTRIC.actuators().group(2);
     }
 
     #[test]

@@ -68,11 +68,6 @@ impl RunOutput {
     }
 }
 
-/// DOF names in pose order.
-pub const DOF_NAMES: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
-/// DOF units in pose order.
-pub const DOF_UNITS: [&str; 6] = ["m", "m", "m", "rad", "rad", "rad"];
-
 /// Watches a run cycle by cycle. A real-time controller paces its loop against the clock
 /// and streams the samples out with it; the simulator itself stays free of I/O.
 pub trait CycleObserver {

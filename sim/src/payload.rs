@@ -164,8 +164,7 @@ impl LoosePart {
             check_inertia(format!("{field}.inertia_kg_m2"), i)?;
         }
         check_finite3(format!("{field}.position_m"), &self.position_m)?;
-        let names = ["x", "y", "z", "roll", "pitch", "yaw"];
-        for (n, f) in names.iter().zip(self.freq_hz.to_array()) {
+        for (n, f) in hexbench_core::layout::DOF_NAMES.iter().zip(self.freq_hz.to_array()) {
             if !(f.is_finite() && f > 0.0) {
                 return Err(SimError::invalid(format!("{field}.freq_hz.{n}"), format!("must be a positive frequency, got {f}")));
             }

@@ -21,7 +21,9 @@ use nalgebra::Vector6;
 
 use crate::cli::CliError;
 use crate::link::conn::{FrameReader, FrameWriter, ReadError, split};
-use crate::link::frame::{self, ChannelInfo, Chunk, Load, SETPOINT_VALUES, Samples, State, Welcome};
+use crate::link::frame::{
+    self, ChannelInfo, Chunk, Load, SETPOINT_ACCELERATION, SETPOINT_POSE, SETPOINT_VALUES, SETPOINT_VELOCITY, Samples, State, Welcome,
+};
 use crate::link::ramp::Ramp;
 use crate::link::{Code, Frame, VirtualSetup, actuator_band};
 
@@ -187,9 +189,9 @@ fn now_us(t0: Instant) -> u64 {
 
 fn setpoint_of(v: &[f64]) -> Setpoint {
     Setpoint {
-        pose: Pose::from_row_slice(&v[0..6]),
-        velocity: Vector6::from_row_slice(&v[6..12]),
-        acceleration: Vector6::from_row_slice(&v[12..18]),
+        pose: Pose::from_row_slice(&v[SETPOINT_POSE]),
+        velocity: Vector6::from_row_slice(&v[SETPOINT_VELOCITY]),
+        acceleration: Vector6::from_row_slice(&v[SETPOINT_ACCELERATION]),
     }
 }
 
@@ -334,9 +336,7 @@ fn serve_session(
                             drop(b);
                             break Err(lose(msg));
                         }
-                        for k in 0..n {
-                            b.points.push_back(setpoint_of(&values[k * SETPOINT_VALUES..(k + 1) * SETPOINT_VALUES]));
-                        }
+                        b.points.extend(values.chunks_exact(SETPOINT_VALUES).map(setpoint_of));
                         b.received += n;
                         drop(b);
                         shared.arrived.notify_all();
@@ -612,11 +612,7 @@ impl CycleObserver for Pacer<'_> {
             let legs_cmd = self.hex.leg_lengths(&sp.pose);
             let legs = self.layout.legs();
             let track = (0..6).map(|i| (legs_cmd[i] - measured[legs.at(i)]).abs()).fold(0.0, f64::max);
-            let pose_off = self.layout.pose().start;
-            let amp = ((measured[pose_off] - self.neutral[0]).powi(2)
-                + (measured[pose_off + 1] - self.neutral[1]).powi(2)
-                + (measured[pose_off + 2] - self.neutral[2]).powi(2))
-            .sqrt();
+            let amp = crate::link::response_amplitude_m(self.layout, measured, &self.neutral);
             let act = &measured[self.layout.actuators().range()];
             let t = step as f64 * self.dt_s;
             if amp > self.limits.amplitude_m {

@@ -7,7 +7,7 @@ use hexbench_core::frame as wire;
 
 pub use wire::{
     AbortLimits, Code, EncodeError, FrameError, HEADER_LEN, MAGIC, MAX_CHANNELS, MAX_CHUNK, MAX_PAYLOAD, PROTOCOL_VERSION, PayloadError,
-    SETPOINT_VALUES, State,
+    SETPOINT_ACCELERATION, SETPOINT_POSE, SETPOINT_VALUES, SETPOINT_VELOCITY, State,
 };
 
 /// One channel a bench streams.

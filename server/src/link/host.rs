@@ -163,9 +163,7 @@ impl Watch {
     fn check(&self, legs_cmd: &[f64; 6], row: &[f64], t: f64) -> Option<(Code, String)> {
         let legs = self.layout.legs();
         let track = (0..6).map(|i| (legs_cmd[i] - row[legs.at(i)]).abs()).fold(0.0, f64::max);
-        let p = self.layout.pose().start;
-        let amp =
-            ((row[p] - self.neutral[0]).powi(2) + (row[p + 1] - self.neutral[1]).powi(2) + (row[p + 2] - self.neutral[2]).powi(2)).sqrt();
+        let amp = super::response_amplitude_m(self.layout, row, &self.neutral);
         let l = &self.limits;
         if amp > l.amplitude_m {
             return Some((

@@ -109,3 +109,26 @@ pub fn actuator_band(bench: &Bench) -> (f64, f64) {
         }
     }
 }
+
+/// The response amplitude an abort limit watches: the distance of the measured position
+/// (`x, y, z` of the row's pose, as `layout` places it) from the neutral pose's, m.
+pub fn response_amplitude_m(layout: &hexbench_core::BenchLayout, row: &[f64], neutral: &hexbench_sim::Pose) -> f64 {
+    let pose = layout.pose();
+    ((row[pose.at(0)] - neutral[0]).powi(2) + (row[pose.at(1)] - neutral[1]).powi(2) + (row[pose.at(2)] - neutral[2]).powi(2)).sqrt()
+}
+
+#[cfg(test)]
+mod amplitude_tests {
+    use hexbench_core::layout::{ELECTRIC, PNEUMATIC};
+
+    #[test]
+    fn the_amplitude_is_the_distance_of_the_measured_position_from_neutral() {
+        let neutral = hexbench_sim::Pose::new(0.0, 0.0, 0.4, 0.0, 0.0, 0.0);
+        let mut row = vec![9.0; PNEUMATIC.len()];
+        row[12..18].copy_from_slice(&[0.003, 0.0, 0.404, 0.5, 0.5, 0.5]);
+        assert!((super::response_amplitude_m(&PNEUMATIC, &row, &neutral) - 0.005).abs() < 1e-12);
+        let mut row = vec![9.0; ELECTRIC.len()];
+        row[18..21].copy_from_slice(&[0.0, -0.003, 0.396]);
+        assert!((super::response_amplitude_m(&ELECTRIC, &row, &neutral) - 0.005).abs() < 1e-12);
+    }
+}

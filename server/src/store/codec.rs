@@ -120,9 +120,6 @@ fn encode_float(samples: &[f64]) -> Option<Vec<u8>> {
     Some(out)
 }
 
-/// The pose channels, in order, that encoding `3` predicts.
-pub const POSE: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
-
 fn planes_zstd(enc: u8, words: impl ExactSizeIterator<Item = u64>) -> Option<Vec<u8>> {
     let n = words.len();
     let mut planes = vec![0u8; n * 8];
@@ -364,21 +361,15 @@ mod size_probe {
         let out = job.run(&mut |_| true).unwrap();
         let mut total = 0;
         for s in out.channels.iter().chain(&out.commands) {
-            let step = if s.name.starts_with("leg_") {
-                Some(1e-6)
-            } else if s.name.starts_with("pressure_") {
-                Some(10.0)
-            } else {
-                None
-            };
+            let step = crate::bridge::sensor_resolution(job.bench())(&s.name);
             let b = super::encode(&s.samples, step);
             total += b.len();
             eprintln!("{:>12} enc {} {:>9} bytes", s.name, b[4], b.len());
         }
         eprintln!("total {total}");
         let ch = |n: &str| out.channels.iter().find(|c| c.name == n).unwrap().samples.as_slice();
-        let legs: [&[f64]; 6] = std::array::from_fn(|k| ch(&format!("leg_{}", k + 1)));
-        let pose: [&[f64]; 6] = std::array::from_fn(|k| ch(super::POSE[k]));
+        let legs: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::LEG_NAMES[k]));
+        let pose: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::DOF_NAMES[k]));
         let t = std::time::Instant::now();
         let blobs = super::encode_pose(job.bench().hexapod(), &legs, &pose).unwrap();
         eprintln!("pose encode {:?}: {:?}", t.elapsed(), blobs.iter().map(Vec::len).collect::<Vec<_>>());

@@ -2,6 +2,7 @@
 //! and storing a finished job's run in one transaction.
 
 use hexbench_analysis::{Analysis, Channel, Recording};
+use hexbench_core::layout::{DOF_NAMES, LEG_NAMES};
 use serde::Serialize;
 use sqlx::Row;
 use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
@@ -72,12 +73,12 @@ pub fn encode_channels(rec: &Recording, steps: &dyn Fn(&str) -> Option<f64>, hex
     };
     let mut out: Vec<_> = rec.channels.iter().map(|c| enc("measured", c)).chain(rec.commands.iter().map(|c| enc("command", c))).collect();
     if let Some(hex) = hex
-        && let Some(legs) = six(rec, |k| format!("leg_{}", k + 1))
-        && let Some(pose) = six(rec, |k| codec::POSE[k].to_owned())
+        && let Some(legs) = six(rec, &LEG_NAMES)
+        && let Some(pose) = six(rec, &DOF_NAMES)
         && let Some(blobs) = codec::encode_pose(hex, &legs, &pose)
     {
         for (k, blob) in blobs.into_iter().enumerate() {
-            if let Some(slot) = out.iter_mut().find(|c| c.kind == "measured" && c.name == codec::POSE[k])
+            if let Some(slot) = out.iter_mut().find(|c| c.kind == "measured" && c.name == DOF_NAMES[k])
                 && blob.len() < slot.data.len()
             {
                 slot.data = blob;
@@ -87,10 +88,10 @@ pub fn encode_channels(rec: &Recording, steps: &dyn Fn(&str) -> Option<f64>, hex
     out
 }
 
-fn six(rec: &Recording, name: impl Fn(usize) -> String) -> Option<[&[f64]; 6]> {
+fn six<'a>(rec: &'a Recording, names: &[&str; 6]) -> Option<[&'a [f64]; 6]> {
     let mut out: [&[f64]; 6] = [&[]; 6];
-    for (k, slot) in out.iter_mut().enumerate() {
-        *slot = rec.channel(&name(k))?.samples.as_slice();
+    for (slot, name) in out.iter_mut().zip(names) {
+        *slot = rec.channel(name)?.samples.as_slice();
     }
     Some(out)
 }
@@ -272,8 +273,8 @@ pub async fn run_channels(pool: &SqlitePool, id: i64) -> anyhow::Result<Vec<(Str
         let mut legs_idx = [0usize; 6];
         let mut blob_of: [Option<usize>; 6] = [None; 6];
         for k in 0..6 {
-            legs_idx[k] = find(&format!("leg_{}", k + 1)).ok_or_else(|| anyhow::anyhow!("run {id}: pose residuals without legs"))?;
-            let at = find(codec::POSE[k]).ok_or_else(|| anyhow::anyhow!("run {id}: missing pose channel"))?;
+            legs_idx[k] = find(LEG_NAMES[k]).ok_or_else(|| anyhow::anyhow!("run {id}: pose residuals without legs"))?;
+            let at = find(DOF_NAMES[k]).ok_or_else(|| anyhow::anyhow!("run {id}: missing pose channel"))?;
             blob_of[k] = residuals.iter().position(|(i, _)| *i == at);
         }
         let blobs: Option<Vec<&[u8]>> = blob_of.iter().map(|b| b.map(|j| residuals[j].1.as_slice())).collect();
@@ -281,7 +282,7 @@ pub async fn run_channels(pool: &SqlitePool, id: i64) -> anyhow::Result<Vec<(Str
         let legs: [&[f64]; 6] = std::array::from_fn(|k| out[legs_idx[k]].3.as_slice());
         let refs: [&[u8]; 6] = std::array::from_fn(|k| blobs[k]);
         let pose = codec::decode_pose(bench.hexapod(), &legs, &refs)?;
-        let at: Vec<Option<usize>> = (0..6).map(|k| find(codec::POSE[k])).collect();
+        let at: Vec<Option<usize>> = (0..6).map(|k| find(DOF_NAMES[k])).collect();
         for (k, samples) in pose.into_iter().enumerate() {
             if let Some(at) = at[k] {
                 out[at].3 = samples;

@@ -108,7 +108,11 @@ pub struct ElectricSensors {
 
 impl Default for ElectricSensors {
     fn default() -> Self {
-        Self { encoder_counts_per_rev: 4000.0, current_noise_a: 0.005, current_resolution_a: 0.001 }
+        // The current resolution is the one the bench's layout declares for its phase currents.
+        let current_resolution_a = hexbench_core::layout::ELECTRIC
+            .resolution(hexbench_core::ChannelKind::Actuator)
+            .expect("the electric layout declares the phase currents' resolution");
+        Self { encoder_counts_per_rev: 4000.0, current_noise_a: 0.005, current_resolution_a }
     }
 }
 

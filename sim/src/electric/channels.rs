@@ -1,13 +1,13 @@
-//! The channels an electric run records, and where each value sits in a cycle's row: the one
-//! place that says what an electric recording holds.
+//! The channels an electric run records, and where each value sits in a cycle's row, as the
+//! declared layout says ([`hexbench_core::layout::ELECTRIC`]: names, units, indices):
 //!
-//! | row index | channel | unit | what |
+//! | row | channel | unit | what |
 //! |---|---|---|---|
-//! | 0..6 | `leg_1..6` | m | motor encoders, as leg lengths |
-//! | 6..12 | `current_a_1..6` | A | phase-A currents at the sample instant |
-//! | 12..18 | `current_b_1..6` | A | phase-B currents at the sample instant |
-//! | 18..24 | `x, y, z, roll, pitch, yaw` | m, rad | forward kinematics of the measured legs |
-//! | 24..30 | `current_q_1..6` | A | the drive's q-axis current telemetry, averaged over the sample period centred on the sample instant |
+//! | legs | `leg_1..6` | m | motor encoders, as leg lengths |
+//! | actuators, group 0 | `current_a_1..6` | A | phase-A currents at the sample instant |
+//! | actuators, group 1 | `current_b_1..6` | A | phase-B currents at the sample instant |
+//! | pose | `x, y, z, roll, pitch, yaw` | m, rad | forward kinematics of the measured legs |
+//! | telemetry | `current_q_1..6` | A | the drive's q-axis current telemetry, averaged over the sample period centred on the sample instant |
 //!
 //! Commands: `cmd_x .. cmd_yaw` (the set point relative to the neutral pose). Truth (on
 //! request): `true_x .. true_yaw`, `true_leg_1..6` (m), `friction_1..6` (N), then `part{k}_w`
@@ -15,22 +15,25 @@
 
 use nalgebra::Vector6;
 
+use hexbench_core::Span;
+use hexbench_core::layout::{COMMANDS, DOF_NAMES, DOF_UNITS, ELECTRIC, LEG_NAMES};
+
 use crate::mechanics::MechState;
-use crate::output::{DOF_NAMES, DOF_UNITS, Signal};
+use crate::output::Signal;
 use crate::run::{Channels, Measured};
 
 /// Measured channels per sample.
-pub const MEASURED: usize = 30;
-/// Row index of `leg_1`.
-const LEGS: usize = 0;
-/// Row index of `current_a_1`.
-const CURRENT_A: usize = 6;
-/// Row index of `current_b_1`.
-const CURRENT_B: usize = 12;
-/// Row index of the measured pose's `x`.
-const POSE: usize = 18;
-/// Row index of `current_q_1`.
-const CURRENT_Q: usize = 24;
+pub const MEASURED: usize = ELECTRIC.len();
+/// Where `leg_1..6` sit in the row.
+const LEGS: Span = ELECTRIC.legs();
+/// Where `current_a_1..6` sit (the actuators' first group of six).
+const CURRENT_A: Span = ELECTRIC.actuators().group(0);
+/// Where `current_b_1..6` sit (the second).
+const CURRENT_B: Span = ELECTRIC.actuators().group(1);
+/// Where the measured pose `x .. yaw` sits.
+const POSE: Span = ELECTRIC.pose();
+/// Where `current_q_1..6` sit.
+const CURRENT_Q: Span = ELECTRIC.telemetry();
 /// Truth index of `true_leg_1`.
 const TRUTH_LEGS: usize = 6;
 /// Truth index of `friction_1`.
@@ -52,30 +55,15 @@ pub struct PhaseCurrents {
 
 /// The channels of a run of `n` samples (truth for `parts` loose parts when `record_truth`).
 pub(crate) fn channels(n: usize, record_truth: bool, parts: usize) -> Channels {
-    let mut measured: Vec<Signal> = Vec::with_capacity(MEASURED);
-    for i in 1..=6 {
-        measured.push(Signal::with_capacity(&format!("leg_{i}"), "m", n));
-    }
-    for i in 1..=6 {
-        measured.push(Signal::with_capacity(&format!("current_a_{i}"), "A", n));
-    }
-    for i in 1..=6 {
-        measured.push(Signal::with_capacity(&format!("current_b_{i}"), "A", n));
-    }
-    for (name, unit) in DOF_NAMES.iter().zip(DOF_UNITS) {
-        measured.push(Signal::with_capacity(name, unit, n));
-    }
-    for i in 1..=6 {
-        measured.push(Signal::with_capacity(&format!("current_q_{i}"), "A", n));
-    }
-    let commands = DOF_NAMES.iter().zip(DOF_UNITS).map(|(d, u)| Signal::with_capacity(&format!("cmd_{d}"), u, n)).collect();
+    let measured = ELECTRIC.channels.iter().map(|c| Signal::with_capacity(c.name, c.unit, n)).collect();
+    let commands = COMMANDS.iter().map(|c| Signal::with_capacity(c.name, c.unit, n)).collect();
     let mut truth: Vec<Signal> = Vec::new();
     if record_truth {
         for (name, unit) in DOF_NAMES.iter().zip(DOF_UNITS) {
             truth.push(Signal::with_capacity(&format!("true_{name}"), unit, n));
         }
-        for i in 1..=6 {
-            truth.push(Signal::with_capacity(&format!("true_leg_{i}"), "m", n));
+        for leg in LEG_NAMES {
+            truth.push(Signal::with_capacity(&format!("true_{leg}"), "m", n));
         }
         for i in 1..=6 {
             truth.push(Signal::with_capacity(&format!("friction_{i}"), "N", n));
@@ -90,13 +78,11 @@ pub(crate) fn channels(n: usize, record_truth: bool, parts: usize) -> Channels {
 /// The row of one cycle: encoder legs, phase currents, pose, and the cycle's `I_q` telemetry.
 pub(crate) fn row(m: &Measured<PhaseCurrents>, current_q_a: &[f64; 6]) -> Row {
     let mut row = [0.0; MEASURED];
-    for i in 0..6 {
-        row[LEGS + i] = m.legs_m[i];
-        row[CURRENT_A + i] = m.actuators.a[i];
-        row[CURRENT_B + i] = m.actuators.b[i];
-        row[POSE + i] = m.pose[i];
-        row[CURRENT_Q + i] = current_q_a[i];
-    }
+    row[LEGS.range()].copy_from_slice(m.legs_m.as_slice());
+    row[CURRENT_A.range()].copy_from_slice(&m.actuators.a);
+    row[CURRENT_B.range()].copy_from_slice(&m.actuators.b);
+    row[POSE.range()].copy_from_slice(m.pose.as_slice());
+    row[CURRENT_Q.range()].copy_from_slice(current_q_a);
     row
 }
 

@@ -66,9 +66,8 @@ impl Dofs {
     }
 
     fn validate(&self, path: &str) -> Result<Vector6<f64>, SimError> {
-        let names = ["x", "y", "z", "roll", "pitch", "yaw"];
         let v = self.to_vector();
-        for (name, value) in names.iter().zip(v.iter()) {
+        for (name, value) in hexbench_core::layout::DOF_NAMES.iter().zip(v.iter()) {
             finite(&format!("{path}.{name}"), *value)?;
         }
         Ok(v)

@@ -57,7 +57,15 @@ pub struct PneumaticSensors {
 
 impl Default for PneumaticSensors {
     fn default() -> Self {
-        Self { leg_noise_m: 2e-6, leg_resolution_m: 1e-6, pressure_noise_pa: 300.0, pressure_resolution_pa: 10.0 }
+        // The resolutions are the ones the bench's layout declares.
+        let layout = &hexbench_core::layout::PNEUMATIC;
+        let declared = |kind| layout.resolution(kind).expect("the pneumatic layout declares its sensors' resolution");
+        Self {
+            leg_noise_m: 2e-6,
+            leg_resolution_m: declared(hexbench_core::ChannelKind::Leg),
+            pressure_noise_pa: 300.0,
+            pressure_resolution_pa: declared(hexbench_core::ChannelKind::Actuator),
+        }
     }
 }
 
