@@ -265,6 +265,9 @@ fn session(stream: TcpStream, opts: &Opts) -> Result<(), String> {
     result
 }
 
+/// Serves one session after the handshake: LOAD, CHUNKs, START (the control loop in its own
+/// thread), STOP/ABORT/E-STOP, until the host leaves or the link is lost (then the loop ramps
+/// down by itself to the safe state).
 fn serve_session(
     rd: &mut FrameReader,
     wr: &FrameWriter,
@@ -273,107 +276,21 @@ fn serve_session(
     silent: &Arc<AtomicBool>,
     t0: Instant,
 ) -> Result<(), String> {
+    let mut s = SessionState { opts, shared, wr, load: None, run: None };
     let mut last_heard = Instant::now();
-    let mut load: Option<(Load, VirtualSetup)> = None;
-    let mut run: Option<std::thread::JoinHandle<()>> = None;
     let poll = Duration::from_millis(10).min(opts.heartbeat_timeout / 4);
-    let lose = |why: String| -> String {
-        // Link lost: ramp down by itself, then the safe state.
-        shared.link_lost.store(true, Ordering::Relaxed);
-        let _ = shared.request.compare_exchange(0, Code::HeartbeatTimeout as u16, Ordering::Relaxed, Ordering::Relaxed);
-        shared.arrived.notify_all();
-        why
-    };
     let outcome = loop {
-        if run.as_ref().is_some_and(|h| h.is_finished()) && shared.finished.load(Ordering::Relaxed) {
-            // Keep serving: the host may stop, or load the next job on this session.
-            if let Some(h) = run.take() {
-                let _ = h.join();
-            }
-            load = None;
-        }
+        s.reap_finished_run();
         match rd.read(poll) {
             Ok(f) => {
                 last_heard = Instant::now();
-                match f {
-                    Frame::Heartbeat { .. } => {}
-                    Frame::Load(l) if load.is_none() && run.is_none() => {
-                        let setup: VirtualSetup = match serde_json::from_str(&l.setup_json) {
-                            Ok(s) => s,
-                            Err(e) => {
-                                let _ = wr.send(&Frame::Error { code: Code::BadSetup, message: format!("setup: {e}") });
-                                continue;
-                            }
-                        };
-                        if (l.sample_rate_hz - 1000.0).abs() > 1e-9 || l.total == 0 {
-                            let _ = wr.send(&Frame::Error {
-                                code: Code::BadSetup,
-                                message: format!(
-                                    "this bench runs at 1000 Hz with at least one set point; got {} Hz, {}",
-                                    l.sample_rate_hz, l.total
-                                ),
-                            });
-                            continue;
-                        }
-                        *shared.buf.lock().unwrap_or_else(|e| e.into_inner()) = Buffer::default();
-                        shared.request.store(0, Ordering::Relaxed);
-                        shared.finished.store(false, Ordering::Relaxed);
-                        tracing::info!(job = l.job_id, samples = l.total, "trajectory loaded");
-                        let _ = wr.send(&Frame::Credit { next: 0, window: opts.window });
-                        let _ = wr.send(&status(State::Loaded, Code::Ok, 0, "loaded"));
-                        load = Some((l, setup));
-                    }
-                    Frame::Chunk(Chunk { first, values }) if load.is_some() => {
-                        let total = load.as_ref().map_or(0, |l| l.0.total as usize);
-                        let mut b = shared.buf.lock().unwrap_or_else(|e| e.into_inner());
-                        let n = values.len() / SETPOINT_VALUES;
-                        let allowed = b.credit_next + opts.window as usize;
-                        if first as usize != b.received || b.received + n > total || b.received + n > allowed {
-                            let msg = format!(
-                                "chunk {first}+{n} out of order or over the window (expected {}, window up to {allowed}, total {total})",
-                                b.received
-                            );
-                            drop(b);
-                            break Err(lose(msg));
-                        }
-                        b.points.extend(values.chunks_exact(SETPOINT_VALUES).map(setpoint_of));
-                        b.received += n;
-                        drop(b);
-                        shared.arrived.notify_all();
-                    }
-                    Frame::Start if run.is_none() => {
-                        let Some((l, setup)) = load.clone() else {
-                            let _ = wr.send(&Frame::Error { code: Code::UnexpectedMessage, message: "START before LOAD".into() });
-                            continue;
-                        };
-                        let (shared, wr, silent) = (shared.clone(), wr.clone(), silent.clone());
-                        let cfg = RunCfg {
-                            speed: opts.speed,
-                            window: opts.window,
-                            inject: opts.inject,
-                            pacing_report: opts.pacing_report.clone(),
-                        };
-                        run = Some(std::thread::spawn(move || control_loop(&l, &setup, &cfg, &shared, &wr, &silent, t0)));
-                    }
-                    Frame::Stop => request(shared, Code::StopRequested),
-                    Frame::Abort { code } => request(shared, if code == Code::Ok { Code::AbortRequested } else { code }),
-                    Frame::EStop => {
-                        tracing::warn!("emergency stop");
-                        request(shared, Code::EmergencyStop);
-                        if run.is_none() {
-                            let _ = wr.send(&status(State::Safe, Code::EmergencyStop, 0, "emergency stop: safe state"));
-                        }
-                    }
-                    other => {
-                        let msg = format!("unexpected {} in this state", other.name());
-                        let _ = wr.send(&Frame::Error { code: Code::UnexpectedMessage, message: msg.clone() });
-                        break Err(lose(msg));
-                    }
+                if let Err(why) = s.on_frame(f, silent, t0) {
+                    break Err(s.lose(why));
                 }
             }
             Err(ReadError::Timeout(_)) => {
                 if last_heard.elapsed() > opts.heartbeat_timeout {
-                    break Err(lose(format!(
+                    break Err(s.lose(format!(
                         "no frame from the host for {} ms (heartbeat timeout): safe state",
                         opts.heartbeat_timeout.as_millis()
                     )));
@@ -381,22 +298,134 @@ fn serve_session(
             }
             Err(ReadError::Malformed(e)) => {
                 let _ = wr.send(&Frame::Error { code: e.code(), message: e.to_string() });
-                break Err(lose(format!("malformed frame from the host: {e}")));
+                break Err(s.lose(format!("malformed frame from the host: {e}")));
             }
-            Err(ReadError::Closed) if run.as_ref().is_none_or(|h| h.is_finished()) => break Ok(()),
-            Err(ReadError::Closed) => break Err(lose("the host closed the link".into())),
-            Err(ReadError::Io(e)) => break Err(lose(format!("socket: {e}"))),
+            Err(ReadError::Closed) if s.run.as_ref().is_none_or(|h| h.is_finished()) => break Ok(()),
+            Err(ReadError::Closed) => break Err(s.lose("the host closed the link".into())),
+            Err(ReadError::Io(e)) => break Err(s.lose(format!("socket: {e}"))),
         }
     };
     shared.link_lost.store(true, Ordering::Relaxed);
     shared.arrived.notify_all();
-    if let Some(h) = run.take() {
+    if let Some(h) = s.run.take() {
         let _ = h.join();
     }
     if let Err(why) = &outcome {
         tracing::warn!(reason = %why, "link lost: at neutral, actuators held (safe state)");
     }
     outcome
+}
+
+/// What one session holds between frames: the loaded job and the running control loop.
+struct SessionState<'a> {
+    opts: &'a Opts,
+    shared: &'a Arc<Shared>,
+    wr: &'a FrameWriter,
+    load: Option<(Load, VirtualSetup)>,
+    run: Option<std::thread::JoinHandle<()>>,
+}
+
+impl SessionState<'_> {
+    /// Link lost: the control loop ramps down by itself, then holds the safe state.
+    fn lose(&self, why: String) -> String {
+        self.shared.link_lost.store(true, Ordering::Relaxed);
+        let _ = self.shared.request.compare_exchange(0, Code::HeartbeatTimeout as u16, Ordering::Relaxed, Ordering::Relaxed);
+        self.shared.arrived.notify_all();
+        why
+    }
+
+    /// After a finished run the session serves on: the host may stop, or load the next job.
+    fn reap_finished_run(&mut self) {
+        if self.run.as_ref().is_some_and(|h| h.is_finished()) && self.shared.finished.load(Ordering::Relaxed) {
+            if let Some(h) = self.run.take() {
+                let _ = h.join();
+            }
+            self.load = None;
+        }
+    }
+
+    /// Handles one frame from the host; `Err` (why) when the session must end.
+    fn on_frame(&mut self, f: Frame, silent: &Arc<AtomicBool>, t0: Instant) -> Result<(), String> {
+        match f {
+            Frame::Heartbeat { .. } => {}
+            Frame::Load(l) if self.load.is_none() && self.run.is_none() => self.on_load(l),
+            Frame::Chunk(Chunk { first, values }) if self.load.is_some() => self.on_chunk(first, &values)?,
+            Frame::Start if self.run.is_none() => self.on_start(silent, t0),
+            Frame::Stop => request(self.shared, Code::StopRequested),
+            Frame::Abort { code } => request(self.shared, if code == Code::Ok { Code::AbortRequested } else { code }),
+            Frame::EStop => {
+                tracing::warn!("emergency stop");
+                request(self.shared, Code::EmergencyStop);
+                if self.run.is_none() {
+                    let _ = self.wr.send(&status(State::Safe, Code::EmergencyStop, 0, "emergency stop: safe state"));
+                }
+            }
+            other => {
+                let msg = format!("unexpected {} in this state", other.name());
+                let _ = self.wr.send(&Frame::Error { code: Code::UnexpectedMessage, message: msg.clone() });
+                return Err(msg);
+            }
+        }
+        Ok(())
+    }
+
+    /// LOAD: checks the setup and the rate (an ERROR frame, and the session serves on, when
+    /// they do not fit this bench), clears the buffer, and grants the first credit.
+    fn on_load(&mut self, l: Load) {
+        let setup: VirtualSetup = match serde_json::from_str(&l.setup_json) {
+            Ok(s) => s,
+            Err(e) => {
+                let _ = self.wr.send(&Frame::Error { code: Code::BadSetup, message: format!("setup: {e}") });
+                return;
+            }
+        };
+        if (l.sample_rate_hz - 1000.0).abs() > 1e-9 || l.total == 0 {
+            let _ = self.wr.send(&Frame::Error {
+                code: Code::BadSetup,
+                message: format!("this bench runs at 1000 Hz with at least one set point; got {} Hz, {}", l.sample_rate_hz, l.total),
+            });
+            return;
+        }
+        *self.shared.buf.lock().unwrap_or_else(|e| e.into_inner()) = Buffer::default();
+        self.shared.request.store(0, Ordering::Relaxed);
+        self.shared.finished.store(false, Ordering::Relaxed);
+        tracing::info!(job = l.job_id, samples = l.total, "trajectory loaded");
+        let _ = self.wr.send(&Frame::Credit { next: 0, window: self.opts.window });
+        let _ = self.wr.send(&status(State::Loaded, Code::Ok, 0, "loaded"));
+        self.load = Some((l, setup));
+    }
+
+    /// CHUNK: appends its set points to the buffer; `Err` when it is out of order or over the
+    /// credit window.
+    fn on_chunk(&mut self, first: u32, values: &[f64]) -> Result<(), String> {
+        let total = self.load.as_ref().map_or(0, |l| l.0.total as usize);
+        let mut b = self.shared.buf.lock().unwrap_or_else(|e| e.into_inner());
+        let n = values.len() / SETPOINT_VALUES;
+        let allowed = b.credit_next + self.opts.window as usize;
+        if first as usize != b.received || b.received + n > total || b.received + n > allowed {
+            return Err(format!(
+                "chunk {first}+{n} out of order or over the window (expected {}, window up to {allowed}, total {total})",
+                b.received
+            ));
+        }
+        b.points.extend(values.chunks_exact(SETPOINT_VALUES).map(setpoint_of));
+        b.received += n;
+        drop(b);
+        self.shared.arrived.notify_all();
+        Ok(())
+    }
+
+    /// START: the control loop, in its own thread (an ERROR frame when nothing is loaded).
+    fn on_start(&mut self, silent: &Arc<AtomicBool>, t0: Instant) {
+        let Some((l, setup)) = self.load.clone() else {
+            let _ = self.wr.send(&Frame::Error { code: Code::UnexpectedMessage, message: "START before LOAD".into() });
+            return;
+        };
+        let (shared, wr, silent) = (self.shared.clone(), self.wr.clone(), silent.clone());
+        let o = self.opts;
+        let cfg = RunCfg { speed: o.speed, window: o.window, inject: o.inject, pacing_report: o.pacing_report.clone() };
+        self.run = Some(std::thread::spawn(move || control_loop(&l, &setup, &cfg, &shared, &wr, &silent, t0)));
+    }
 }
 
 fn request(shared: &Shared, code: Code) {

@@ -4,6 +4,7 @@
 //! service-side abort limits, stop/abort/e-stop, and a clear reason when the link drops.
 
 use std::net::{TcpStream, ToSocketAddrs};
+use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -14,7 +15,7 @@ use hexbench_sim::output::RunStats;
 use hexbench_sim::trajectory::Trajectory;
 use hexbench_sim::{Geometry, Hexapod, RunOutput, Signal, ValidJob};
 
-use super::conn::{ReadError, split};
+use super::conn::{FrameReader, FrameWriter, ReadError, split};
 use super::frame::{Chunk, Load, SETPOINT_VALUES, State, Welcome};
 use super::{AbortConfig, Code, Frame, VirtualSetup};
 
@@ -191,6 +192,11 @@ impl Watch {
 /// Runs a job on the bench at `cfg.addr`. `progress` gets the fraction done and returns
 /// `false` to stop (the bench ramps down; the run ends cancelled, not failed).
 ///
+/// The steps: [`handshake`] (HELLO, WELCOME checked against the job), [`load`] (the
+/// trajectory's header and the abort limits), then the [`Session`] loop (set points out
+/// inside the credit window, samples in, heartbeats, stop/e-stop, the service-side abort
+/// limits) until the bench reports done or aborted or the link drops, and the recording.
+///
 /// # Errors
 /// When the run cannot start: no connection, a failed handshake (wrong protocol version,
 /// another bench model or sample rate) or a trajectory outside the bench's reported limits.
@@ -201,7 +207,22 @@ pub fn run_job(
     flags: &Flags,
     progress: &mut dyn FnMut(f64) -> bool,
 ) -> Result<LinkRun, LinkError> {
-    let stream = connect(&cfg.addr)?;
+    let (mut rd, wr, welcome) = handshake(&cfg.addr, job_id, job)?;
+    let limits = cfg.abort.limits((welcome.actuator_min, welcome.actuator_max));
+    load(&wr, job_id, job, limits)?;
+    let mut session = Session::new(cfg, job_id, job, flags, limits);
+    while session.step(&mut rd, &wr, progress).is_continue() {}
+    if let Some(f) = &session.failure {
+        tracing::warn!(job = job_id, reason = %f, samples = session.received, "bench run failed");
+    }
+    wr.shutdown();
+    Ok(session.finish(welcome.bench_id, progress))
+}
+
+/// Connects, sends HELLO and checks the WELCOME against the job (an ERROR frame to the
+/// controller and a closed link when it does not fit).
+fn handshake(addr: &str, job_id: i64, job: &ValidJob) -> Result<(FrameReader, FrameWriter, Welcome), LinkError> {
+    let stream = connect(addr)?;
     let (mut rd, wr) = split(stream).map_err(|e| LinkError::Handshake(e.to_string()))?;
     let hs = |e: String| LinkError::Handshake(e);
     wr.send(&Frame::Hello { client: format!("hexbench {}", crate::SOFTWARE_VERSION) }).map_err(|e| hs(e.to_string()))?;
@@ -227,10 +248,12 @@ pub fn run_job(
         wr.shutdown();
         return Err(e);
     }
-    let rate = job.spec().sample_rate_hz;
-    let dt = 1.0 / rate;
-    let n = job.sample_count();
-    let limits = cfg.abort.limits((welcome.actuator_min, welcome.actuator_max));
+    Ok((rd, wr, welcome))
+}
+
+/// Sends LOAD: the job's length, rate, abort limits and the setup a virtual bench needs.
+fn load(wr: &FrameWriter, job_id: i64, job: &ValidJob, limits: super::AbortLimits) -> Result<(), LinkError> {
+    let hs = |e: String| LinkError::Handshake(e);
     let setup = VirtualSetup {
         bench: job.spec().bench.clone(),
         payload: job.spec().payload.clone(),
@@ -238,195 +261,294 @@ pub fn run_job(
         seed: job.spec().seed,
     };
     let setup_json = serde_json::to_string(&setup).map_err(|e| hs(e.to_string()))?;
+    let (rate, n) = (job.spec().sample_rate_hz, job.sample_count());
     wr.send(&Frame::Load(Load { job_id: job_id as u64, total: n as u32, sample_rate_hz: rate, limits, setup_json }))
-        .map_err(|e| hs(e.to_string()))?;
+        .map_err(|e| hs(e.to_string()))
+}
 
-    let hex = job.bench().hexapod().clone();
-    let neutral = hex.neutral_pose();
-    let layout = job.bench().layout();
-    let nch = layout.len();
-    let (legs, act) = (layout.legs(), layout.actuators());
-    let watch = Watch { limits, layout, neutral };
-    let mut values: Vec<Vec<f64>> = (0..nch).map(|_| Vec::with_capacity(n)).collect();
-    let mut commands: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(n)).collect();
-    let mut legs_cmd: Vec<[f64; 6]> = Vec::with_capacity(n);
-    let mut sent = 0usize;
-    let mut allowed = 0usize;
-    let mut received = 0usize;
-    let mut stats = RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() };
-    let mut last_heard = Instant::now();
-    let mut last_hb = Instant::now();
-    let mut hb_seq = 0u32;
-    let t0 = Instant::now();
-    let mut started = false;
-    let mut stop_sent = false;
-    let mut estop_sent = false;
-    let mut abort_sent: Option<String> = None;
-    let mut finished_ok = false;
-    let mut failure: Option<String> = None;
-    let mut last_progress = Instant::now();
-    let hb_period = (cfg.heartbeat_timeout / 5).max(Duration::from_millis(10));
-    let lost = |received: usize, why: String| format!("bench link lost at t = {:.3} s: {why}", received as f64 * dt);
+/// One running job on the link: what was sent and received, the recording so far, and how
+/// the run is ending.
+struct Session<'a> {
+    cfg: &'a LinkConfig,
+    job_id: i64,
+    job: &'a ValidJob,
+    flags: &'a Flags,
+    hex: Hexapod,
+    neutral: hexbench_sim::Pose,
+    layout: &'static BenchLayout,
+    watch: Watch,
+    /// Sample period, s.
+    dt: f64,
+    /// Set points of the job.
+    n: usize,
+    /// The measured channels, in the layout's order.
+    values: Vec<Vec<f64>>,
+    /// The commanded motion per DOF, relative to neutral.
+    commands: Vec<Vec<f64>>,
+    stats: RunStats,
+    sent: usize,
+    allowed: usize,
+    received: usize,
+    started: bool,
+    stop_sent: bool,
+    estop_sent: bool,
+    abort_sent: Option<String>,
+    finished_ok: bool,
+    failure: Option<String>,
+    t0: Instant,
+    last_heard: Instant,
+    last_hb: Instant,
+    hb_seq: u32,
+    hb_period: Duration,
+    last_progress: Instant,
+}
 
-    loop {
-        // Stream set points up to the window.
-        while sent < n && sent < allowed {
-            let m = CHUNK.min(n - sent).min(allowed - sent);
+impl<'a> Session<'a> {
+    fn new(cfg: &'a LinkConfig, job_id: i64, job: &'a ValidJob, flags: &'a Flags, limits: super::AbortLimits) -> Self {
+        let hex = job.bench().hexapod().clone();
+        let neutral = hex.neutral_pose();
+        let layout = job.bench().layout();
+        let n = job.sample_count();
+        Session {
+            cfg,
+            job_id,
+            job,
+            flags,
+            hex,
+            neutral,
+            layout,
+            watch: Watch { limits, layout, neutral },
+            dt: 1.0 / job.spec().sample_rate_hz,
+            n,
+            values: (0..layout.len()).map(|_| Vec::with_capacity(n)).collect(),
+            commands: (0..COMMANDS.len()).map(|_| Vec::with_capacity(n)).collect(),
+            stats: RunStats { actuator_range: (f64::INFINITY, f64::NEG_INFINITY), ..RunStats::default() },
+            sent: 0,
+            allowed: 0,
+            received: 0,
+            started: false,
+            stop_sent: false,
+            estop_sent: false,
+            abort_sent: None,
+            finished_ok: false,
+            failure: None,
+            t0: Instant::now(),
+            last_heard: Instant::now(),
+            last_hb: Instant::now(),
+            hb_seq: 0,
+            hb_period: (cfg.heartbeat_timeout / 5).max(Duration::from_millis(10)),
+            last_progress: Instant::now(),
+        }
+    }
+
+    /// One turn of the loop: set points out, START once the window is full, heartbeat,
+    /// e-stop, progress (and stop), then one frame in (or none within 20 ms). `Break` when
+    /// the run has ended (done, aborted, or the link failed: [`Session::failure`]).
+    fn step(&mut self, rd: &mut FrameReader, wr: &FrameWriter, progress: &mut dyn FnMut(f64) -> bool) -> ControlFlow<()> {
+        self.stream_setpoints(wr)?;
+        self.start_when_loaded(wr)?;
+        self.heartbeat(wr);
+        self.forward_estop(wr);
+        self.report_progress(wr, progress);
+        match rd.read(Duration::from_millis(20)) {
+            Ok(f) => {
+                self.last_heard = Instant::now();
+                self.on_frame(f, wr)
+            }
+            Err(e) => self.on_read_error(e, wr),
+        }
+    }
+
+    /// Why the run ended, as a link failure at the current sample.
+    fn lost(&self, why: String) -> String {
+        format!("bench link lost at t = {:.3} s: {why}", self.received as f64 * self.dt)
+    }
+
+    /// Ends the run with a failure.
+    fn fail(&mut self, why: String) -> ControlFlow<()> {
+        self.failure = Some(self.lost(why));
+        ControlFlow::Break(())
+    }
+
+    /// Streams set points in chunks up to the credit window.
+    fn stream_setpoints(&mut self, wr: &FrameWriter) -> ControlFlow<()> {
+        while self.sent < self.n && self.sent < self.allowed {
+            let m = CHUNK.min(self.n - self.sent).min(self.allowed - self.sent);
             let mut v = Vec::with_capacity(m * SETPOINT_VALUES);
-            for k in sent..sent + m {
-                let sp = job.profile().setpoint(k as f64 * dt);
+            for k in self.sent..self.sent + m {
+                let sp = self.job.profile().setpoint(k as f64 * self.dt);
                 v.extend(sp.pose.iter().chain(sp.velocity.iter()).chain(sp.acceleration.iter()));
             }
-            if let Err(e) = wr.send(&Frame::Chunk(Chunk { first: sent as u32, values: v })) {
-                failure = Some(lost(received, format!("sending set points: {e}")));
-                break;
+            if let Err(e) = wr.send(&Frame::Chunk(Chunk { first: self.sent as u32, values: v })) {
+                return self.fail(format!("sending set points: {e}"));
             }
-            sent += m;
+            self.sent += m;
         }
-        if failure.is_some() {
-            break;
-        }
-        if !started && allowed > 0 && (sent == n || sent >= allowed) {
+        ControlFlow::Continue(())
+    }
+
+    /// Sends START once, when the whole trajectory or a full window is with the bench.
+    fn start_when_loaded(&mut self, wr: &FrameWriter) -> ControlFlow<()> {
+        if !self.started && self.allowed > 0 && (self.sent == self.n || self.sent >= self.allowed) {
             if let Err(e) = wr.send(&Frame::Start) {
-                failure = Some(lost(received, format!("sending START: {e}")));
-                break;
+                return self.fail(format!("sending START: {e}"));
             }
-            started = true;
+            self.started = true;
         }
-        if last_hb.elapsed() >= hb_period {
-            last_hb = Instant::now();
-            hb_seq = hb_seq.wrapping_add(1);
-            let _ = wr.send(&Frame::Heartbeat { seq: hb_seq, time_us: t0.elapsed().as_micros() as u64 });
+        ControlFlow::Continue(())
+    }
+
+    fn heartbeat(&mut self, wr: &FrameWriter) {
+        if self.last_hb.elapsed() >= self.hb_period {
+            self.last_hb = Instant::now();
+            self.hb_seq = self.hb_seq.wrapping_add(1);
+            let _ = wr.send(&Frame::Heartbeat { seq: self.hb_seq, time_us: self.t0.elapsed().as_micros() as u64 });
         }
-        if flags.estop.load(Ordering::Relaxed) && !estop_sent {
-            estop_sent = true;
-            tracing::warn!(job = job_id, "emergency stop sent to the bench");
+    }
+
+    /// Passes an e-stop request of the job on to the bench, once.
+    fn forward_estop(&mut self, wr: &FrameWriter) {
+        if self.flags.estop.load(Ordering::Relaxed) && !self.estop_sent {
+            self.estop_sent = true;
+            tracing::warn!(job = self.job_id, "emergency stop sent to the bench");
             let _ = wr.send(&Frame::EStop);
         }
-        if last_progress.elapsed() >= Duration::from_millis(100) {
-            last_progress = Instant::now();
-            if !progress(received as f64 / n as f64) && !stop_sent {
-                stop_sent = true;
+    }
+
+    /// Reports the fraction done every 100 ms; a `false` from `progress` sends STOP, once.
+    fn report_progress(&mut self, wr: &FrameWriter, progress: &mut dyn FnMut(f64) -> bool) {
+        if self.last_progress.elapsed() >= Duration::from_millis(100) {
+            self.last_progress = Instant::now();
+            if !progress(self.received as f64 / self.n as f64) && !self.stop_sent {
+                self.stop_sent = true;
                 let _ = wr.send(&Frame::Stop);
             }
         }
-        match rd.read(Duration::from_millis(20)) {
-            Ok(f) => {
-                last_heard = Instant::now();
-                match f {
-                    Frame::Heartbeat { .. } => {}
-                    Frame::Credit { next, window } => allowed = allowed.max(next as usize + window as usize).min(n),
-                    Frame::Samples(s) => {
-                        if s.first as usize != received || s.channels as usize != nch {
-                            failure = Some(lost(received, format!("samples out of order: got {} expected {received}", s.first)));
-                            break;
-                        }
-                        for (k, row) in s.values.chunks_exact(nch).enumerate() {
-                            let idx = received + k;
-                            if idx >= n {
-                                break;
-                            }
-                            for (c, v) in row.iter().enumerate() {
-                                values[c].push(*v);
-                            }
-                            let sp = job.profile().setpoint(idx as f64 * dt);
-                            for d in 0..6 {
-                                commands[d].push(sp.pose[d] - neutral[d]);
-                            }
-                            let lc = hex.leg_lengths(&sp.pose);
-                            let lc = [lc[0], lc[1], lc[2], lc[3], lc[4], lc[5]];
-                            for i in 0..6 {
-                                stats.max_leg_error_m = stats.max_leg_error_m.max((lc[i] - row[legs.at(i)]).abs());
-                            }
-                            for v in &row[act.range()] {
-                                stats.actuator_range.0 = stats.actuator_range.0.min(*v);
-                                stats.actuator_range.1 = stats.actuator_range.1.max(*v);
-                            }
-                            legs_cmd.push(lc);
-                            if abort_sent.is_none()
-                                && !stop_sent
-                                && let Some((code, why)) = watch.check(&lc, row, idx as f64 * dt)
-                            {
-                                tracing::warn!(job = job_id, reason = %why, "service-side abort limit: abort sent");
-                                let _ = wr.send(&Frame::Abort { code });
-                                abort_sent = Some(why);
-                            }
-                        }
-                        received = values[0].len();
-                    }
-                    Frame::Status { state: State::Done, .. } => {
-                        finished_ok = true;
-                        break;
-                    }
-                    Frame::Status { state: State::Aborted | State::Safe, code, message, .. } => {
-                        if !(stop_sent && code == Code::StopRequested) {
-                            failure = Some(match (&abort_sent, code) {
-                                (Some(why), _) => format!("aborted (service-side limit): {why}; the bench {message}"),
-                                (None, Code::EmergencyStop) => {
-                                    format!("emergency stop at t = {:.3} s; the bench {message}", received as f64 * dt)
-                                }
-                                (None, _) => format!("aborted by the bench at t = {:.3} s ({code}): {message}", received as f64 * dt),
-                            });
-                        }
-                        break;
-                    }
-                    Frame::Status { .. } => {}
-                    Frame::Error { code, message } => {
-                        failure = Some(lost(received, format!("the controller reported {code}: {message}")));
-                        break;
-                    }
-                    other => {
-                        let why = format!("unexpected {} from the controller", other.name());
-                        tracing::warn!(job = job_id, reason = %why, "bench link closed");
-                        failure = Some(lost(received, why));
-                        break;
-                    }
-                }
+    }
+
+    fn on_frame(&mut self, f: Frame, wr: &FrameWriter) -> ControlFlow<()> {
+        match f {
+            Frame::Heartbeat { .. } => ControlFlow::Continue(()),
+            Frame::Credit { next, window } => {
+                self.allowed = self.allowed.max(next as usize + window as usize).min(self.n);
+                ControlFlow::Continue(())
             }
-            Err(ReadError::Timeout(_)) => {
-                if last_heard.elapsed() > cfg.heartbeat_timeout {
-                    failure = Some(lost(
-                        received,
-                        format!("no frame from the controller for {} ms (heartbeat timeout)", cfg.heartbeat_timeout.as_millis()),
-                    ));
-                    break;
-                }
+            Frame::Samples(s) => self.on_samples(&s, wr),
+            Frame::Status { state: State::Done, .. } => {
+                self.finished_ok = true;
+                ControlFlow::Break(())
             }
-            Err(ReadError::Malformed(e)) => {
-                let _ = wr.send(&Frame::Error { code: e.code(), message: e.to_string() });
-                failure = Some(lost(received, format!("malformed frame from the controller: {e}")));
-                break;
+            Frame::Status { state: State::Aborted | State::Safe, code, message, .. } => {
+                self.on_aborted(code, &message);
+                ControlFlow::Break(())
             }
-            Err(ReadError::Closed) => {
-                failure = Some(lost(received, "the controller closed the connection".into()));
-                break;
-            }
-            Err(ReadError::Io(e)) => {
-                failure = Some(lost(received, format!("socket: {e}")));
-                break;
+            Frame::Status { .. } => ControlFlow::Continue(()),
+            Frame::Error { code, message } => self.fail(format!("the controller reported {code}: {message}")),
+            other => {
+                let why = format!("unexpected {} from the controller", other.name());
+                tracing::warn!(job = self.job_id, reason = %why, "bench link closed");
+                self.fail(why)
             }
         }
     }
-    if let Some(f) = &failure {
-        tracing::warn!(job = job_id, reason = %f, samples = received, "bench run failed");
+
+    /// Records a SAMPLES frame row by row: the measured channels, the commanded motion, the
+    /// run's statistics, and the service-side abort check of each row.
+    fn on_samples(&mut self, s: &super::frame::Samples, wr: &FrameWriter) -> ControlFlow<()> {
+        let nch = self.layout.len();
+        if s.first as usize != self.received || s.channels as usize != nch {
+            return self.fail(format!("samples out of order: got {} expected {}", s.first, self.received));
+        }
+        for (k, row) in s.values.chunks_exact(nch).enumerate() {
+            let idx = self.received + k;
+            if idx >= self.n {
+                break;
+            }
+            self.record_row(idx, row, wr);
+        }
+        self.received = self.values[0].len();
+        ControlFlow::Continue(())
     }
-    wr.shutdown();
-    stats.cycles = received;
-    let completed = finished_ok && received == n && failure.is_none();
-    if finished_ok && received != n && failure.is_none() {
-        failure = Some(format!("the bench reported done after {received} of {n} samples"));
+
+    fn record_row(&mut self, idx: usize, row: &[f64], wr: &FrameWriter) {
+        let (legs, act) = (self.layout.legs(), self.layout.actuators());
+        for (c, v) in row.iter().enumerate() {
+            self.values[c].push(*v);
+        }
+        let sp = self.job.profile().setpoint(idx as f64 * self.dt);
+        for d in 0..6 {
+            self.commands[d].push(sp.pose[d] - self.neutral[d]);
+        }
+        let lc = self.hex.leg_lengths(&sp.pose);
+        let lc = [lc[0], lc[1], lc[2], lc[3], lc[4], lc[5]];
+        for i in 0..6 {
+            self.stats.max_leg_error_m = self.stats.max_leg_error_m.max((lc[i] - row[legs.at(i)]).abs());
+        }
+        for v in &row[act.range()] {
+            self.stats.actuator_range.0 = self.stats.actuator_range.0.min(*v);
+            self.stats.actuator_range.1 = self.stats.actuator_range.1.max(*v);
+        }
+        if self.abort_sent.is_none()
+            && !self.stop_sent
+            && let Some((code, why)) = self.watch.check(&lc, row, idx as f64 * self.dt)
+        {
+            tracing::warn!(job = self.job_id, reason = %why, "service-side abort limit: abort sent");
+            let _ = wr.send(&Frame::Abort { code });
+            self.abort_sent = Some(why);
+        }
     }
-    let channels =
-        layout.channels.iter().zip(values).map(|(c, samples)| Signal { name: c.name.into(), unit: c.unit.into(), samples }).collect();
-    let commands = COMMANDS.iter().zip(commands).map(|(c, samples)| Signal { name: c.name.into(), unit: c.unit.into(), samples }).collect();
-    if completed {
-        progress(1.0);
+
+    /// The bench ended the run in its safe state: a failure unless it was the stop asked for.
+    fn on_aborted(&mut self, code: Code, message: &str) {
+        if self.stop_sent && code == Code::StopRequested {
+            return;
+        }
+        let t = self.received as f64 * self.dt;
+        self.failure = Some(match (&self.abort_sent, code) {
+            (Some(why), _) => format!("aborted (service-side limit): {why}; the bench {message}"),
+            (None, Code::EmergencyStop) => format!("emergency stop at t = {t:.3} s; the bench {message}"),
+            (None, _) => format!("aborted by the bench at t = {t:.3} s ({code}): {message}"),
+        });
     }
-    Ok(LinkRun {
-        output: RunOutput { sample_rate_hz: rate, channels, commands, truth: Vec::new(), completed, stats },
-        failure,
-        bench: welcome.bench_id,
-    })
+
+    fn on_read_error(&mut self, e: ReadError, wr: &FrameWriter) -> ControlFlow<()> {
+        match e {
+            ReadError::Timeout(_) if self.last_heard.elapsed() > self.cfg.heartbeat_timeout => {
+                self.fail(format!("no frame from the controller for {} ms (heartbeat timeout)", self.cfg.heartbeat_timeout.as_millis()))
+            }
+            ReadError::Timeout(_) => ControlFlow::Continue(()),
+            ReadError::Malformed(e) => {
+                let _ = wr.send(&Frame::Error { code: e.code(), message: e.to_string() });
+                self.fail(format!("malformed frame from the controller: {e}"))
+            }
+            ReadError::Closed => self.fail("the controller closed the connection".into()),
+            ReadError::Io(e) => self.fail(format!("socket: {e}")),
+        }
+    }
+
+    /// The recording and how the run ended (a DONE before the last sample is a failure).
+    fn finish(mut self, bench: String, progress: &mut dyn FnMut(f64) -> bool) -> LinkRun {
+        let (received, n) = (self.received, self.n);
+        self.stats.cycles = received;
+        let completed = self.finished_ok && received == n && self.failure.is_none();
+        if self.finished_ok && received != n && self.failure.is_none() {
+            self.failure = Some(format!("the bench reported done after {received} of {n} samples"));
+        }
+        let channels = (self.layout.channels.iter().zip(self.values))
+            .map(|(c, samples)| Signal { name: c.name.into(), unit: c.unit.into(), samples })
+            .collect();
+        let commands =
+            COMMANDS.iter().zip(self.commands).map(|(c, samples)| Signal { name: c.name.into(), unit: c.unit.into(), samples }).collect();
+        if completed {
+            progress(1.0);
+        }
+        let rate = self.job.spec().sample_rate_hz;
+        LinkRun {
+            output: RunOutput { sample_rate_hz: rate, channels, commands, truth: Vec::new(), completed, stats: self.stats },
+            failure: self.failure,
+            bench,
+        }
+    }
 }
 
 #[cfg(test)]
