@@ -24,7 +24,7 @@ use crate::excitation::{Excitation, LegLimits, Profile, ProfileReport, check_pro
 use crate::kinematics::Hexapod;
 use crate::output::{CycleObserver, RunOutput};
 use crate::payload::Payload;
-use crate::pneumatic::{PneumaticBench, PneumaticParams};
+use crate::pneumatic::{PneumaticBench, PneumaticParams, PneumaticPreset};
 use crate::run::RunOptions;
 use crate::trajectory::Trajectory;
 
@@ -36,13 +36,23 @@ pub const JOB_SPEC_VERSION: u32 = 1;
 pub const MAX_SAMPLES: f64 = 1.2e6;
 
 /// The bench a job runs on, with parameter overrides (any field left out keeps the bench's
-/// default).
+/// default, or the preset's).
+///
+/// A pneumatic bench may name a [`PneumaticPreset`]:
+/// `{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {...}}}`. The
+/// explicit `params` are then laid over the preset's value by value (an object merges, anything
+/// else replaces); without a preset they are laid over the default, as before. The spec keeps
+/// the resolved parameters, so it reads back to the same bench.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields, try_from = "BenchSpecIn")]
 pub enum BenchSpec {
     /// The pneumatic muscle hexapod of seed 001.
     Pneumatic {
-        /// Overrides of [`PneumaticParams`].
+        /// The named parameter set the params were laid over (none: the default bench).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        preset: Option<PneumaticPreset>,
+        /// The resolved [`PneumaticParams`]: the preset's (or the defaults), with the job's
+        /// overrides.
         #[serde(default)]
         params: PneumaticParams,
     },
@@ -52,6 +62,68 @@ pub enum BenchSpec {
         #[serde(default)]
         params: ElectricParams,
     },
+}
+
+/// The bench spec as written: the pneumatic params still to be laid over their preset.
+#[derive(Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+enum BenchSpecIn {
+    Pneumatic {
+        #[serde(default)]
+        preset: Option<String>,
+        #[serde(default)]
+        params: Option<serde_json::Value>,
+    },
+    Electric {
+        #[serde(default)]
+        params: ElectricParams,
+    },
+}
+
+/// Lays `over` on `base`: objects merge key by key, any other value replaces.
+fn overlay(base: &mut serde_json::Value, over: serde_json::Value) {
+    match (base, over) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => overlay(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+impl TryFrom<BenchSpecIn> for BenchSpec {
+    type Error = String;
+
+    fn try_from(raw: BenchSpecIn) -> Result<Self, String> {
+        Ok(match raw {
+            BenchSpecIn::Electric { params } => BenchSpec::Electric { params },
+            BenchSpecIn::Pneumatic { preset: None, params } => {
+                let params = match params {
+                    None => PneumaticParams::default(),
+                    Some(v) => serde_json::from_value(v).map_err(|e| format!("params: {e}"))?,
+                };
+                BenchSpec::Pneumatic { preset: None, params }
+            }
+            BenchSpecIn::Pneumatic { preset: Some(name), params } => {
+                let preset = PneumaticPreset::from_name(&name).ok_or_else(|| {
+                    let known: Vec<String> = PneumaticPreset::ALL.iter().map(|p| format!("`{}`", p.name())).collect();
+                    format!("preset: unknown pneumatic preset `{name}` (expected one of {})", known.join(", "))
+                })?;
+                let mut merged = serde_json::to_value(preset.params()).map_err(|e| format!("preset: {e}"))?;
+                if let Some(v) = params {
+                    overlay(&mut merged, v);
+                }
+                let params = serde_json::from_value(merged).map_err(|e| format!("params: {e}"))?;
+                BenchSpec::Pneumatic { preset: Some(preset), params }
+            }
+        })
+    }
 }
 
 impl BenchSpec {
@@ -66,7 +138,7 @@ impl BenchSpec {
     /// Validates the parameters and builds the bench.
     pub fn build(&self) -> Result<Bench, SimError> {
         Ok(match self {
-            BenchSpec::Pneumatic { params } => Bench::Pneumatic(Box::new(PneumaticBench::new(*params)?)),
+            BenchSpec::Pneumatic { params, .. } => Bench::Pneumatic(Box::new(PneumaticBench::new(*params)?)),
             BenchSpec::Electric { params } => Bench::Electric(Box::new(ElectricBench::new(*params)?)),
         })
     }
@@ -335,6 +407,65 @@ mod tests {
                 other => panic!("{field}: {other:?}"),
             }
         }
+    }
+
+    fn pneumatic(bench: &str) -> PneumaticParams {
+        match spec(&BASE.replace(r#"{"model": "pneumatic"}"#, bench)).bench {
+            BenchSpec::Pneumatic { params, .. } => params,
+            BenchSpec::Electric { .. } => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn a_preset_sets_its_params_and_explicit_params_override_it() {
+        assert_eq!(pneumatic(r#"{"model": "pneumatic"}"#), PneumaticParams::default());
+        assert_eq!(pneumatic(r#"{"model": "pneumatic", "preset": "damped-servo"}"#), PneumaticParams::default());
+        let fig5 = PneumaticPreset::Seed001Fig5.params();
+        assert_eq!(pneumatic(r#"{"model": "pneumatic", "preset": "seed001-fig5"}"#), fig5);
+        // An explicit value wins; its siblings keep the preset's values, not the defaults.
+        let p = pneumatic(
+            r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"position_damping": 0.5}, "spring": {"preload_n": 2000}}}"#,
+        );
+        assert_eq!(p.control.position_damping, 0.5);
+        assert_eq!(p.control.position_bandwidth_hz, 2.0);
+        assert_eq!(p.spring.preload_n, 2000.0);
+        assert_eq!(p.spring.stiffness, fig5.spring.stiffness);
+        // An array replaces as a whole.
+        let p = pneumatic(r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"spring": {"stiffness": [1, 2, 3, 4, 5, 6]}}}"#);
+        assert_eq!(p.spring.stiffness, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(p.muscle_damping_n_s_per_m, 0.0);
+    }
+
+    #[test]
+    fn a_preset_spec_reads_back_to_the_same_bench() {
+        let s = spec(&BASE.replace(r#"{"model": "pneumatic"}"#, r#"{"model": "pneumatic", "preset": "seed001-fig5"}"#));
+        let text = serde_json::to_string(&s).unwrap();
+        assert!(text.contains(r#""preset":"seed001-fig5""#), "{text}");
+        // (Through a JSON value: serde_json's text parser without `float_roundtrip` may move
+        // the last bit of the muscle-force coefficients, preset or not.)
+        assert_eq!(serde_json::from_value::<JobSpec>(serde_json::to_value(&s).unwrap()).unwrap(), s);
+        // Without a preset the spec writes no preset key (as before presets existed).
+        let text = serde_json::to_string(&spec(BASE)).unwrap();
+        assert!(!text.contains("preset"), "{text}");
+    }
+
+    #[test]
+    fn an_unknown_preset_or_param_is_refused_by_name() {
+        let e = serde_json::from_str::<JobSpec>(&BASE.replace(r#"{"model": "pneumatic"}"#, r#"{"model": "pneumatic", "preset": "compliant"}"#))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("preset") && e.contains("`compliant`") && e.contains("`seed001-fig5`"), "{e}");
+        for bench in [
+            r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"bandwidth": 3}}}"#,
+            r#"{"model": "pneumatic", "params": {"control": {"bandwidth": 3}}}"#,
+        ] {
+            let e = serde_json::from_str::<JobSpec>(&BASE.replace(r#"{"model": "pneumatic"}"#, bench)).unwrap_err().to_string();
+            assert!(e.contains("params") && e.contains("bandwidth"), "{e}");
+        }
+        let e = serde_json::from_str::<JobSpec>(&BASE.replace(r#"{"model": "pneumatic"}"#, r#"{"model": "electric", "preset": "seed001-fig5"}"#))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("preset"), "{e}");
     }
 
     #[test]

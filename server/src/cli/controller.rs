@@ -119,7 +119,7 @@ pub fn controller(args: ControllerArgs) -> Result<(), CliError> {
     }
     let inject = args.inject.as_deref().map(parse_inject).transpose()?;
     let spec = match args.bench {
-        Model::Pneumatic => BenchSpec::Pneumatic { params: Default::default() },
+        Model::Pneumatic => BenchSpec::Pneumatic { preset: None, params: Default::default() },
         Model::Electric => BenchSpec::Electric { params: Default::default() },
     };
     let bench = spec.build().map_err(|e| CliError::Other(e.into()))?;

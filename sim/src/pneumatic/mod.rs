@@ -7,6 +7,7 @@
 //! | [`valve`] | ISO 6358 flow, spool, polytropic chamber, the valve look-up table | |
 //! | [`control`] | position controller (feed-forward + pose PID) and pressure controllers | Fig. 4 |
 //! | [`channels`](mod@channels) | the recorded channels and the row layout | |
+//! | [`preset`] | named parameter sets ([`PneumaticPreset`]): `damped-servo` (the default), `seed001-fig5` | Fig. 5 |
 //! | this module | [`PneumaticParams`], [`PneumaticBench`]: plant derivative, sensors, the `Plant` the shared loop drives | |
 //!
 //! # Integration scheme
@@ -20,6 +21,7 @@
 pub mod channels;
 pub mod control;
 pub mod muscle;
+pub mod preset;
 pub mod valve;
 
 use nalgebra::{Vector3, Vector6};
@@ -27,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 pub use control::{ControlModel, Pid, PidGains, PneumaticControl, PositionController, PressureController, PressureDemand};
 pub use muscle::{MuscleForce, MuscleGeometry, MuscleLeg, contraction_pct};
+pub use preset::PneumaticPreset;
 pub use valve::{ValveLut, ValveParams};
 
 use crate::error::SimError;
