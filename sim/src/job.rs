@@ -451,9 +451,10 @@ mod tests {
 
     #[test]
     fn an_unknown_preset_or_param_is_refused_by_name() {
-        let e = serde_json::from_str::<JobSpec>(&BASE.replace(r#"{"model": "pneumatic"}"#, r#"{"model": "pneumatic", "preset": "compliant"}"#))
-            .unwrap_err()
-            .to_string();
+        let e =
+            serde_json::from_str::<JobSpec>(&BASE.replace(r#"{"model": "pneumatic"}"#, r#"{"model": "pneumatic", "preset": "compliant"}"#))
+                .unwrap_err()
+                .to_string();
         assert!(e.contains("preset") && e.contains("`compliant`") && e.contains("`seed001-fig5`"), "{e}");
         for bench in [
             r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"bandwidth": 3}}}"#,
@@ -462,9 +463,11 @@ mod tests {
             let e = serde_json::from_str::<JobSpec>(&BASE.replace(r#"{"model": "pneumatic"}"#, bench)).unwrap_err().to_string();
             assert!(e.contains("params") && e.contains("bandwidth"), "{e}");
         }
-        let e = serde_json::from_str::<JobSpec>(&BASE.replace(r#"{"model": "pneumatic"}"#, r#"{"model": "electric", "preset": "seed001-fig5"}"#))
-            .unwrap_err()
-            .to_string();
+        let e = serde_json::from_str::<JobSpec>(
+            &BASE.replace(r#"{"model": "pneumatic"}"#, r#"{"model": "electric", "preset": "seed001-fig5"}"#),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("preset"), "{e}");
     }
 

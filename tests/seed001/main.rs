@@ -2,31 +2,21 @@
 //! divided by config 0's, shows the loose part's signature, and the part's frequency
 //! estimated from it is within 2 % of 11, 11 and 6 Hz. A plain rustfft spectrum, no
 //! analysis crate: this pins the simulator.
+//!
+//! On the default bench (`damped-servo`) that signature is a dip at the part's frequency; on
+//! the `seed001-fig5` preset it is the paper's Fig. 5 peak, asserted below with its sign and
+//! place (issue 23; the numbers and the picture: `examples/fig5.rs`, README "Seed 001's Fig. 5").
 
-use std::path::PathBuf;
 use std::sync::OnceLock;
 
 use hexbench_sim::{JobSpec, RunOutput};
-use rustfft::FftPlanner;
 use rustfft::num_complex::Complex64;
 
-fn case(name: &str) -> JobSpec {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("faults").join(format!("{name}.json"));
-    let text = std::fs::read_to_string(&path).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    serde_json::from_value(v["job"].clone()).unwrap()
-}
+mod fig5;
+use fig5::{case, smooth, spectrum};
 
 fn run(name: &str) -> RunOutput {
     case(name).validate().unwrap().run(&mut |_| true).unwrap()
-}
-
-fn spectrum(x: &[f64]) -> Vec<Complex64> {
-    let mean = x.iter().sum::<f64>() / x.len() as f64;
-    let mut buf: Vec<Complex64> = x.iter().map(|v| Complex64::new(v - mean, 0.0)).collect();
-    FftPlanner::new().plan_fft_forward(buf.len()).process(&mut buf);
-    buf.truncate(x.len() / 2);
-    buf
 }
 
 struct Spectra {
@@ -77,16 +67,6 @@ fn fit_pair(f: &[f64], r: &[Complex64], lo: f64, hi: f64) -> (f64, f64, f64) {
         fn_hz *= 1.0005;
     }
     (best.1, best.2, best.3)
-}
-
-/// Moving average over 7 bins.
-fn smooth(x: &[Complex64]) -> Vec<Complex64> {
-    (0..x.len())
-        .map(|i| {
-            let (a, b) = (i.saturating_sub(3), (i + 4).min(x.len()));
-            x[a..b].iter().sum::<Complex64>() / (b - a) as f64
-        })
-        .collect()
 }
 
 /// Checks one configuration; returns (estimated fn, signature over ripple).
@@ -204,4 +184,89 @@ fn halving_the_step_moves_the_config1_peak_by_less_than_a_tenth_of_a_percent() {
     let shift = (f2 - f1).abs() / f1;
     println!("config 1 fitted fn: {f1:.4} Hz with 1 step per cycle, {f2:.4} Hz with 2: shift {:.4} %", shift * 100.0);
     assert!(shift < 1e-3, "the step moves the peak by {:.3} %", shift * 100.0);
+}
+
+// ---------------------------------------------------------------------------------------
+// Issue 23: seed 001's Fig. 5 as the paper describes it, on the compliant `seed001-fig5`
+// preset: "the Stewart platform oscillates more due to resonance at eigenfrequencies of mass
+// B (6, 11 Hz)". The part is a tuned absorber on a platform whose closed-loop z mode lies well
+// below f_B: an anti-resonance just below f_B and the upper coupled mode, the paper's peak, a
+// few per cent above it.
+
+/// How far the paper's peak must stand above the ripple of `|R|` (the part's own far field
+/// outside 0.6..1.4 f_B plus the noise). Measured: 5.1 (config 1), 5.2 (config 2), 3.9 (config 3).
+const PEAK_OVER_RIPPLE: f64 = 3.0;
+
+fn fig5_runs() -> &'static fig5::Fig5 {
+    static F: OnceLock<fig5::Fig5> = OnceLock::new();
+    F.get_or_init(|| fig5::Fig5::run(&serde_json::json!({"model": "pneumatic", "preset": "seed001-fig5"})))
+}
+
+/// The paper's peak of config `c`: a rise of `|R|` above 1 within 10 % of f_B, above f_B
+/// (the upper coupled mode), with the anti-resonance below it, standing above the ripple and
+/// the highest point of `|R|` over the whole band. Returns the signature.
+fn paper_peak(c: usize) -> fig5::Signature {
+    let f_b = fig5::F_B_HZ[c];
+    let s = fig5_runs().signature(c);
+    println!(
+        "seed001-fig5 config {c}: peak {:+.2} % at {:.2} Hz, dip {:+.2} % at {:.2} Hz, |R(f_B)| - 1 {:+.2} %, ripple {:.2} %, \
+         peak/ripple {:.1}; highest |R| in {:?} Hz: {:+.2} % at {:.2} Hz",
+        s.peak * 100.0,
+        s.peak_hz,
+        s.dip * 100.0,
+        s.dip_hz,
+        s.at_f_b * 100.0,
+        s.ripple * 100.0,
+        s.peak_over_ripple(),
+        fig5::BAND_HZ,
+        s.global_peak * 100.0,
+        s.global_peak_hz
+    );
+    assert!(s.peak > 0.0, "config {c}: the platform must oscillate MORE near f_B, got {:+.2} %", s.peak * 100.0);
+    assert!((s.peak_hz - f_b).abs() <= 0.1 * f_b, "config {c}: peak at {} Hz, not within 10 % of {f_b} Hz", s.peak_hz);
+    assert!(s.peak_hz > f_b, "config {c}: the peak is the upper coupled mode, above f_B; got {} Hz", s.peak_hz);
+    assert!(s.dip < 0.0 && s.dip_hz < s.peak_hz, "config {c}: the anti-resonance must sit below the peak");
+    assert!(s.peak > PEAK_OVER_RIPPLE * s.ripple, "config {c}: peak/ripple {:.1} < {PEAK_OVER_RIPPLE}", s.peak_over_ripple());
+    assert_eq!(s.global_peak_hz, s.peak_hz, "config {c}: the part's peak must be the highest point of |R| over the band");
+    s
+}
+
+#[test]
+fn fig5_preset_config1_peak_above_11_hz() {
+    paper_peak(1);
+}
+
+#[test]
+fn fig5_preset_config2_peak_above_11_hz_weaker_than_config1() {
+    let (one, two) = (paper_peak(1), paper_peak(2));
+    assert!(
+        two.peak < one.peak,
+        "config 2's peak ({:+.2} %) must be weaker than config 1's ({:+.2} %)",
+        two.peak * 100.0,
+        one.peak * 100.0
+    );
+}
+
+#[test]
+fn fig5_preset_config3_peak_near_6_hz() {
+    let s = paper_peak(3);
+    assert!((s.peak_hz - 6.0).abs() < 0.6, "config 3's peak at {} Hz", s.peak_hz);
+}
+
+#[test]
+fn fig5_preset_config0_shows_no_peak() {
+    // Config 0 against itself with other noise: what remains at 6 and 11 Hz is noise, far
+    // below the weakest part's peak.
+    let weakest = (1..4).map(|c| fig5_runs().signature(c).peak).fold(f64::INFINITY, f64::min);
+    for f_b in [6.0, 11.0] {
+        let t = fig5_runs().twin(f_b);
+        println!(
+            "seed001-fig5 config 0 twin at {f_b} Hz: largest {:+.2} % at {:.2} Hz, ripple {:.2} %",
+            t.peak * 100.0,
+            t.peak_hz,
+            t.ripple * 100.0
+        );
+        assert!(t.peak < 0.02, "config 0 shows {:+.2} % near {f_b} Hz", t.peak * 100.0);
+        assert!(t.peak < weakest / PEAK_OVER_RIPPLE, "config 0's largest rise near {f_b} Hz must be far below every part's peak");
+    }
 }
