@@ -76,7 +76,7 @@ enum BenchSpecIn {
     },
     Electric {
         #[serde(default)]
-        params: ElectricParams,
+        params: Box<ElectricParams>,
     },
 }
 
@@ -102,7 +102,7 @@ impl TryFrom<BenchSpecIn> for BenchSpec {
 
     fn try_from(raw: BenchSpecIn) -> Result<Self, String> {
         Ok(match raw {
-            BenchSpecIn::Electric { params } => BenchSpec::Electric { params },
+            BenchSpecIn::Electric { params } => BenchSpec::Electric { params: *params },
             BenchSpecIn::Pneumatic { preset: None, params } => {
                 let params = match params {
                     None => PneumaticParams::default(),
