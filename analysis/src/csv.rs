@@ -10,9 +10,19 @@ use crate::error::{CsvError, Result};
 use crate::recording::{Channel, Recording};
 use std::fmt::Write as _;
 
-/// Writes a recording as CSV text. Measured channels first, then commands.
+/// Writes a recording as CSV text. Measured channels first, then commands. A recording whose
+/// channels hold no samples at all (a run stopped before its first sample) gives the header
+/// alone.
 pub fn write_csv(rec: &Recording) -> Result<String> {
-    rec.validate()?;
+    write_csv_from(rec, 0.0)
+}
+
+/// [`write_csv`] with the first row at `t0_s` (row `i` at `t0_s + i / sample_rate_hz`), e.g.
+/// block averages stamped at their blocks' centres; `t0_s == 0` is [`write_csv`] exactly.
+pub fn write_csv_from(rec: &Recording, t0_s: f64) -> Result<String> {
+    if rec.channels.iter().chain(&rec.commands).any(|c| !c.samples.is_empty()) {
+        rec.validate()?;
+    }
     let n = rec.len();
     let cols: Vec<&Channel> = rec.channels.iter().chain(&rec.commands).collect();
     let mut out = String::with_capacity((cols.len() + 1) * n * 24);
@@ -22,7 +32,8 @@ pub fn write_csv(rec: &Recording) -> Result<String> {
     }
     out.push('\n');
     for i in 0..n {
-        let _ = write!(out, "{:e}", i as f64 / rec.sample_rate_hz);
+        let t = i as f64 / rec.sample_rate_hz;
+        let _ = write!(out, "{:e}", if t0_s == 0.0 { t } else { t0_s + t });
         for c in &cols {
             let _ = write!(out, ",{:e}", c.samples[i]);
         }
@@ -132,6 +143,17 @@ mod tests {
             ],
             commands: vec![Channel::new("cmd_z", "m", (0..n).map(|i| (i as f64 * 0.1).cos() / 3.0).collect())],
         }
+    }
+
+    #[test]
+    fn a_recording_without_samples_is_the_header_alone() {
+        let mut r = rec();
+        for c in r.channels.iter_mut().chain(r.commands.iter_mut()) {
+            c.samples.clear();
+        }
+        assert_eq!(write_csv(&r).unwrap(), "time_s,leg_1[m],z[m],cmd_z[m]\n");
+        r.channels[0].samples.push(0.4);
+        assert!(write_csv(&r).is_err(), "channels of different lengths are still refused");
     }
 
     #[test]

@@ -42,6 +42,16 @@ pub fn decimate_boxcar(x: &[f64], factor: usize) -> Result<Vec<f64>> {
     })
 }
 
+/// The smallest and the largest sample of each block of `factor` (>= 1) samples of `x` (the
+/// same blocks as [`decimate_boxcar`]: a trailing partial block is dropped): a min/max
+/// envelope, which keeps the peaks a block mean smooths away.
+pub fn decimate_minmax(x: &[f64], factor: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    if factor == 0 {
+        return Err(AnalysisError::InvalidParameter { name: "factor", reason: "decimation factor must be >= 1".into() });
+    }
+    Ok(x.chunks_exact(factor).map(|c| c.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)))).unzip())
+}
+
 /// Block means of `M` samples, summed left to right, times `s` (= `1 / M`).
 fn boxcar_fixed<const M: usize>(x: &[f64], s: f64) -> Vec<f64> {
     x.as_chunks::<M>()
@@ -260,6 +270,16 @@ pub fn decimate_fir(x: &[f64], factor: usize, taps: &[f64]) -> Result<Vec<f64>> 
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn minmax_blocks_are_the_boxcar_blocks() {
+        let x = [0.0, 3.0, -1.0, 2.0, 5.0, 4.0, -2.0];
+        assert_eq!(decimate_minmax(&x, 3).unwrap(), (vec![-1.0, 2.0], vec![3.0, 5.0]));
+        assert_eq!(decimate_boxcar(&x, 3).unwrap().len(), 2);
+        assert_eq!(decimate_minmax(&x, 1).unwrap(), (x.to_vec(), x.to_vec()));
+        assert!(decimate_minmax(&x, 0).is_err());
+        assert_eq!(decimate_minmax(&[], 4).unwrap(), (vec![], vec![]));
+    }
 
     proptest! {
         /// The FIR stage is linear, keeps a constant (offset) exactly up to rounding, and gives

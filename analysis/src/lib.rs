@@ -43,8 +43,10 @@ pub mod wrench;
 pub use channels::{COMMAND_PREFIX, LEG_CHANNELS, POSE_CHANNELS, TIME_COLUMN, WRENCH_CHANNELS, WRENCH_PREFIX};
 pub use compare::{Band, FrequencyGrid, complex_mean_variance, magnitude_band, robust_noise_variance};
 pub use control::{ControlLossConfig, control_lost_at};
-pub use csv::{read_csv, write_csv};
-pub use decimate::{ANTIALIAS_STOPBAND_DB, antialias_taps, boxcar_response, choose_decimation_factor, decimate_boxcar, decimate_fir};
+pub use csv::{read_csv, write_csv, write_csv_from};
+pub use decimate::{
+    ANTIALIAS_STOPBAND_DB, antialias_taps, boxcar_response, choose_decimation_factor, decimate_boxcar, decimate_fir, decimate_minmax,
+};
 pub use error::{AnalysisError, CsvError, Result};
 pub use hilbert::{Instantaneous, analytic_signal, instantaneous};
 pub use onset::{ChangePoint, ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks, residual_blocks};
@@ -64,6 +66,6 @@ pub use window::{HFT95, Window, WindowKind};
 pub use wrench::{BenchModel, apparent_mass_difference, remove_axial_inertia, wrench_series};
 pub mod detect;
 pub use detect::{
-    Analysis, ChannelCurves, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, PreparedBaseline, Region,
-    RejectedCandidate, Rejection, Verdict, VerdictKind, check_compatible, detect,
+    Analysis, ChannelCurves, ChannelPhase, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, PreparedBaseline,
+    Region, RejectedCandidate, Rejection, Verdict, VerdictKind, check_compatible, detect,
 };

@@ -7,6 +7,7 @@ use super::config::DetectConfig;
 use super::inputs::Inputs;
 use super::prepare::{Prepared, Spectra, prepare, spectra};
 use super::stages::Stages;
+use crate::channels::WRENCH_CHANNELS;
 use crate::error::{AnalysisError, Result};
 use crate::spectrum::SpectrumAnalyzer;
 use crate::welch::{WelchConfig, welch_cross};
@@ -40,6 +41,9 @@ pub(super) struct Comparison<'a> {
     pub run_spectra: Spectra,
     /// The baselines' series and spectra.
     pub baselines: Vec<Held<'a, ReadyBaseline>>,
+    /// Each channel's segment-averaged coherence with its reference on the grid (see
+    /// [`channel_coherence`]).
+    pub channel_coherence: Vec<(String, Vec<f64>)>,
 }
 
 impl<'a> Comparison<'a> {
@@ -62,6 +66,7 @@ impl<'a> Comparison<'a> {
         let band = swept_band(an, &run.ref_dec, run.sample_rate_hz, n, inputs.design_top_hz, cfg)?;
         // Spectra only up to the band's last bin: the FRFs use nothing above it.
         let bins = band.bins();
+        let channel_coherence = channel_coherence(&run, &band.grid.freq_hz, &stages);
         let run_spectra = spectra(an, &run, None, bins)?;
         let stored = if inputs.is_cut() { None } else { baselines.stored(&stages, &inputs.reference, bins, model.is_some()) };
         let baselines = match stored {
@@ -79,7 +84,7 @@ impl<'a> Comparison<'a> {
                     .collect::<Result<_>>()?
             }
         };
-        Ok(Self { stages, run, band, run_spectra, baselines })
+        Ok(Self { stages, run, band, run_spectra, baselines, channel_coherence })
     }
 
     /// The decimated sample rate in Hz.
@@ -102,5 +107,63 @@ impl<'a> Comparison<'a> {
         let wc = WelchConfig { segment_len: (4096 / self.stages.fir).min(self.run.driven_time.len()), ..WelchConfig::default() };
         let c = welch_cross(an, &self.run.ref_dec, &self.run.driven_time, self.sample_rate_hz(), &wc)?;
         Ok((c.coherence(), c.df_hz))
+    }
+}
+
+/// The Welch (segment-averaged) magnitude-squared coherence of each channel of `p` with its
+/// reference (pose and legs: the reference command; wrench: the driven pose DOF), with the
+/// segments of [`Comparison::coherence`], interpolated linearly onto the grid `freq` (in Hz).
+/// A single block's coherence is 1 at every bin whatever the noise; averaged segments make
+/// it a measure of how much of the channel the reference explains. The series are put back
+/// untouched (the spectra take them next), and the transforms use their own analyzer: the
+/// detection's arithmetic is not touched. A channel that cannot be averaged gets an empty
+/// curve.
+fn channel_coherence(p: &Prepared, freq: &[f64], stages: &Stages) -> Vec<(String, Vec<f64>)> {
+    let mut an = SpectrumAnalyzer::new();
+    let wc = WelchConfig { segment_len: (4096 / stages.fir).min(p.driven_time.len()).max(2), ..WelchConfig::default() };
+    let mut on_grid = |x: &[f64], y: &[f64]| match welch_cross(&mut an, x, y, p.sample_rate_hz, &wc) {
+        Ok(c) => interpolate(&c.coherence(), c.df_hz, freq),
+        Err(_) => Vec::new(),
+    };
+    let mut out = Vec::with_capacity(p.chans.len() + 6);
+    for (name, cell) in &p.chans {
+        let y = cell.take();
+        out.push((name.clone(), on_grid(&p.ref_dec, &y)));
+        cell.set(y);
+    }
+    if let Some((w, _)) = &p.wrench {
+        for (d, cell) in w.iter().enumerate() {
+            let y = cell.take();
+            out.push((WRENCH_CHANNELS[d].to_owned(), on_grid(&p.driven_time, &y)));
+            cell.set(y);
+        }
+    }
+    out
+}
+
+/// `values` (bin `k` at `k * df_hz`) at the frequencies `freq`, linearly interpolated (the
+/// last bin beyond the end).
+fn interpolate(values: &[f64], df_hz: f64, freq: &[f64]) -> Vec<f64> {
+    let Some(last) = values.last() else { return Vec::new() };
+    freq.iter()
+        .map(|f| {
+            let pos = (f / df_hz).max(0.0);
+            let i = pos.floor() as usize;
+            match (values.get(i), values.get(i + 1)) {
+                (Some(a), Some(b)) => a + (pos - i as f64) * (b - a),
+                _ => *last,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod coherence_tests {
+    use super::interpolate;
+
+    #[test]
+    fn interpolation_between_bins_and_past_the_end() {
+        assert_eq!(interpolate(&[0.0, 1.0, 0.5], 0.5, &[0.0, 0.25, 0.5, 0.75, 5.0]), vec![0.0, 0.5, 1.0, 0.75, 0.5]);
+        assert!(interpolate(&[], 0.5, &[1.0]).is_empty());
     }
 }

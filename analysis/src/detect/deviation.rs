@@ -9,7 +9,7 @@
 
 use super::comparison::Comparison;
 use super::config::DetectConfig;
-use super::report::{ChannelCurves, DeltaMassCurve};
+use super::report::{ChannelCurves, ChannelPhase, DeltaMassCurve};
 use crate::channels::WRENCH_CHANNELS;
 use crate::compare::{complex_mean_variance, magnitude_band, robust_level_variance, robust_noise_variance};
 use rustfft::num_complex::Complex64;
@@ -94,6 +94,20 @@ impl Deviations {
                 dof: d.name.clone(),
                 re: d.raw.iter().map(|v| v.re).collect(),
                 im: d.raw.iter().map(|v| v.im).collect(),
+            })
+            .collect()
+    }
+
+    /// The phase of every channel's run and baseline FRF, with its run's coherence from
+    /// `coherence` (name, values on the grid; empty for a channel not there).
+    pub(super) fn phases(&self, coherence: &[(String, Vec<f64>)]) -> Vec<ChannelPhase> {
+        self.list
+            .iter()
+            .map(|d| ChannelPhase {
+                name: d.name.clone(),
+                run_phase_rad: d.h_run.iter().map(|h| h.arg()).collect(),
+                baseline_phase_rad: d.h_base.iter().map(|h| h.arg()).collect(),
+                coherence: coherence.iter().find(|(n, _)| *n == d.name).map(|(_, c)| c.clone()).unwrap_or_default(),
             })
             .collect()
     }

@@ -47,7 +47,8 @@ pub use baseline::PreparedBaseline;
 pub use checks::check_compatible;
 pub use config::DetectConfig;
 pub use report::{
-    Analysis, ChannelCurves, DeltaMassCurve, Finding, FindingKind, Location, Region, RejectedCandidate, Rejection, Verdict, VerdictKind,
+    Analysis, ChannelCurves, ChannelPhase, DeltaMassCurve, Finding, FindingKind, Location, Region, RejectedCandidate, Rejection, Verdict,
+    VerdictKind,
 };
 
 use crate::error::Result;
@@ -134,12 +135,14 @@ impl Detector {
         let band_hz = [cmp.band.lo, cmp.band.hi];
         let verdict = decide(findings, scanned.best_snr, global_warnings(&inputs, band_hz, &cfg), &cfg);
         let (coherence, coherence_df_hz) = cmp.coherence(an, &cfg)?;
+        let phases = devs.phases(&cmp.channel_coherence);
         Ok(Analysis {
             verdict,
             rejected: scanned.rejected.into_iter().chain(judged.rejected).collect(),
             freq_hz: devs.freq.clone(),
             delta_mass: devs.delta_mass(),
             channels: devs.into_curves(),
+            phases,
             coherence,
             coherence_df_hz,
             decimation_factor: cmp.stages.factor(),

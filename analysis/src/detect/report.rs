@@ -218,6 +218,27 @@ pub struct ChannelCurves {
     pub noise_sigma: Vec<f64>,
 }
 
+/// The phase of one channel's FRFs and the run's coherence on the analysis grid, beside the
+/// magnitudes of its [`ChannelCurves`] (same channel order, same grid): `run_magnitude *
+/// exp(i run_phase_rad)` is the run's complex FRF.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChannelPhase {
+    /// Channel name (as in [`ChannelCurves`]).
+    pub name: String,
+    /// Phase of the run's FRF in rad, in (-pi, pi] (the same single-block estimate as
+    /// `run_magnitude`).
+    pub run_phase_rad: Vec<f64>,
+    /// Phase of the (mean) baseline's FRF in rad.
+    pub baseline_phase_rad: Vec<f64>,
+    /// Magnitude-squared coherence of the run's channel with its reference, in [0, 1]:
+    /// segment-averaged (Welch: Hann, 50 % overlap, segments of 4096 samples at the first
+    /// decimation stage's rate, as [`Analysis::coherence`]) and interpolated linearly onto the
+    /// grid. The reference is the driven DOF's command for pose and legs, the driven pose DOF
+    /// for wrench channels (whose wrench is taken before the axial-inertia removal). Empty
+    /// when the channel's series could not be averaged.
+    pub coherence: Vec<f64>,
+}
+
 /// Apparent-mass difference of one wrench DOF (kg, or kg m for moments per driven unit).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DeltaMassCurve {
@@ -242,6 +263,10 @@ pub struct Analysis {
     pub freq_hz: Vec<f64>,
     /// Per-channel curves.
     pub channels: Vec<ChannelCurves>,
+    /// Per-channel phase and coherence (same order as `channels`). Not in the serialised
+    /// report, which is as it was; the service stores them with the spectra.
+    #[serde(skip)]
+    pub phases: Vec<ChannelPhase>,
     /// Apparent-mass differences (with a bench model).
     pub delta_mass: Vec<DeltaMassCurve>,
     /// Welch coherence of the driven pose DOF vs the reference (empty if disabled).
