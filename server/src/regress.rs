@@ -265,34 +265,55 @@ fn expected_text(e: &Option<Expectation>) -> String {
 
 /// The results as a plain-text table, then the rates.
 pub fn table(results: &[CaseResult]) -> String {
-    let w = results.iter().map(|r| r.name.len()).max().unwrap_or(4).max(4);
-    let mut s = format!("{:<w$}  {:<22}  {:<28}  {:<4}  {:>7}\n", "case", "expected", "found", "", "time");
+    let w = name_width(results.iter().map(|r| r.name.as_str()));
+    let mut s = table_header(w);
     for r in results {
-        s.push_str(&format!(
-            "{:<w$}  {:<22}  {:<28}  {:<4}  {:>6.2}s\n",
-            r.name,
-            expected_text(&r.expected),
-            found_text(&r.found),
-            if r.pass { "pass" } else { "FAIL" },
-            r.time_s
-        ));
-        for why in &r.reasons {
-            s.push_str(&format!("{:<w$}    - {why}\n", ""));
-        }
+        s.push_str(&table_line(r, w));
     }
+    s.push_str(&table_rates(results));
+    s
+}
+
+/// The width of the table's case column for these case names.
+pub fn name_width<'a>(names: impl IntoIterator<Item = &'a str>) -> usize {
+    names.into_iter().map(str::len).max().unwrap_or(4).max(4)
+}
+
+/// The table's header line, with a case column `w` wide.
+pub fn table_header(w: usize) -> String {
+    format!("{:<w$}  {:<22}  {:<28}  {:<4}  {:>7}\n", "case", "expected", "found", "", "time")
+}
+
+/// One case's line of the table (and a line per reason it failed).
+pub fn table_line(r: &CaseResult, w: usize) -> String {
+    let mut s = format!(
+        "{:<w$}  {:<22}  {:<28}  {:<4}  {:>6.2}s\n",
+        r.name,
+        expected_text(&r.expected),
+        found_text(&r.found),
+        if r.pass { "pass" } else { "FAIL" },
+        r.time_s
+    );
+    for why in &r.reasons {
+        s.push_str(&format!("{:<w$}    - {why}\n", ""));
+    }
+    s
+}
+
+/// The table's closing lines: passed and failed, and the rates.
+pub fn table_rates(results: &[CaseResult]) -> String {
     let rt = rates(results);
     let failed = results.iter().filter(|r| !r.pass).count();
     // A rate over no cases (e.g. a directory without rigid controls) is "n/a", not NaN.
     let pct = |x: f64, digits: usize| if x.is_nan() { "n/a".to_string() } else { format!("{x:.digits$} %") };
-    s.push_str(&format!(
+    format!(
         "\n{} passed, {} failed\ndetection rate {}, false-alarm rate {}, median frequency error {}\n",
         results.len() - failed,
         failed,
         pct(rt.detection_rate * 100.0, 1),
         pct(rt.false_alarm_rate * 100.0, 1),
         pct(rt.median_frequency_error_pct, 2)
-    ));
-    s
+    )
 }
 
 fn xml_escape(s: &str) -> String {

@@ -42,7 +42,11 @@ fn config1_case_file_gives_loose_part_at_11_hz_and_writes_csv() {
     let out_dir = dir.path().join("out");
     let o = run(&["run", faults("seed001-config1.json").to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stderr(&o), "", "no progress bar (nor anything but errors) on stderr when it is not a terminal");
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // `--version` is the version the run stores.
+    let version = run(&["--version"]);
+    assert_eq!(String::from_utf8_lossy(&version.stdout).trim(), format!("hexbench {}", v["software_version"].as_str().unwrap()));
     assert_eq!(v["verdict"], "loose_part");
     let f = &v["findings"][0];
     let hz = f["frequency_hz"].as_f64().unwrap();
@@ -72,6 +76,164 @@ fn config1_case_file_gives_loose_part_at_11_hz_and_writes_csv() {
     let w: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
     assert_eq!(w["verdict"], v["verdict"]);
     assert_eq!(w["findings"][0]["frequency_hz"], v["findings"][0]["frequency_hz"]);
+    // Options before the positional, as the usage line shows them: the same verdict.
+    let b = run(&[
+        "analyze",
+        "--pneumatic-model",
+        "--baseline",
+        out_dir.join("baseline.csv").to_str().unwrap(),
+        out_dir.join("recording.csv").to_str().unwrap(),
+    ]);
+    assert!(b.status.success(), "{}", stderr(&b));
+    assert_eq!(b.stdout, a.stdout);
+}
+
+#[test]
+fn a_baseline_given_twice_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = write(dir.path(), "b.csv", "time_s,z[m],cmd_z[m]\n0,0.4,0\n0.001,0.4,0\n");
+    let rec = write(dir.path(), "r.csv", "time_s,z[m],cmd_z[m]\n0,0.4,0\n0.001,0.4,0\n");
+    let b = csv.to_str().unwrap();
+    let other_path = dir.path().join(".").join("b.csv");
+    for args in [
+        vec!["analyze", rec.to_str().unwrap(), "--baseline", b, "--baseline", b],
+        vec!["analyze", "--baseline", b, "--baseline", other_path.to_str().unwrap(), rec.to_str().unwrap()],
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("given twice"), "{}", stderr(&o));
+        assert!(o.stdout.is_empty());
+    }
+}
+
+#[test]
+fn help_lists_every_environment_variable() {
+    let vars = [
+        "HEXBENCH_TOKEN",
+        "HEXBENCH_LOG",
+        "HEXBENCH_ADDR",
+        "HEXBENCH_DB",
+        "HEXBENCH_SIM_BENCHES",
+        "HEXBENCH_QUEUE_CAPACITY",
+        "HEXBENCH_CONFIG",
+        "HEXBENCH_CATALOG_DIR",
+    ];
+    // Every variable the sources read is in the list.
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../server/src");
+    let mut read = std::collections::BTreeSet::new();
+    let mut stack = vec![src];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                let text = std::fs::read_to_string(&p).unwrap();
+                for (i, _) in text.match_indices("\"HEXBENCH_") {
+                    let name: String = text[i + 1..].chars().take_while(|c| c.is_ascii_uppercase() || *c == '_').collect();
+                    if name != "HEXBENCH_GIT_COMMIT" {
+                        read.insert(name);
+                    }
+                }
+            }
+        }
+    }
+    for v in &read {
+        assert!(vars.contains(&v.as_str()), "{v} is read but not listed");
+    }
+    for args in [vec!["--help"], vec!["serve", "--help"]] {
+        let help = String::from_utf8_lossy(&run(&args).stdout).into_owned();
+        for v in vars {
+            assert!(help.contains(v), "{args:?} lacks {v}:\n{help}");
+        }
+    }
+    let help = String::from_utf8_lossy(&run(&["controller", "--help"]).stdout).into_owned();
+    assert!(help.contains("HEXBENCH_LOG"), "{help}");
+}
+
+#[test]
+fn logs_to_a_file_carry_no_colour_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("serve.log");
+    let mut child = Command::new(hexbench())
+        .args(["serve", "--addr", "127.0.0.1:0", "--db"])
+        .arg(dir.path().join("h.db"))
+        .env_remove("HEXBENCH_TOKEN")
+        .env("HEXBENCH_LOG", "debug")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(child.stdout.take().unwrap()), &mut line).unwrap();
+    assert!(line.starts_with("listening on"), "{line}");
+    let _ = child.kill();
+    let _ = child.wait();
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("hexbench serve"), "{text}");
+    assert!(!text.contains('\u{1b}'), "ANSI escape codes in a log file:\n{text}");
+}
+
+#[test]
+fn catalog_show_prints_a_built_in_job_from_any_folder() {
+    let elsewhere = tempfile::tempdir().unwrap();
+    let o = Command::new(hexbench()).args(["catalog", "show", "seed001-config1"]).current_dir(elsewhere.path()).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let job: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let case: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(faults("seed001-config1.json")).unwrap()).unwrap();
+    assert_eq!(job, case["job"]);
+    let o = run(&["catalog", "show", "seed001-config1", "--case"]);
+    assert_eq!(serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap(), case);
+    let o = run(&["catalog", "show", "no-such-case"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no-such-case"), "{}", stderr(&o));
+    let list = run(&["catalog", "list"]);
+    let n = std::fs::read_dir(faults("")).unwrap().flatten().filter(|e| e.path().extension().is_some_and(|x| x == "json")).count();
+    assert_eq!(String::from_utf8_lossy(&list.stdout).lines().count(), n);
+}
+
+/// `regress` prints each case's line as the case finishes (here: an invalid case at once,
+/// while a real one still runs), and without a folder runs the built-in catalog from any
+/// folder.
+#[test]
+fn regress_prints_each_case_as_it_finishes_and_defaults_to_the_built_in_catalog() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "a-invalid.json", "{\"description\": \"bad\", \"job\": {}, \"expect\": {}}");
+    let mut case: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(faults("seed001-config1.json")).unwrap()).unwrap();
+    case["job"]["excitation"]["duration_s"] = serde_json::json!(30.0);
+    write(dir.path(), "b-config1.json", &case.to_string());
+    let mut child = Command::new(hexbench())
+        .args(["regress", "--jobs", "1"])
+        .arg(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    assert!(lines.next().unwrap().unwrap().starts_with("case"));
+    let first = lines.next().unwrap().unwrap();
+    assert!(first.starts_with("a-invalid") && first.contains("FAIL"), "{first}");
+    assert!(child.try_wait().unwrap().is_none(), "the first line came before the run finished");
+    let rest: Vec<String> = lines.map(Result::unwrap).collect();
+    assert!(rest.iter().any(|l| l.starts_with("b-config1")), "{rest:?}");
+    assert!(rest.iter().any(|l| l.contains(" passed, ") && l.contains(" failed")), "{rest:?}");
+    assert_eq!(child.wait().unwrap().code(), Some(1));
+
+    let elsewhere = tempfile::tempdir().unwrap();
+    let mut child = Command::new(hexbench())
+        .arg("regress")
+        .current_dir(elsewhere.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    assert!(lines.next().unwrap().unwrap().starts_with("case"), "the built-in catalog runs outside the checkout");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(child.try_wait().unwrap().is_none(), "still running the catalog");
+    let _ = child.kill();
+    let _ = child.wait();
 }
 
 #[test]

@@ -10,6 +10,7 @@ use crate::bridge::PneumaticModel;
 
 /// Runs the command.
 pub fn analyze(recording: &Path, baselines: &[PathBuf], pneumatic_model: bool) -> Result<(), CliError> {
+    refuse_repeated(baselines)?;
     let run = read_recording(recording)?;
     let bases = baselines.iter().map(|p| read_recording(p)).collect::<Result<Vec<_>, _>>()?;
     let model = if pneumatic_model {
@@ -22,5 +23,20 @@ pub fn analyze(recording: &Path, baselines: &[PathBuf], pneumatic_model: bool) -
         .detect(&run, &bases, model.as_ref().map(|m| m as &dyn BenchModel))
         .map_err(|e| CliError::Input(format!("{}: {e}", recording.display())))?;
     println!("{}", serde_json::to_string_pretty(&verdict).map_err(|e| CliError::Other(e.into()))?);
+    Ok(())
+}
+
+/// A baseline file given twice (by the same or another path to it) would weigh that
+/// recording twice: refused as bad input.
+fn refuse_repeated(baselines: &[PathBuf]) -> Result<(), CliError> {
+    let mut seen: Vec<(PathBuf, &Path)> = Vec::with_capacity(baselines.len());
+    for p in baselines {
+        let key = std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
+        if let Some((_, first)) = seen.iter().find(|(k, _)| *k == key) {
+            let also = if *first == p.as_path() { String::new() } else { format!(" (as {})", first.display()) };
+            return Err(CliError::Input(format!("--baseline {}: given twice{also}; each baseline recording counts once", p.display())));
+        }
+        seen.push((key, p));
+    }
     Ok(())
 }

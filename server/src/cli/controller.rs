@@ -36,6 +36,7 @@ pub enum Model {
 
 /// Flags of `hexbench controller`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = super::ENVIRONMENT_HELP)]
 pub struct ControllerArgs {
     /// Listen address, `IP:PORT` (port 0: any free port; the address is printed as `listening on ADDR`).
     #[arg(long)]
@@ -107,6 +108,7 @@ pub fn controller(args: ControllerArgs) -> Result<(), CliError> {
             tracing_subscriber::EnvFilter::try_from_env("HEXBENCH_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     if !(args.speed.is_finite() && args.speed > 0.0 && args.speed <= 1000.0) {
         return Err(CliError::Input(format!("--speed must be within (0, 1000], got {}", args.speed)));
@@ -620,10 +622,12 @@ impl CycleObserver for Pacer<'_> {
             let act = &measured[self.layout.actuators().range()];
             let t = step as f64 * self.dt_s;
             if amp > self.limits.amplitude_m {
-                self.trip_detail = Some(format!("response amplitude {amp:.4} m over {} m at t = {t:.3} s", self.limits.amplitude_m));
+                let (v, lim) = crate::link::value_vs_limit(amp, self.limits.amplitude_m);
+                self.trip_detail = Some(format!("response amplitude {v} m over {lim} m at t = {t:.3} s"));
                 self.tripped.set(Some(Code::AbortAmplitude));
             } else if track > self.limits.tracking_error_m {
-                self.trip_detail = Some(format!("tracking error {track:.5} m over {} m at t = {t:.3} s", self.limits.tracking_error_m));
+                let (v, lim) = crate::link::value_vs_limit(track, self.limits.tracking_error_m);
+                self.trip_detail = Some(format!("tracking error {v} m over {lim} m at t = {t:.3} s"));
                 self.tripped.set(Some(Code::AbortTracking));
             } else if let Some(v) = act.iter().find(|v| **v < self.limits.actuator_min || **v > self.limits.actuator_max) {
                 self.trip_detail = Some(format!(

@@ -1,6 +1,7 @@
 //! Command-line interface: argument parsing, and the offline commands.
 
 pub mod analyze;
+pub mod catalog;
 pub mod controller;
 pub mod regress;
 pub mod run;
@@ -10,9 +11,22 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+/// The environment variables hexbench reads, as `--help` lists them.
+pub const ENVIRONMENT_HELP: &str = "\
+Environment:
+  HEXBENCH_TOKEN           serve: bearer token that writes need (unset: no token, loopback only)
+  HEXBENCH_LOG             serve, controller: log filter (tracing EnvFilter, e.g. debug or hexbench_server=debug) [default: info]
+  HEXBENCH_ADDR            serve: --addr
+  HEXBENCH_DB              serve: --db
+  HEXBENCH_SIM_BENCHES     serve: --sim-benches
+  HEXBENCH_QUEUE_CAPACITY  serve: --queue-capacity
+  HEXBENCH_CONFIG          serve: --config
+  HEXBENCH_CATALOG_DIR     serve: --catalog-dir
+Logs carry ANSI colour only when stderr is a terminal.";
+
 /// hexbench: loose-part detection on a hexapod vibration test bench.
 #[derive(Debug, Parser)]
-#[command(name = "hexbench", version, about)]
+#[command(name = "hexbench", version = crate::SOFTWARE_VERSION, about, after_help = ENVIRONMENT_HELP)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -48,8 +62,10 @@ pub enum Command {
     Analyze {
         /// The recording to judge (CSV, see README).
         recording: PathBuf,
-        /// One or more baseline recordings of the same excitation.
-        #[arg(long, required = true, num_args = 1..)]
+        /// A baseline recording of the same excitation; repeat the option for more than one
+        /// (`--baseline a.csv --baseline b.csv`), before or after the recording. The same file
+        /// twice is refused.
+        #[arg(long, required = true, action = clap::ArgAction::Append)]
         baseline: Vec<PathBuf>,
         /// Use the default pneumatic bench's force model and kinematics for the wrench
         /// channels (the recording must then hold pressure_1..6).
@@ -59,15 +75,38 @@ pub enum Command {
     /// Run the regression catalog of known faults in parallel and print a table with the
     /// detection rate, false-alarm rate and median frequency error; exits 1 on any failure.
     Regress {
-        /// Directory of case files (default: `tests/faults`).
-        #[arg(default_value = "tests/faults")]
-        dir: PathBuf,
+        /// Directory of case files [default: the catalog built into the binary, the
+        /// `tests/faults` of its build].
+        dir: Option<PathBuf>,
         /// Also write JUnit XML to this file.
         #[arg(long)]
         junit: Option<PathBuf>,
         /// Threads (default: the number of cores).
         #[arg(long)]
         jobs: Option<usize>,
+    },
+    /// The fault catalog built into the binary (`tests/faults` of its build): list its cases,
+    /// or print one's job, so examples need no checkout.
+    Catalog {
+        /// What to do.
+        #[command(subcommand)]
+        what: CatalogCommand,
+    },
+}
+
+/// `hexbench catalog ...`.
+#[derive(Debug, Subcommand)]
+pub enum CatalogCommand {
+    /// List the built-in cases: name and why each is there.
+    List,
+    /// Print a built-in case's job spec as JSON (the body's `job` of `POST /api/jobs`, or a
+    /// file for `hexbench run`).
+    Show {
+        /// Case name, e.g. `seed001-config1` (`hexbench catalog list` lists them).
+        name: String,
+        /// Print the whole case file (`description`, `job`, `expect`) instead of its job.
+        #[arg(long)]
+        case: bool,
     },
 }
 
@@ -108,8 +147,9 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Run { file, out, baseline, report } => run::run(&file, out.as_deref(), baseline.as_deref(), report.as_deref()),
         Command::Analyze { recording, baseline, pneumatic_model } => analyze::analyze(&recording, &baseline, pneumatic_model),
-        Command::Regress { dir, junit, jobs } => regress::regress(&dir, junit.as_deref(), jobs),
+        Command::Regress { dir, junit, jobs } => regress::regress(dir.as_deref(), junit.as_deref(), jobs),
         Command::Serve(args) => serve::serve(args),
+        Command::Catalog { what } => catalog::catalog(what),
         Command::Controller(args) => controller::controller(args),
     }
 }

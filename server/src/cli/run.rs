@@ -12,25 +12,40 @@ use crate::jobfile::parse_and_validate;
 use crate::pipeline::{self, Baseline, InProcess, Outcome, PipelineError};
 use crate::summary::{BaselineInfo, RunSummary, VerdictField};
 
-/// A progress callback that draws a bar on stderr when it is a terminal.
-fn progress_bar() -> impl FnMut(&str, f64) -> bool {
-    let bar = std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(1000);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {percent:>3}% eta {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar
-    });
-    move |label: &str, f: f64| {
-        if let Some(b) = &bar {
-            b.set_message(label.to_owned());
+/// A progress bar on stderr when it is a terminal (nothing at all otherwise): `simulate` up to
+/// 95 %, then `analyze`; [`Progress::clear`] removes it before anything is printed.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress {
+    fn new() -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(1000);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {percent:>3}% eta {eta}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar
+        });
+        Self { bar }
+    }
+
+    /// The pipeline's fraction done (it reports up to 0.95 while the run and its twin run, then
+    /// 0.95 as the analysis starts).
+    fn update(&self, f: f64) -> bool {
+        if let Some(b) = &self.bar {
+            b.set_message(if f < 0.95 { "simulate" } else { "analyze" });
             b.set_position((f * 1000.0) as u64);
-            if f >= 1.0 && label == "baseline" {
-                b.finish_and_clear();
-            }
         }
         true
+    }
+
+    /// Removes the bar from the terminal.
+    fn clear(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
     }
 }
 
@@ -44,9 +59,11 @@ pub fn run(file: &Path, out: Option<&Path>, baseline: Option<&Path>, report: Opt
         Some(b) => Baseline::Recordings(vec![b]),
         None => Baseline::RigidTwin,
     };
-    let mut progress = progress_bar();
+    let progress = Progress::new();
     let detect = hexbench_analysis::DetectConfig::default();
-    let o = pipeline::run(&InProcess, &job, source, &detect, &mut |f| progress("run", f)).map_err(|e| match (baseline, &e) {
+    let o = pipeline::run(&InProcess, &job, source, &detect, &mut |f| progress.update(f));
+    progress.clear();
+    let o = o.map_err(|e| match (baseline, &e) {
         // A given recording that cannot be compared is bad input.
         (Some(p), PipelineError::Analysis(_)) => CliError::Input(format!("{}: {:#}", p.display(), anyhow::Error::from(e))),
         _ => CliError::Other(e.into()),

@@ -8,6 +8,7 @@ use crate::config::{Config, Overrides};
 
 /// Flags of `hexbench serve` (each also an environment variable; see docs/SERVICE.md).
 #[derive(Debug, clap::Args)]
+#[command(after_help = super::ENVIRONMENT_HELP)]
 pub struct ServeArgs {
     /// Listen address, `IP:PORT` (port 0: any free port) [default: 127.0.0.1:8080].
     #[arg(long, env = "HEXBENCH_ADDR")]
@@ -44,6 +45,7 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
             tracing_subscriber::EnvFilter::try_from_env("HEXBENCH_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     let token = std::env::var("HEXBENCH_TOKEN").ok();
     let config = Config::resolve(Overrides {

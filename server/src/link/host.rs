@@ -168,16 +168,12 @@ impl Watch {
             ((row[p] - self.neutral[0]).powi(2) + (row[p + 1] - self.neutral[1]).powi(2) + (row[p + 2] - self.neutral[2]).powi(2)).sqrt();
         let l = &self.limits;
         if amp > l.amplitude_m {
-            return Some((
-                Code::AbortAmplitude,
-                format!("response amplitude {amp:.4} m over the limit {} m at t = {t:.3} s", l.amplitude_m),
-            ));
+            let (v, lim) = super::value_vs_limit(amp, l.amplitude_m);
+            return Some((Code::AbortAmplitude, format!("response amplitude {v} m over the limit {lim} m at t = {t:.3} s")));
         }
         if track > l.tracking_error_m {
-            return Some((
-                Code::AbortTracking,
-                format!("tracking error {track:.5} m over the limit {} m at t = {t:.3} s", l.tracking_error_m),
-            ));
+            let (v, lim) = super::value_vs_limit(track, l.tracking_error_m);
+            return Some((Code::AbortTracking, format!("tracking error {v} m over the limit {lim} m at t = {t:.3} s")));
         }
         let act = &row[self.layout.actuators().range()];
         if let Some(v) = act.iter().find(|v| **v < l.actuator_min || **v > l.actuator_max) {
