@@ -101,6 +101,57 @@ impl BaselineChoice {
     }
 }
 
+/// Why a job ended, stored in its `end_reason` column and served with the job; the time in
+/// the run when it ended is its `end_run_time_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// Ran to its end (`succeeded`).
+    Completed,
+    /// A cancel request (`cancelled`; a queued job has no run time).
+    Cancel,
+    /// An emergency stop (`POST /api/estop`): a simulation ends `cancelled`, a networked bench
+    /// `failed`.
+    Estop,
+    /// An abort limit tripped (amplitude, tracking error, actuator range), on the service's
+    /// side or the bench's.
+    AbortLimit,
+    /// The bench aborted the run on its own (a fault of its own; its abort limits count as
+    /// `abort_limit`).
+    BenchAbort,
+    /// The bench link was lost (heartbeat timeout, closed connection, malformed frames).
+    LinkLoss,
+    /// Interrupted by server restarts twice and not re-queued.
+    Interrupted,
+    /// Any other error (simulation diverged, analysis refused the recordings, storage).
+    Error,
+}
+
+impl EndReason {
+    /// The reason of a failed run from the driver's message (`crate::link::host` words each
+    /// failure in one of these forms).
+    pub fn of_failure(message: &str) -> Self {
+        let bench_abort = message.starts_with("aborted by the bench");
+        // The bench's own limit trips carry their code: `(AbortTracking (21))`.
+        if message.starts_with("aborted (service-side limit)") || (bench_abort && message.contains("(Abort")) {
+            EndReason::AbortLimit
+        } else if message.starts_with("emergency stop") {
+            EndReason::Estop
+        } else if bench_abort || message.starts_with("the bench reported done after") {
+            EndReason::BenchAbort
+        } else if message.starts_with("bench link lost") {
+            EndReason::LinkLoss
+        } else {
+            EndReason::Error
+        }
+    }
+
+    /// The name stored and served (`"abort_limit"`): serde's.
+    pub fn name(self) -> String {
+        variant_name(&self)
+    }
+}
+
 /// The name serde gives a unit variant (its string form).
 fn variant_name<T: Serialize>(v: &T) -> String {
     match serde_json::to_value(v) {
@@ -126,6 +177,27 @@ mod tests {
         let terminal: Vec<JobState> = JobState::ALL.into_iter().filter(|s| s.is_terminal()).collect();
         assert_eq!(terminal, [JobState::Succeeded, JobState::Failed, JobState::Cancelled]);
         assert!(serde_json::from_str::<JobState>("\"done\"").is_err());
+    }
+
+    #[test]
+    fn end_reasons_from_the_link_messages() {
+        let cases = [
+            (
+                "aborted (service-side limit): response amplitude 5.0012e-4 m over the limit 5e-4 m at t = 1.000 s; the bench ramped down",
+                EndReason::AbortLimit,
+            ),
+            ("emergency stop at t = 0.120 s; the bench went safe", EndReason::Estop),
+            ("aborted by the bench at t = 2.000 s (AbortTracking (21)): tracking error 2e-4 m", EndReason::AbortLimit),
+            ("aborted by the bench at t = 2.000 s (Fault (30)): valve", EndReason::BenchAbort),
+            ("the bench reported done after 10 of 20 samples", EndReason::BenchAbort),
+            ("bench link lost at t = 3.000 s: no frame from the controller for 500 ms (heartbeat timeout)", EndReason::LinkLoss),
+            ("simulation: diverged", EndReason::Error),
+        ];
+        for (msg, want) in cases {
+            assert_eq!(EndReason::of_failure(msg), want, "{msg}");
+        }
+        assert_eq!(EndReason::AbortLimit.name(), "abort_limit");
+        assert_eq!(EndReason::LinkLoss.name(), "link_loss");
     }
 
     #[test]

@@ -164,16 +164,52 @@ fn config1_over_http_is_a_loose_part_at_11_hz() {
     assert_eq!(sig["sample_rate_hz"], 100.0);
     let full = s.get_json(&format!("/api/runs/{run_id}/signals?channels=leg_1"));
     assert_eq!(full["channels"][0]["samples"].as_array().unwrap().len(), 90001);
+    assert_eq!((full["method"].as_str(), full["t0_s"].as_f64()), (Some("none"), Some(0.0)));
+    // Decimated: each block's mean (and with minmax its min and max) of the full-rate samples,
+    // stamped at the block's centre; a trailing partial block is dropped.
+    let x: Vec<f64> = full["channels"][0]["samples"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let m = 7;
+    let dec = s.get_json(&format!("/api/runs/{run_id}/signals?decimate={m}&channels=leg_1&method=minmax"));
+    assert_eq!(dec["method"], "minmax");
+    assert!((dec["t0_s"].as_f64().unwrap() - 0.003).abs() < 1e-15, "{}", dec["t0_s"]);
+    let c = &dec["channels"][0];
+    let col = |k: &str| -> Vec<f64> { c[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect() };
+    let (mean, lo, hi) = (col("samples"), col("min"), col("max"));
+    assert_eq!(mean.len(), x.len() / m);
+    for (k, b) in x.chunks_exact(m).enumerate() {
+        let want = b.iter().sum::<f64>() / m as f64;
+        assert!((mean[k] - want).abs() <= 1e-15 * want.abs(), "block {k}");
+        assert_eq!(lo[k], b.iter().copied().fold(f64::INFINITY, f64::min));
+        assert_eq!(hi[k], b.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    }
+    let dec_mean = s.get_json(&format!("/api/runs/{run_id}/signals?decimate={m}&channels=leg_1"));
+    assert_eq!(dec_mean["method"], "mean");
+    assert!(dec_mean["channels"][0]["min"].is_null());
+    assert_eq!(dec_mean["channels"][0]["samples"], c["samples"]);
+    let csv = s.get(&format!("/api/runs/{run_id}/signals?format=csv&decimate={m}&channels=leg_1&method=minmax")).text().unwrap();
+    let mut rows = csv.lines();
+    assert_eq!(rows.next(), Some("time_s,leg_1[m],leg_1_min[m],leg_1_max[m]"));
+    let row1: Vec<f64> = rows.nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert!((row1[0] - (0.003 + 0.007)).abs() < 1e-12, "the second block's centre: {row1:?}");
+    assert_eq!(&row1[1..], &[mean[1], lo[1], hi[1]]);
+    assert_eq!(s.get(&format!("/api/runs/{run_id}/signals?decimate=4&method=median")).status(), 400);
     let csv = s.get(&format!("/api/runs/{run_id}/signals?format=csv&decimate=100")).text().unwrap();
     assert!(csv.lines().count() > 800, "{}", csv.lines().count());
     // Spectra, exports, comparison.
     let spectra = s.get_json(&format!("/api/runs/{run_id}/spectra?channel=z"));
     assert!(spectra[0]["points"].as_array().unwrap().len() > 10, "{spectra}");
+    assert_eq!(
+        (spectra[0]["unit"].as_str(), spectra[0]["reference"].as_str(), spectra[0]["frf_unit"].as_str()),
+        (Some("m"), Some("cmd_z"), Some("m/m"))
+    );
+    let p = &spectra[0]["points"][0];
+    assert!(p["run_phase_rad"].is_number() && p["baseline_phase_rad"].is_number() && p["coherence"].is_number(), "{p}");
+    let all_spectra = s.get_json(&format!("/api/runs/{run_id}/spectra"));
     let export = s.get_json(&format!("/api/runs/{run_id}/export?format=json"));
     assert_eq!(export["findings"].as_array().unwrap().len(), 1);
     let uff = s.get(&format!("/api/runs/{run_id}/export?format=uff58")).text().unwrap();
     assert!(uff.starts_with("    -1\n    58\n"));
-    read_back_with_pyuff(&uff, spectra[0]["points"].as_array().unwrap().len());
+    read_back_with_pyuff(&uff, &all_spectra);
     let cmp = s.get_json(&format!("/api/runs/{run_id}/compare/{run_id}"));
     assert_eq!(cmp["verdict"], "pass", "a run against itself");
     // The OpenAPI document and reference page.
@@ -481,9 +517,12 @@ fn sigkill_while_running_then_restart() {
     let _ = &s.db;
 }
 
-/// Reads a UFF58 export back with the third-party reader pyuff (`pip install pyuff`). Without
-/// pyuff the check is skipped with a message, unless `HEXBENCH_REQUIRE_PYUFF=1` (then it fails).
-fn read_back_with_pyuff(uff: &str, points: usize) {
+/// Reads a UFF58 export back with the third-party reader pyuff (`pip install pyuff`; the
+/// README's test command installs it) and checks every set against the API's JSON spectra:
+/// the run's and the baseline's complex FRF (type 4) and the run's coherence (type 6) per
+/// channel, each with the channel's node, direction and units. Without pyuff the check is
+/// skipped with a message, unless `HEXBENCH_REQUIRE_PYUFF=1` (then it fails).
+fn read_back_with_pyuff(uff: &str, spectra: &Value) {
     let has = Command::new("python3").args(["-c", "import pyuff"]).output().is_ok_and(|o| o.status.success());
     if !has {
         assert!(std::env::var("HEXBENCH_REQUIRE_PYUFF").is_err(), "pyuff is required but not installed");
@@ -498,14 +537,68 @@ fn read_back_with_pyuff(uff: &str, points: usize) {
     assert!(out.status.success(), "pyuff: {}", String::from_utf8_lossy(&out.stderr));
     let sets: Value = serde_json::from_slice(&out.stdout).unwrap();
     let sets = sets.as_array().unwrap();
-    assert!(sets.len() >= 3 && sets.len().is_multiple_of(3), "{sets:?}");
-    for s in sets {
-        assert_eq!(s["type"], 58);
-        assert_eq!(s["n"].as_u64().unwrap() as usize, points, "{s}");
-        assert!(s["x_last"].as_f64().unwrap() > s["x0"].as_f64().unwrap());
+    let channels = spectra.as_array().unwrap();
+    assert_eq!(sets.len(), 3 * channels.len(), "run FRF, baseline FRF and coherence per channel");
+    // (node, direction, ordinate data type, length and force exponents) per channel.
+    let expect = |c: &str| -> (i64, i64, i64, i64, i64) {
+        let dofs = ["x", "y", "z", "roll", "pitch", "yaw"];
+        if let Some(d) = dofs.iter().position(|n| *n == c) {
+            return (1, d as i64 + 1, 8, if d < 3 { 1 } else { 0 }, 0);
+        }
+        if let Some(d) = dofs.iter().position(|n| c.strip_prefix("wrench_") == Some(n)) {
+            return (1, d as i64 + 1, 9, if d < 3 { 0 } else { 1 }, 1);
+        }
+        let leg: i64 = c.strip_prefix("leg_").and_then(|k| k.parse().ok()).unwrap_or_else(|| panic!("channel {c}"));
+        (10 + leg, 0, 8, 1, 0)
+    };
+    let mut summary = std::collections::BTreeMap::<String, usize>::new();
+    for ch in channels {
+        let name = ch["channel"].as_str().unwrap();
+        let unit = ch["unit"].as_str().unwrap();
+        let reference = ch["reference"].as_str().unwrap();
+        let points = ch["points"].as_array().unwrap();
+        let (node, dir, dtype, len_exp, force_exp) = expect(name);
+        for (which, what) in [("run", "FRF"), ("baseline", "FRF"), ("run", "coherence")] {
+            let id1 = format!("{which} {name}/{reference} {what}");
+            let s = sets.iter().find(|s| s["id1"].as_str().unwrap().ends_with(&id1)).unwrap_or_else(|| panic!("no set {id1}"));
+            assert_eq!(s["type"], 58);
+            assert!(s["id1"].as_str().unwrap().starts_with("hexbench run"));
+            assert_eq!((s["rsp_node"].as_i64(), s["rsp_dir"].as_i64()), (Some(node), Some(dir)), "{id1}");
+            assert_eq!(s["rsp_ent_name"], name);
+            assert_eq!(s["ref_ent_name"], reference, "{id1}");
+            assert_eq!((s["abscissa_spec_data_type"].as_i64(), s["abscissa_axis_units_lab"].as_str()), (Some(18), Some("Hz")));
+            assert_eq!(s["x"].as_array().unwrap().len(), points.len(), "{id1}");
+            for (x, p) in s["x"].as_array().unwrap().iter().zip(points) {
+                let f = p["freq_hz"].as_f64().unwrap();
+                assert!((x.as_f64().unwrap() - f).abs() <= 1e-5 * f, "{id1}: {x} vs {f}");
+            }
+            if what == "FRF" {
+                assert_eq!((s["func_type"].as_i64(), s["ord_data_type"].as_i64(), s["complex"].as_bool()), (Some(4), Some(6), Some(true)));
+                assert_eq!(s["ordinate_spec_data_type"].as_i64(), Some(dtype), "{id1}");
+                assert_eq!((s["ordinate_len_unit_exp"].as_i64(), s["ordinate_force_unit_exp"].as_i64()), (Some(len_exp), Some(force_exp)));
+                assert_eq!(s["ordinate_axis_units_lab"], unit, "{id1}");
+                assert_eq!(s["orddenom_spec_data_type"], 8, "{id1}: per unit of displacement");
+                assert_eq!(s["orddenom_axis_units_lab"], ch["reference_unit"], "{id1}");
+                let (mag, phase) =
+                    if which == "run" { ("run_magnitude", "run_phase_rad") } else { ("baseline_magnitude", "baseline_phase_rad") };
+                for ((re, im), p) in s["re"].as_array().unwrap().iter().zip(s["im"].as_array().unwrap()).zip(points) {
+                    let (m, ph) = (p[mag].as_f64().unwrap(), p[phase].as_f64().unwrap());
+                    let (re, im) = (re.as_f64().unwrap(), im.as_f64().unwrap());
+                    let tol = 1e-10 * m.max(1e-300);
+                    assert!((re - m * ph.cos()).abs() <= tol && (im - m * ph.sin()).abs() <= tol, "{id1}: ({re}, {im}) vs {m} at {ph} rad");
+                }
+            } else {
+                assert_eq!((s["func_type"].as_i64(), s["ord_data_type"].as_i64(), s["complex"].as_bool()), (Some(6), Some(4), Some(false)));
+                for (c, p) in s["re"].as_array().unwrap().iter().zip(points) {
+                    let want = p["coherence"].as_f64().unwrap();
+                    assert!((c.as_f64().unwrap() - want).abs() <= 1e-11, "{id1}: {c} vs {want}");
+                    assert!((0.0..=1.0).contains(&want));
+                }
+            }
+            *summary.entry(format!("type {} dir {dir} {}", s["func_type"], s["ordinate_axis_units_lab"])).or_default() += 1;
+        }
     }
-    assert_eq!(sets[0]["func_type"], 4, "an FRF");
-    assert!(sets[0]["id1"].as_str().unwrap().starts_with("hexbench run"));
+    eprintln!("pyuff read {} sets: {summary:?}", sets.len());
 }
 
 fn rss_kb(pid: u32) -> u64 {
@@ -546,4 +639,76 @@ fn bench_submit_to_verdict_and_rss() {
         // Keep the server up for an external load generator (wrk, oha) on the printed URL.
         std::thread::sleep(Duration::from_secs(secs.parse().unwrap_or(30)));
     }
+}
+
+/// Every read and export of a run that holds no samples (or only a few: a job e-stopped right
+/// after it started) answers 200 with an empty-but-valid body, or a 4xx that says why; the
+/// job records why and when in the run it ended.
+#[test]
+fn an_estopped_run_answers_every_read_and_its_job_says_why() {
+    let s = start(&["--sim-benches", "1"], &[]);
+    let id = s.submit(&case(1)["job"])["id"].as_i64().unwrap();
+    let t = Instant::now();
+    while s.get_json(&format!("/api/jobs/{id}"))["state"] != "running" {
+        assert!(t.elapsed().as_secs() < 30);
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let r = s.post("/api/estop", &json!({}));
+    assert_eq!(r.status(), 202);
+    let j = s.wait(id, 60);
+    assert_eq!(j["state"], "cancelled", "{j}");
+    assert_eq!(j["end_reason"], "estop", "{j}");
+    let run_id = j["run_id"].as_i64().unwrap();
+    let run = s.get_json(&format!("/api/runs/{run_id}"));
+    let n = run["samples"].as_i64().unwrap();
+    let fs = run["sample_rate_hz"].as_f64().unwrap();
+    eprintln!("e-stopped run: {n} samples");
+    assert!(n < 90001 && run["completed"] == false, "{run}");
+    assert_eq!(j["end_run_time_s"].as_f64().unwrap(), n as f64 / fs, "{j}");
+    for p in [
+        format!("/api/runs/{run_id}/signals"),
+        format!("/api/runs/{run_id}/signals?decimate=10"),
+        format!("/api/runs/{run_id}/signals?format=csv"),
+        format!("/api/runs/{run_id}/signals?format=csv&decimate=7"),
+        format!("/api/runs/{run_id}/spectra"),
+        format!("/api/runs/{run_id}/findings"),
+        format!("/api/runs/{run_id}/envelope"),
+        format!("/api/runs/{run_id}/export?format=json"),
+        format!("/api/runs/{run_id}/export?format=csv"),
+        format!("/api/runs/{run_id}/export?format=uff58"),
+        format!("/api/runs/{run_id}/spectrogram?channel=z"),
+        format!("/api/runs/{run_id}/compare/{run_id}"),
+    ] {
+        let r = s.get(&p);
+        let status = r.status().as_u16();
+        let body = r.text().unwrap();
+        assert!(status == 200 || (400..500).contains(&status), "GET {p}: {status} {body}");
+        if status == 200 {
+            if p.contains("csv") {
+                let header = body.lines().next().unwrap_or_default();
+                assert!(header.starts_with("time_s,") && header.contains("leg_1[m]"), "GET {p}: {body:.200}");
+                assert!(body.lines().count() <= n as usize + 1, "GET {p}");
+            } else {
+                serde_json::from_str::<Value>(&body).unwrap_or_else(|e| panic!("GET {p}: {e}: {body:.200}"));
+            }
+        } else {
+            let e: Value = serde_json::from_str(&body).unwrap();
+            assert!(e["message"].as_str().is_some_and(|m| !m.is_empty()), "GET {p}: {body}");
+            eprintln!("GET {p}: {status} {}", e["message"]);
+        }
+    }
+    // The UFF58 export of a run without spectra says why.
+    let r = s.get(&format!("/api/runs/{run_id}/export?format=uff58"));
+    assert_eq!(r.status(), 409);
+    assert!(r.json::<Value>().unwrap()["message"].as_str().unwrap().contains("estop"));
+    // A cancel request and a finished job say so too.
+    let id2 = s.submit(&short_job(4.0))["id"].as_i64().unwrap();
+    let id3 = s.submit(&short_job(4.0))["id"].as_i64().unwrap();
+    let r = s.post(&format!("/api/jobs/{id3}/cancel"), &json!({}));
+    assert_eq!(r.status(), 200);
+    let j3 = s.get_json(&format!("/api/jobs/{id3}"));
+    assert_eq!((j3["end_reason"].as_str(), j3["end_run_time_s"].as_f64()), (Some("cancel"), None), "{j3}");
+    let j2 = s.wait(id2, 120);
+    assert_eq!((j2["state"].as_str(), j2["end_reason"].as_str()), (Some("succeeded"), Some("completed")), "{j2}");
+    assert_eq!(j2["end_run_time_s"].as_f64().unwrap(), 4001.0 / 1000.0, "{j2}");
 }

@@ -166,10 +166,14 @@ fn findings(r: &Rig, job: &Value) -> Vec<f64> {
     r.get(&format!("/api/runs/{run}/findings")).as_array().unwrap().iter().map(|f| f["frequency_hz"].as_f64().unwrap()).collect()
 }
 
-/// Asserts a failed job kept its partial samples, marked incomplete.
-fn partial_run(r: &Rig, job: &Value) -> i64 {
+/// Asserts a failed job kept its partial samples, marked incomplete, and recorded why
+/// (`end_reason`) and when in the run (`end_run_time_s`) it ended.
+fn partial_run(r: &Rig, job: &Value, reason: &str) -> i64 {
     let run_id = job["run_id"].as_i64().unwrap_or_else(|| panic!("no partial run stored: {job}"));
     let run = r.get(&format!("/api/runs/{run_id}"));
+    assert_eq!(job["end_reason"], reason, "{job}");
+    let t = run["samples"].as_f64().unwrap() / run["sample_rate_hz"].as_f64().unwrap();
+    assert_eq!(job["end_run_time_s"].as_f64(), Some(t), "{job}");
     assert_eq!(run["completed"], false, "{run}");
     assert_eq!(run["summary"]["failure"], job["error"], "the run carries the reason");
     assert_eq!(run["summary"]["driver"], "network");
@@ -221,7 +225,7 @@ fn a_killed_controller_fails_the_job_keeps_the_samples_and_the_service_serves_on
     assert_eq!(j["state"], "failed");
     let e = j["error"].as_str().unwrap();
     assert!(e.starts_with("bench link lost at t = ") && e.contains("closed the connection"), "{e}");
-    partial_run(&r, &j);
+    partial_run(&r, &j, "link_loss");
     // Other jobs still run.
     let other = r.submit(&config1(4.0), None);
     assert_eq!(r.wait(other, 60)["state"], "succeeded");
@@ -235,7 +239,7 @@ fn a_stalled_controller_times_out_and_goes_safe_by_itself() {
     assert_eq!(j["state"], "failed");
     let e = j["error"].as_str().unwrap();
     assert!(e.starts_with("bench link lost at t = ") && e.contains("heartbeat timeout"), "{e}");
-    let n = partial_run(&r, &j);
+    let n = partial_run(&r, &j, "link_loss");
     assert!((2000..=3001).contains(&n), "{n} samples");
     // The service closed the link: the controller ramps down and reports its safe state.
     r.ctl.wait_log("safe state", 20);
@@ -249,7 +253,7 @@ fn a_garbage_frame_closes_the_link_with_a_logged_reason() {
     assert_eq!(j["state"], "failed");
     let e = j["error"].as_str().unwrap();
     assert!(e.contains("malformed frame from the controller"), "{e}");
-    partial_run(&r, &j);
+    partial_run(&r, &j, "link_loss");
     r.srv.wait_log("malformed frame", 5);
     r.ctl.wait_log("safe state", 20);
 }
@@ -333,7 +337,7 @@ fn emergency_stop_ramps_down_and_fails_the_job() {
     let j = r.wait(id, 30);
     assert_eq!(j["state"], "failed");
     assert!(j["error"].as_str().unwrap().contains("emergency stop"), "{j}");
-    partial_run(&r, &j);
+    partial_run(&r, &j, "estop");
     r.ctl.wait_log("EmergencyStop", 5);
     let (st, body) = r.post("/api/estop", &json!({}));
     assert_eq!((st, body["stopped_jobs"].clone()), (202, json!([])));
@@ -362,7 +366,7 @@ fn an_abort_limit_trips_in_the_controller_and_the_job_fails_with_the_reason() {
     assert_eq!(j["state"], "failed");
     let e = j["error"].as_str().unwrap();
     assert!(e.contains("tracking error"), "{e}");
-    partial_run(&r, &j);
+    partial_run(&r, &j, "abort_limit");
 }
 
 #[test]
@@ -415,5 +419,38 @@ fn bad_controller_flags_exit_2_with_the_reason() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+/// A link lost at the first sample leaves a run of one sample (or none): the job says why and
+/// when, and every read and export of the run answers 200 with a valid body or a 4xx that
+/// says why, never a 5xx.
+#[test]
+fn a_link_lost_at_the_first_sample_leaves_a_run_that_answers_every_read() {
+    let r = rig(&["--speed", "4", "--inject", "garbage@0"]);
+    let id = r.submit(&config1(12.0), Some(r.bench_id("rig")));
+    let j = r.wait(id, 30);
+    assert_eq!((j["state"].as_str(), j["end_reason"].as_str()), (Some("failed"), Some("link_loss")), "{j}");
+    let run_id = j["run_id"].as_i64().unwrap();
+    let run = r.get(&format!("/api/runs/{run_id}"));
+    let n = run["samples"].as_i64().unwrap();
+    assert!(n <= 1, "{run}");
+    assert_eq!(j["end_run_time_s"].as_f64(), Some(n as f64 / 1000.0), "{j}");
+    for p in
+        ["signals", "signals?decimate=10&method=minmax", "signals?format=csv", "spectra", "findings", "envelope", "spectrogram?channel=z"]
+            .iter()
+            .map(|p| format!("/api/runs/{run_id}/{p}"))
+            .chain(["json", "csv", "uff58"].iter().map(|f| format!("/api/runs/{run_id}/export?format={f}")))
+            .chain([format!("/api/runs/{run_id}/compare/{run_id}")])
+    {
+        let resp = client().get(r.url(&p)).send().unwrap();
+        let status = resp.status().as_u16();
+        let body = resp.text().unwrap();
+        assert!(status < 500, "GET {p}: {status} {body}");
+        if status >= 400 {
+            let e: Value = serde_json::from_str(&body).unwrap();
+            assert!(e["message"].as_str().is_some_and(|m| !m.is_empty()), "GET {p}: {body}");
+        }
+        eprintln!("GET {p}: {status} {}", &body[..body.len().min(120)]);
     }
 }

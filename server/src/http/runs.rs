@@ -6,11 +6,10 @@ use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use hexbench_analysis::{Recording, Verdict};
+use hexbench_analysis::{Channel, Recording, Verdict};
 use serde::Serialize;
 
 use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, only_params, parse_id, query_map};
-use crate::bridge::PneumaticModel;
 use crate::store::{self, FindingRow, RunRow, SpectrumPoint};
 
 pub(crate) fn router() -> Router<AppState> {
@@ -78,8 +77,15 @@ pub struct SignalChannel {
     pub unit: String,
     /// `measured` or `command`.
     pub kind: &'static str,
-    /// Samples at `sample_rate_hz`.
+    /// Samples at `sample_rate_hz`, sample `k` at `t0_s + k / sample_rate_hz`: the recorded
+    /// samples, or decimated each block's mean.
     pub samples: Vec<f64>,
+    /// With `method=minmax`: the smallest sample of each block.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<Vec<f64>>,
+    /// With `method=minmax`: the largest sample of each block.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<Vec<f64>>,
 }
 
 /// Signals of a run.
@@ -91,6 +97,13 @@ pub struct Signals {
     pub sample_rate_hz: f64,
     /// Decimation factor (1: full rate, bit for bit as recorded).
     pub decimate: usize,
+    /// How blocks of `decimate` samples became one: `none` (full rate), `mean` (the block's
+    /// mean, a boxcar) or `minmax` (the mean, and the block's min and max: an envelope). A
+    /// trailing partial block is dropped.
+    pub method: &'static str,
+    /// Time of the first value in s: the centre of the first block, `(decimate - 1) / 2`
+    /// recorded samples after the run's start (0 at full rate).
+    pub t0_s: f64,
     /// Channels.
     pub channels: Vec<SignalChannel>,
 }
@@ -99,15 +112,18 @@ async fn load_recording(s: &AppState, run: &RunRow) -> ApiResult<Recording> {
     Ok(store::recording(&s.pool, run.id, run.sample_rate_hz).await?)
 }
 
-/// A run's signals, full rate or decimated (boxcar block averages), as JSON or CSV.
+/// A run's signals, full rate or decimated by blocks of `decimate` samples (`method=mean`: each
+/// block's mean; `minmax`: its mean, min and max), each value stamped at its block's centre
+/// (`t0_s`; the CSV's time column), as JSON or CSV.
 #[utoipa::path(get, path = "/api/runs/{id}/signals", tag = "runs",
     params(("id" = i64, Path), ("decimate" = Option<usize>, Query, description = "1..=10000, default 1"),
            ("format" = Option<String>, Query, description = "json (default) | csv"),
+           ("method" = Option<String>, Query, description = "mean (default) | minmax: how a block becomes one value; minmax adds each block's min and max (CSV columns NAME_min, NAME_max)"),
            ("channels" = Option<String>, Query, description = "comma-separated names (default: all)")),
     responses((status = 200, body = Signals), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Response> {
     let q = query_map(q)?;
-    only_params(&q, &["decimate", "format", "channels"])?;
+    only_params(&q, &["decimate", "format", "channels", "method"])?;
     let run = load_run(&s, &id).await?;
     let decimate = match q.get("decimate") {
         None => 1,
@@ -121,6 +137,11 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
     if format != "json" && format != "csv" {
         return Err(ApiError::bad("format", "must be json or csv"));
     }
+    let minmax = match q.get("method").map(String::as_str) {
+        None | Some("mean") => false,
+        Some("minmax") => true,
+        Some(_) => return Err(ApiError::bad("method", "must be mean or minmax")),
+    };
     let mut rec = load_recording(&s, &run).await?;
     if let Some(names) = q.get("channels") {
         let want: Vec<&str> = names.split(',').map(str::trim).filter(|n| !n.is_empty()).collect();
@@ -130,20 +151,73 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
         rec.channels.retain(|c| want.contains(&c.name.as_str()));
         rec.commands.retain(|c| want.contains(&c.name.as_str()));
     }
-    if decimate > 1 {
-        rec = tokio::task::spawn_blocking(move || rec.decimated(decimate))
-            .await
-            .map_err(|e| ApiError::Internal(e.into()))?
-            .map_err(|e| ApiError::bad("decimate", e.to_string()))?;
+    let method = match (decimate, minmax) {
+        (1, _) => "none",
+        (_, false) => "mean",
+        (_, true) => "minmax",
+    };
+    if decimate == 1 {
+        if format == "csv" {
+            return Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv_of(&rec)?).into_response());
+        }
+        let chan = |kind: &'static str| {
+            move |c: Channel| SignalChannel { name: c.name, unit: c.unit, kind, samples: c.samples, min: None, max: None }
+        };
+        let mut channels: Vec<SignalChannel> = rec.channels.into_iter().map(chan("measured")).collect();
+        channels.extend(rec.commands.into_iter().map(chan("command")));
+        return Ok(
+            Json(Signals { run_id: run.id, sample_rate_hz: rec.sample_rate_hz, decimate, method, t0_s: 0.0, channels }).into_response()
+        );
     }
+    let t0_s = (decimate - 1) as f64 / 2.0 / rec.sample_rate_hz;
+    // Each channel's (mean, min and max) blocks.
+    type Blocks = Vec<(Channel, Option<(Vec<f64>, Vec<f64>)>)>;
+    let (fs, measured, commands) = tokio::task::spawn_blocking(move || -> hexbench_analysis::Result<(f64, Blocks, Blocks)> {
+        let dec = |cs: Vec<Channel>| -> hexbench_analysis::Result<Blocks> {
+            cs.into_iter()
+                .map(|c| {
+                    let env = minmax.then(|| hexbench_analysis::decimate_minmax(&c.samples, decimate)).transpose()?;
+                    let mean = hexbench_analysis::decimate_boxcar(&c.samples, decimate)?;
+                    Ok((Channel::new(c.name, c.unit, mean), env))
+                })
+                .collect()
+        };
+        if !rec.is_empty() {
+            rec.validate()?;
+        }
+        Ok((rec.sample_rate_hz / decimate as f64, dec(rec.channels)?, dec(rec.commands)?))
+    })
+    .await
+    .map_err(|e| ApiError::Internal(e.into()))?
+    .map_err(|e| ApiError::bad("decimate", e.to_string()))?;
     if format == "csv" {
-        let csv = hexbench_analysis::write_csv(&rec).map_err(|e| ApiError::Internal(anyhow::anyhow!("{e}")))?;
+        // With minmax, NAME_min and NAME_max follow each channel's mean.
+        let cols = |blocks: &Blocks| -> Vec<Channel> {
+            blocks
+                .iter()
+                .flat_map(|(c, env)| {
+                    let mut v = vec![c.clone()];
+                    if let Some((lo, hi)) = env {
+                        v.push(Channel::new(format!("{}_min", c.name), c.unit.clone(), lo.clone()));
+                        v.push(Channel::new(format!("{}_max", c.name), c.unit.clone(), hi.clone()));
+                    }
+                    v
+                })
+                .collect()
+        };
+        let out = Recording { sample_rate_hz: fs, channels: cols(&measured), commands: cols(&commands) };
+        let csv = hexbench_analysis::write_csv_from(&out, t0_s).map_err(|e| ApiError::Internal(anyhow::anyhow!("{e}")))?;
         return Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv).into_response());
     }
-    let mut channels: Vec<SignalChannel> =
-        rec.channels.into_iter().map(|c| SignalChannel { name: c.name, unit: c.unit, kind: "measured", samples: c.samples }).collect();
-    channels.extend(rec.commands.into_iter().map(|c| SignalChannel { name: c.name, unit: c.unit, kind: "command", samples: c.samples }));
-    Ok(Json(Signals { run_id: run.id, sample_rate_hz: rec.sample_rate_hz, decimate, channels }).into_response())
+    let chan = |kind: &'static str| {
+        move |(c, env): (Channel, Option<(Vec<f64>, Vec<f64>)>)| {
+            let (min, max) = env.map_or((None, None), |(lo, hi)| (Some(lo), Some(hi)));
+            SignalChannel { name: c.name, unit: c.unit, kind, samples: c.samples, min, max }
+        }
+    };
+    let mut channels: Vec<SignalChannel> = measured.into_iter().map(chan("measured")).collect();
+    channels.extend(commands.into_iter().map(chan("command")));
+    Ok(Json(Signals { run_id: run.id, sample_rate_hz: fs, decimate, method, t0_s, channels }).into_response())
 }
 
 /// Spectra of one channel.
@@ -151,11 +225,46 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
 pub struct ChannelSpectrum {
     /// Channel (pose, leg or wrench DOF).
     pub channel: String,
-    /// Points on the analysis grid.
+    /// The channel's unit (`m`, `rad`, `N`, `N m`).
+    pub unit: String,
+    /// What the FRF is referred to: the driven DOF's command (`cmd_z`), or for a wrench
+    /// channel the driven pose DOF (`z`).
+    pub reference: String,
+    /// The reference's unit.
+    pub reference_unit: String,
+    /// The FRF's unit, `unit/reference_unit` (`m/m`, `rad/m`, `N/m`).
+    pub frf_unit: String,
+    /// Points on the analysis grid: magnitudes, phases (rad) and the run's coherence.
     pub points: Vec<SpectrumPoint>,
 }
 
-/// FRF magnitudes (run, baseline, ratio) per channel on the analysis grid.
+impl ChannelSpectrum {
+    fn new(channel: String, reference: &str, points: Vec<SpectrumPoint>) -> Self {
+        let (unit, reference, reference_unit) = match crate::uff::frf_axes(&channel, reference) {
+            Some((r, q)) => (r.unit.to_owned(), q.name, q.unit.to_owned()),
+            None => (String::new(), reference.to_owned(), String::new()),
+        };
+        let frf_unit = format!("{unit}/{reference_unit}");
+        Self { channel, unit, reference, reference_unit, frf_unit, points }
+    }
+}
+
+/// The command a run's FRFs are referred to: the one its analysis stored, or for a run stored
+/// before, its excitation's largest DOF weight.
+async fn reference_of(s: &AppState, run: &RunRow) -> ApiResult<String> {
+    if let Some(r) = store::run_reference(&s.pool, run.id).await? {
+        return Ok(r);
+    }
+    let dofs = run.spec.pointer("/excitation/dofs").and_then(serde_json::Value::as_object);
+    let top = dofs.and_then(|d| {
+        d.iter().filter_map(|(k, v)| Some((k, v.as_f64()?.abs()))).max_by(|a, b| a.1.total_cmp(&b.1)).map(|(k, _)| k.clone())
+    });
+    Ok(format!("cmd_{}", top.unwrap_or_else(|| "z".into())))
+}
+
+/// FRFs per channel on the analysis grid: magnitudes (run, baseline, ratio), phases (run,
+/// baseline) and the run's segment-averaged coherence, with the channel's, the reference's
+/// and the FRF's units.
 #[utoipa::path(get, path = "/api/runs/{id}/spectra", tag = "runs",
     params(("id" = i64, Path), ("channel" = Option<String>, Query, description = "one channel (default: all)")),
     responses((status = 200, body = Vec<ChannelSpectrum>), (status = 404, body = ErrorBody)))]
@@ -169,7 +278,8 @@ async fn spectra(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
     {
         return Err(ApiError::bad("channel", format!("no spectrum for channel `{c}`")));
     }
-    Ok(Json(rows.into_iter().map(|(channel, points)| ChannelSpectrum { channel, points }).collect()))
+    let reference = reference_of(&s, &run).await?;
+    Ok(Json(rows.into_iter().map(|(channel, points)| ChannelSpectrum::new(channel, &reference, points)).collect()))
 }
 
 /// Findings of a run, by frequency, each with the known fault it matches (`signature`,
@@ -189,11 +299,46 @@ async fn findings(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap
     Ok(Json(store::findings(&s.pool, run.id, rematch).await?))
 }
 
-fn bench_model(run: &RunRow) -> ApiResult<PneumaticModel> {
-    let params: hexbench_sim::pneumatic::PneumaticParams =
-        serde_json::from_value(run.bench_params.clone()).map_err(|e| ApiError::Internal(e.into()))?;
-    let bench = hexbench_sim::pneumatic::PneumaticBench::new(params).map_err(|e| ApiError::Internal(e.into()))?;
-    Ok(PneumaticModel::new(bench))
+/// The analysis model of the bench a run was recorded on (pneumatic or electric, from its
+/// spec's `bench.model`, with its stored parameters).
+fn bench_model(run: &RunRow, field: &str) -> ApiResult<Box<dyn hexbench_analysis::BenchModel + Send + Sync>> {
+    let unusable = |e: String| ApiError::invalid(field, format!("run {}'s bench parameters cannot be used: {e}", run.id));
+    let bench = match run.spec.pointer("/bench/model").and_then(serde_json::Value::as_str) {
+        Some("electric") => {
+            let params: hexbench_sim::electric::ElectricParams =
+                serde_json::from_value(run.bench_params.clone()).map_err(|e| unusable(e.to_string()))?;
+            hexbench_sim::Bench::Electric(Box::new(
+                hexbench_sim::electric::ElectricBench::new(params).map_err(|e| unusable(e.to_string()))?,
+            ))
+        }
+        _ => {
+            let params: hexbench_sim::pneumatic::PneumaticParams =
+                serde_json::from_value(run.bench_params.clone()).map_err(|e| unusable(e.to_string()))?;
+            hexbench_sim::Bench::Pneumatic(Box::new(
+                hexbench_sim::pneumatic::PneumaticBench::new(params).map_err(|e| unusable(e.to_string()))?,
+            ))
+        }
+    };
+    Ok(crate::bridge::model_of(&bench))
+}
+
+/// Why a run has no spectra (a 409 naming it): its job ended before the analysis, or it is a
+/// positioning run.
+async fn no_spectra(s: &AppState, run: &RunRow) -> ApiResult<ApiError> {
+    let job = store::job(&s.pool, run.job_id).await?;
+    let why = match job.as_ref().and_then(|j| j.end_reason.map(|r| (r, j.end_run_time_s))) {
+        Some((crate::job::EndReason::Completed, _)) => "it has no frequency analysis (a positioning run)".to_owned(),
+        Some((r, Some(t))) => format!("its job ended ({}) at t = {t:.3} s of the run, before the analysis", r.name()),
+        Some((r, None)) => format!("its job ended ({}) before the analysis", r.name()),
+        None if !run.completed => "it is incomplete: its job ended before the analysis".to_owned(),
+        None => "it has no frequency analysis".to_owned(),
+    };
+    Ok(ApiError::Conflict { field: None, message: format!("run {} has no spectra: {why} ({} samples recorded)", run.id, run.samples) })
+}
+
+/// CSV text of a recording; a run without samples gives the header alone.
+fn csv_of(rec: &Recording) -> ApiResult<String> {
+    hexbench_analysis::write_csv(rec).map_err(|e| ApiError::Internal(anyhow::anyhow!("{e}")))
 }
 
 /// Compare two runs: the analysis of `a` against `b` as its baseline.
@@ -202,13 +347,13 @@ fn bench_model(run: &RunRow) -> ApiResult<PneumaticModel> {
 async fn compare(State(s): State<AppState>, Path((a, b)): Path<(String, String)>) -> ApiResult<Json<Verdict>> {
     let ra = load_run(&s, &a).await?;
     let rb = load_run(&s, &b).await?;
-    let model = bench_model(&ra)?;
+    let model = bench_model(&ra, "a")?;
     let (reca, recb) = (load_recording(&s, &ra).await?, load_recording(&s, &rb).await?);
     let v = tokio::task::spawn_blocking(move || {
         hexbench_analysis::Detector::new(hexbench_analysis::DetectConfig::default()).detect(
             &reca,
             std::slice::from_ref(&recb),
-            Some(&model),
+            Some(model.as_ref()),
         )
     })
     .await
@@ -221,7 +366,8 @@ async fn compare(State(s): State<AppState>, Path((a, b)): Path<(String, String)>
 /// `uff58` (spectra and FRFs as UFF dataset 58, ASCII).
 #[utoipa::path(get, path = "/api/runs/{id}/export", tag = "runs",
     params(("id" = i64, Path), ("format" = String, Query, description = "json | csv | uff58")),
-    responses((status = 200, description = "the export file"), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+    responses((status = 200, description = "the export file"), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+               (status = 409, description = "uff58 of a run without spectra (its job ended before the analysis)", body = ErrorBody)))]
 async fn export(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Response> {
     let q = query_map(q)?;
     only_params(&q, &["format"])?;
@@ -230,23 +376,27 @@ async fn export(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) 
     match q.get("format").map_or("json", String::as_str) {
         "json" => {
             let findings = store::findings(&s.pool, run.id, false).await?;
+            let reference = reference_of(&s, &run).await?;
             let spectra: Vec<ChannelSpectrum> = store::spectra(&s.pool, run.id, None)
                 .await?
                 .into_iter()
-                .map(|(channel, points)| ChannelSpectrum { channel, points })
+                .map(|(channel, points)| ChannelSpectrum::new(channel, &reference, points))
                 .collect();
             let body = serde_json::json!({"run": run, "findings": findings, "spectra": spectra});
             Ok(([(header::CONTENT_DISPOSITION, disposition("json"))], Json(body)).into_response())
         }
         "csv" => {
             let rec = load_recording(&s, &run).await?;
-            let csv = hexbench_analysis::write_csv(&rec).map_err(|e| ApiError::Internal(anyhow::anyhow!("{e}")))?;
+            let csv = csv_of(&rec)?;
             Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8".to_owned()), (header::CONTENT_DISPOSITION, disposition("csv"))], csv)
                 .into_response())
         }
         "uff58" => {
             let spectra = store::spectra(&s.pool, run.id, None).await?;
-            let text = crate::uff::write_uff58(run.id, &spectra);
+            if spectra.is_empty() {
+                return Err(no_spectra(&s, &run).await?);
+            }
+            let text = crate::uff::write_uff58(run.id, &reference_of(&s, &run).await?, &spectra);
             Ok((
                 [(header::CONTENT_TYPE, "text/plain; charset=us-ascii".to_owned()), (header::CONTENT_DISPOSITION, disposition("uff"))],
                 text,

@@ -4,7 +4,7 @@
 use std::sync::atomic::Ordering;
 
 use super::{JobEvent, Live, Scheduler};
-use crate::job::JobState;
+use crate::job::{EndReason, JobState};
 use crate::regress::{CaseResult, CaseText, RunOptions, run_case_texts};
 use crate::store::{self, regressions};
 
@@ -58,7 +58,12 @@ impl Scheduler {
         }
         runner.await?;
         let state = if live.cancel.load(Ordering::Relaxed) && done < total { JobState::Cancelled } else { JobState::Succeeded };
-        store::finish_job(pool, job.id, state, done as f64 / total as f64).await?;
+        let reason = match state {
+            JobState::Cancelled if live.flags.estop.load(Ordering::Relaxed) => EndReason::Estop,
+            JobState::Cancelled => EndReason::Cancel,
+            _ => EndReason::Completed,
+        };
+        store::finish_job(pool, job.id, state, done as f64 / total as f64, reason).await?;
         tracing::info!(job = job.id, regression = reg.id, cases = done, %state, "regression done");
         Ok(state)
     }

@@ -8,7 +8,7 @@ use hexbench_sim::ValidJob;
 use sqlx::SqlitePool;
 
 use super::{JobEvent, Live, Scheduler};
-use crate::job::{BaselineChoice, JobState};
+use crate::job::{BaselineChoice, EndReason, JobState};
 use crate::pipeline::{self, Baseline, BenchDriver, Outcome};
 use crate::store;
 use crate::summary::{RunSummary, VerdictField};
@@ -57,7 +57,11 @@ impl Scheduler {
             analysis: o.analysis.as_ref(),
             matches: &matches,
             summary_json: serde_json::to_string(&summary)?,
-            final_state,
+            end: store::JobEnd {
+                state: final_state,
+                reason: end_reason(&o, live),
+                run_time_s: o.recording.len() as f64 / o.recording.sample_rate_hz,
+            },
             error: o.failure.clone(),
             verdict: o.positioning.as_ref().map(|p| if p.within_tolerance { "pass" } else { "out_of_tolerance" }.to_owned()),
         };
@@ -102,6 +106,16 @@ impl Scheduler {
         })
         .await?;
         Ok(outcome?)
+    }
+}
+
+/// Why a test ended: the driver's failure, an e-stop or a cancel request, or its end.
+fn end_reason(o: &Outcome, live: &Live) -> EndReason {
+    match (&o.failure, o.final_state()) {
+        (Some(f), _) => EndReason::of_failure(f),
+        (None, JobState::Cancelled) if live.flags.estop.load(std::sync::atomic::Ordering::Relaxed) => EndReason::Estop,
+        (None, JobState::Cancelled) => EndReason::Cancel,
+        _ => EndReason::Completed,
     }
 }
 

@@ -5,7 +5,7 @@ use sqlx::Row;
 use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
 
 use super::{from_json, from_name, name_of, now_ms};
-use crate::job::{BaselineChoice, JobKind, JobState};
+use crate::job::{BaselineChoice, EndReason, JobKind, JobState};
 
 /// A job row.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
@@ -43,6 +43,12 @@ pub struct JobRow {
     pub eta_s: Option<f64>,
     /// Why it failed.
     pub error: Option<String>,
+    /// Why it ended, once it has: `completed`, `cancel`, `estop`, `abort_limit`,
+    /// `bench_abort`, `link_loss`, `interrupted` or `error`.
+    pub end_reason: Option<EndReason>,
+    /// The time in the run when it ended, in s from the run's first sample (the samples
+    /// recorded over the sample rate); `None` without a run.
+    pub end_run_time_s: Option<f64>,
     /// `pass` or `loose_part` when succeeded.
     pub verdict: Option<String>,
     /// The run it recorded.
@@ -88,6 +94,8 @@ fn job_of(r: &SqliteRow) -> sqlx::Result<JobRow> {
         progress: r.try_get("progress")?,
         eta_s: None,
         error: r.try_get("error")?,
+        end_reason: r.try_get::<Option<String>, _>("end_reason")?.map(|n| from_name("end_reason", n)).transpose()?,
+        end_run_time_s: r.try_get("end_run_time_s")?,
         verdict: r.try_get("verdict")?,
         run_id: r.try_get("run_id")?,
         created_at_ms: r.try_get("created_at_ms")?,
@@ -223,7 +231,8 @@ pub async fn recover_interrupted(pool: &SqlitePool) -> sqlx::Result<(u64, u64)> 
         .await?
         .rows_affected();
     let failed = sqlx::query(
-        "UPDATE jobs SET state = 'failed', error = 'interrupted by a server restart twice; not re-queued again', finished_at_ms = ? \
+        "UPDATE jobs SET state = 'failed', error = 'interrupted by a server restart twice; not re-queued again', \
+         end_reason = 'interrupted', finished_at_ms = ? \
          WHERE state = 'interrupted'",
     )
     .bind(now_ms())
@@ -248,7 +257,7 @@ pub async fn start_job(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
 
 /// `queued -> cancelled`; false when it was not queued.
 pub async fn cancel_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
-    let r = sqlx::query("UPDATE jobs SET state = 'cancelled', finished_at_ms = ? WHERE id = ? AND state = 'queued'")
+    let r = sqlx::query("UPDATE jobs SET state = 'cancelled', end_reason = 'cancel', finished_at_ms = ? WHERE id = ? AND state = 'queued'")
         .bind(now_ms())
         .bind(id)
         .execute(pool)
@@ -256,9 +265,9 @@ pub async fn cancel_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
     Ok(r.rows_affected() == 1)
 }
 
-/// `running -> failed`.
+/// `running -> failed` (end reason `error`).
 pub async fn fail_job(pool: &SqlitePool, id: i64, error: &str) -> sqlx::Result<()> {
-    sqlx::query("UPDATE jobs SET state = 'failed', error = ?, finished_at_ms = ? WHERE id = ? AND state = 'running'")
+    sqlx::query("UPDATE jobs SET state = 'failed', error = ?, end_reason = 'error', finished_at_ms = ? WHERE id = ? AND state = 'running'")
         .bind(error)
         .bind(now_ms())
         .bind(id)
@@ -268,11 +277,12 @@ pub async fn fail_job(pool: &SqlitePool, id: i64, error: &str) -> sqlx::Result<(
 }
 
 /// `running -> succeeded | cancelled` for a job without a run (a regression), with its
-/// progress (cases done / total).
-pub async fn finish_job(pool: &SqlitePool, id: i64, state: JobState, progress: f64) -> sqlx::Result<()> {
-    sqlx::query("UPDATE jobs SET state = ?, progress = ?, finished_at_ms = ? WHERE id = ? AND state = 'running'")
+/// progress (cases done / total) and why it ended.
+pub async fn finish_job(pool: &SqlitePool, id: i64, state: JobState, progress: f64, reason: EndReason) -> sqlx::Result<()> {
+    sqlx::query("UPDATE jobs SET state = ?, progress = ?, end_reason = ?, finished_at_ms = ? WHERE id = ? AND state = 'running'")
         .bind(name_of(&state)?)
         .bind(progress)
+        .bind(reason.name())
         .bind(now_ms())
         .bind(id)
         .execute(pool)
@@ -280,25 +290,42 @@ pub async fn finish_job(pool: &SqlitePool, id: i64, state: JobState, progress: f
     Ok(())
 }
 
+/// How a job with a run ended: its final state, why and when in the run.
+#[derive(Debug, Clone, Copy)]
+pub struct JobEnd {
+    /// Final state.
+    pub state: JobState,
+    /// Why it ended.
+    pub reason: EndReason,
+    /// The time in the run when it ended, in s.
+    pub run_time_s: f64,
+}
+
 /// A job's final state with the run it recorded (inside the transaction that stores the run).
 pub(crate) async fn finish_with_run(
     tx: &mut SqliteConnection,
     id: i64,
-    state: JobState,
+    end: JobEnd,
     run_id: i64,
     verdict: Option<&str>,
     error: Option<&str>,
 ) -> sqlx::Result<()> {
-    sqlx::query("UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ?, error = ? WHERE id = ?")
-        .bind(name_of(&state)?)
-        .bind(run_id)
-        .bind(verdict)
-        .bind(if state == JobState::Succeeded { 1.0 } else { 0.0 })
-        .bind(now_ms())
-        .bind(error)
-        .bind(id)
-        .execute(tx)
-        .await?;
+    let state = end.state;
+    sqlx::query(
+        "UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ?, error = ?, end_reason = ?, \
+         end_run_time_s = ? WHERE id = ?",
+    )
+    .bind(name_of(&state)?)
+    .bind(run_id)
+    .bind(verdict)
+    .bind(if state == JobState::Succeeded { 1.0 } else { 0.0 })
+    .bind(now_ms())
+    .bind(error)
+    .bind(end.reason.name())
+    .bind(end.run_time_s)
+    .bind(id)
+    .execute(tx)
+    .await?;
     Ok(())
 }
 
@@ -325,6 +352,8 @@ mod tests {
             progress: 1.0,
             eta_s: None,
             error: None,
+            end_reason: Some(EndReason::Completed),
+            end_run_time_s: Some(90.0),
             verdict: Some("pass".into()),
             run_id: Some(6),
             created_at_ms: 0,
@@ -335,6 +364,7 @@ mod tests {
         assert_eq!((v["kind"].as_str(), v["state"].as_str()), (Some("simulation"), Some("succeeded")));
         assert_eq!((v["baseline_kind"].as_str(), v["baseline_run_id"].as_i64()), (Some("run"), Some(5)));
         assert!(v.get("baseline").is_none());
+        assert_eq!((v["end_reason"].as_str(), v["end_run_time_s"].as_f64()), (Some("completed"), Some(90.0)));
         let twin = serde_json::to_value(JobRow { baseline: BaselineChoice::RigidTwin, ..row }).unwrap();
         assert_eq!(twin["baseline_kind"], "rigid_twin");
         assert!(twin["baseline_run_id"].is_null());

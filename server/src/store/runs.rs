@@ -7,7 +7,6 @@ use sqlx::Row;
 use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
 
 use super::{codec, from_json, name_of, now_ms, to_json};
-use crate::job::JobState;
 use crate::signatures::SignatureMatch;
 
 /// Everything a finished (or cancelled) job stores, written in one transaction together with
@@ -37,9 +36,10 @@ pub struct RunRecord<'a> {
     pub matches: &'a [Option<SignatureMatch>],
     /// The summary JSON.
     pub summary_json: String,
-    /// Final job state: `succeeded`, `cancelled`, or `failed` (a partial run: link lost, abort).
-    pub final_state: JobState,
-    /// Why it failed (with `final_state == Failed`).
+    /// Final job state: `succeeded`, `cancelled`, or `failed` (a partial run: link lost, abort),
+    /// why and when in the run it ended.
+    pub end: super::jobs::JobEnd,
+    /// Why it failed (with `end.state == Failed`).
     pub error: Option<String>,
     /// The verdict of a run that has no analysis (a positioning job: `pass` or
     /// `out_of_tolerance`); ignored when `analysis` is set.
@@ -109,7 +109,7 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<Blob>) -
         insert_spectra(&mut tx, run_id, a).await?;
         super::findings::insert_findings(&mut tx, run_id, &a.verdict.findings, r.matches).await?;
     }
-    super::jobs::finish_with_run(&mut tx, r.job_id, r.final_state, run_id, verdict.as_deref(), r.error.as_deref()).await?;
+    super::jobs::finish_with_run(&mut tx, r.job_id, r.end, run_id, verdict.as_deref(), r.error.as_deref()).await?;
     tx.commit().await?;
     Ok(run_id)
 }
@@ -117,8 +117,8 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<Blob>) -
 async fn insert_run(tx: &mut SqliteConnection, r: &RunRecord<'_>, verdict: Option<&str>, bytes: usize) -> sqlx::Result<i64> {
     sqlx::query(
         "INSERT INTO runs (job_id, specimen_id, software_version, seed, spec_json, bench_params_json, baseline_json, sample_rate_hz, \
-         samples, completed, verdict, confidence, summary_json, stored_bytes, created_at_ms) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+         samples, completed, verdict, confidence, summary_json, stored_bytes, created_at_ms, reference) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
     )
     .bind(r.job_id)
     .bind(r.specimen_id)
@@ -135,6 +135,7 @@ async fn insert_run(tx: &mut SqliteConnection, r: &RunRecord<'_>, verdict: Optio
     .bind(&r.summary_json)
     .bind(bytes as i64)
     .bind(now_ms())
+    .bind(r.analysis.map(|a| a.reference.as_str()))
     .fetch_one(tx)
     .await?
     .try_get("id")
@@ -158,19 +159,29 @@ async fn insert_channels(tx: &mut SqliteConnection, run_id: i64, blobs: Vec<Blob
 /// One statement per channel: the points go in as one bound JSON array.
 async fn insert_spectra(tx: &mut SqliteConnection, run_id: i64, a: &Analysis) -> sqlx::Result<()> {
     for c in &a.channels {
-        let points: Vec<(usize, [f64; 4])> = a
+        let phase = a.phases.iter().find(|p| p.name == c.name);
+        let at = |v: Option<&Vec<f64>>, i: usize| v.and_then(|v| v.get(i)).copied().filter(|x| x.is_finite());
+        type Point = (usize, [f64; 4], [Option<f64>; 3]);
+        let points: Vec<Point> = a
             .freq_hz
             .iter()
             .enumerate()
             .filter_map(|(i, f)| {
                 let p = [*f, *c.run_magnitude.get(i)?, *c.baseline_magnitude.get(i)?, *c.ratio_magnitude.get(i)?];
-                p.iter().all(|v| v.is_finite()).then_some((i, p))
+                let extra = [
+                    at(phase.map(|p| &p.run_phase_rad), i),
+                    at(phase.map(|p| &p.baseline_phase_rad), i),
+                    at(phase.map(|p| &p.coherence), i),
+                ];
+                p.iter().all(|v| v.is_finite()).then_some((i, p, extra))
             })
             .collect();
         sqlx::query(
-            "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude) \
+            "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
+             run_phase_rad, baseline_phase_rad, coherence) \
              SELECT ?1, ?2, json_extract(value, '$[0]'), json_extract(value, '$[1][0]'), json_extract(value, '$[1][1]'), \
-             json_extract(value, '$[1][2]'), json_extract(value, '$[1][3]') FROM json_each(?3)",
+             json_extract(value, '$[1][2]'), json_extract(value, '$[1][3]'), json_extract(value, '$[2][0]'), \
+             json_extract(value, '$[2][1]'), json_extract(value, '$[2][2]') FROM json_each(?3)",
         )
         .bind(run_id)
         .bind(&c.name)
@@ -301,6 +312,15 @@ pub async fn recording(pool: &SqlitePool, run_id: i64, sample_rate_hz: f64) -> a
     Ok(rec)
 }
 
+/// The command a run's FRFs are referred to (`cmd_z`), when it has an analysis.
+pub async fn run_reference(pool: &SqlitePool, run_id: i64) -> sqlx::Result<Option<String>> {
+    Ok(sqlx::query("SELECT reference FROM runs WHERE id = ?")
+        .bind(run_id)
+        .fetch_optional(pool)
+        .await?
+        .and_then(|r| r.try_get("reference").ok()))
+}
+
 /// One spectrum point.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct SpectrumPoint {
@@ -312,12 +332,19 @@ pub struct SpectrumPoint {
     pub baseline_magnitude: f64,
     /// |H_run / H_base|.
     pub ratio_magnitude: f64,
+    /// Phase of the run's FRF in rad (null for runs stored before phases were).
+    pub run_phase_rad: Option<f64>,
+    /// Phase of the baseline's FRF in rad.
+    pub baseline_phase_rad: Option<f64>,
+    /// The run's segment-averaged coherence with the reference, 0..=1 (docs/SERVICE.md).
+    pub coherence: Option<f64>,
 }
 
 /// A run's spectra: channel -> points.
 pub async fn spectra(pool: &SqlitePool, run_id: i64, channel: Option<&str>) -> sqlx::Result<Vec<(String, Vec<SpectrumPoint>)>> {
     let rows = sqlx::query(
-        "SELECT channel, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude FROM spectra \
+        "SELECT channel, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, run_phase_rad, baseline_phase_rad, coherence \
+         FROM spectra \
          WHERE run_id = ? AND (? IS NULL OR channel = ?) ORDER BY channel, idx",
     )
     .bind(run_id)
@@ -333,6 +360,9 @@ pub async fn spectra(pool: &SqlitePool, run_id: i64, channel: Option<&str>) -> s
             run_magnitude: r.try_get("run_magnitude")?,
             baseline_magnitude: r.try_get("baseline_magnitude")?,
             ratio_magnitude: r.try_get("ratio_magnitude")?,
+            run_phase_rad: r.try_get("run_phase_rad")?,
+            baseline_phase_rad: r.try_get("baseline_phase_rad")?,
+            coherence: r.try_get("coherence")?,
         };
         match out.last_mut() {
             Some((c, v)) if *c == ch => v.push(p),
