@@ -191,7 +191,10 @@ fn config1_over_http_is_a_loose_part_at_11_hz() {
     assert_eq!(rows.next(), Some("time_s,leg_1[m],leg_1_min[m],leg_1_max[m]"));
     let row1: Vec<f64> = rows.nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
     assert!((row1[0] - (0.003 + 0.007)).abs() < 1e-12, "the second block's centre: {row1:?}");
-    assert_eq!(&row1[1..], &[mean[1], lo[1], hi[1]]);
+    // (serde_json's default float parsing may miss the last bit; the CSV's is exact.)
+    for (got, want) in row1[1..].iter().zip([mean[1], lo[1], hi[1]]) {
+        assert!((got - want).abs() <= 1e-15 * want.abs(), "{row1:?}");
+    }
     assert_eq!(s.get(&format!("/api/runs/{run_id}/signals?decimate=4&method=median")).status(), 400);
     let csv = s.get(&format!("/api/runs/{run_id}/signals?format=csv&decimate=100")).text().unwrap();
     assert!(csv.lines().count() > 800, "{}", csv.lines().count());
@@ -564,7 +567,8 @@ fn read_back_with_pyuff(uff: &str, spectra: &Value) {
             assert_eq!(s["type"], 58);
             assert!(s["id1"].as_str().unwrap().starts_with("hexbench run"));
             assert_eq!((s["rsp_node"].as_i64(), s["rsp_dir"].as_i64()), (Some(node), Some(dir)), "{id1}");
-            assert_eq!(s["rsp_ent_name"], name);
+            // Record 6's entity names are ten characters (`wrench_pit` for wrench_pitch).
+            assert_eq!(s["rsp_ent_name"].as_str(), Some(&name[..name.len().min(10)]));
             assert_eq!(s["ref_ent_name"], reference, "{id1}");
             assert_eq!((s["abscissa_spec_data_type"].as_i64(), s["abscissa_axis_units_lab"].as_str()), (Some(18), Some("Hz")));
             assert_eq!(s["x"].as_array().unwrap().len(), points.len(), "{id1}");

@@ -120,7 +120,7 @@ impl<'a> Comparison<'a> {
 /// curve.
 fn channel_coherence(p: &Prepared, freq: &[f64], stages: &Stages) -> Vec<(String, Vec<f64>)> {
     let mut an = SpectrumAnalyzer::new();
-    let wc = WelchConfig { segment_len: (4096 / stages.fir).min(p.driven_time.len()).max(2), ..WelchConfig::default() };
+    let wc = WelchConfig { segment_len: (4096 / stages.fir).min(p.driven_time.len()), ..WelchConfig::default() };
     let mut on_grid = |x: &[f64], y: &[f64]| match welch_cross(&mut an, x, y, p.sample_rate_hz, &wc) {
         Ok(c) => interpolate(&c.coherence(), c.df_hz, freq),
         Err(_) => Vec::new(),

@@ -111,7 +111,7 @@ pub fn actuator_band(bench: &Bench) -> (f64, f64) {
 }
 
 /// A measured value and the limit it crossed, each with the fewest significant digits (at
-/// least 4) that tell the two apart: `5.0012e-4` against `5.0000e-4`, never `0.0005` twice.
+/// least 4) that tell the two apart: `5.0001e-4` against `5.0000e-4`, never `0.0005` twice.
 pub fn value_vs_limit(value: f64, limit: f64) -> (String, String) {
     for digits in 3..=16 {
         let (v, l) = (format!("{value:.digits$e}"), format!("{limit:.digits$e}"));
@@ -128,7 +128,8 @@ mod value_tests {
 
     #[test]
     fn a_value_just_over_its_limit_reads_over_it() {
-        assert_eq!(value_vs_limit(0.00050012, 0.0005), ("5.0012e-4".to_owned(), "5.0000e-4".to_owned()));
+        assert_eq!(value_vs_limit(0.00050012, 0.0005), ("5.001e-4".to_owned(), "5.000e-4".to_owned()));
+        assert_eq!(value_vs_limit(0.000500012, 0.0005), ("5.0001e-4".to_owned(), "5.0000e-4".to_owned()));
         assert_eq!(value_vs_limit(0.03, 0.02), ("3.000e-2".to_owned(), "2.000e-2".to_owned()));
         let (v, l) = value_vs_limit(0.0005 + 1e-16, 0.0005);
         assert_ne!(v, l);
