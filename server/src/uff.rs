@@ -208,7 +208,9 @@ pub fn write_uff58(run_id: i64, reference: &str, spectra: &[(String, Vec<Spectru
         let frf_unit = format!("{}/{}", r.unit, q.unit);
         let numerator = (r.data_type, r.exponents, r.name.as_str(), r.unit);
         let denominator = (q.data_type, q.exponents, q.name.as_str(), q.unit);
-        let frf = |which: &'static str| -> (Vec<(f64, f64, f64)>, Vec<(f64, f64)>) {
+        // (f, magnitude, phase) with every phase stored, else (f, magnitude).
+        type Frf = (Vec<(f64, f64, f64)>, Vec<(f64, f64)>);
+        let frf = |which: &'static str| -> Frf {
             let get = |p: &SpectrumPoint| match which {
                 "run" => (p.run_magnitude, p.run_phase_rad),
                 _ => (p.baseline_magnitude, p.baseline_phase_rad),

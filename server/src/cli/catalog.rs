@@ -1,5 +1,7 @@
 //! `hexbench catalog list | show NAME`: the fault catalog built into the binary.
 
+use std::io::Write;
+
 use anyhow::Context;
 
 use super::{CatalogCommand, CliError};
@@ -8,26 +10,28 @@ use crate::catalog::Catalog;
 /// Runs the command; an unknown case name is bad input (exit code 2).
 pub fn catalog(what: CatalogCommand) -> Result<(), CliError> {
     let catalog = Catalog::embedded().map_err(|e| CliError::Other(e.context("the built-in catalog")))?;
+    // Written, not printed: a reader that stops early (`| head`) ends the output quietly.
+    let mut out = std::io::stdout().lock();
     match what {
         CatalogCommand::List => {
             let w = catalog.cases.iter().map(|c| c.name.len()).max().unwrap_or(0);
             for c in &catalog.cases {
-                println!("{:<w$}  {}", c.name, c.why);
+                if writeln!(out, "{:<w$}  {}", c.name, c.why).is_err() {
+                    break;
+                }
             }
         }
         CatalogCommand::Show { name, case } => {
             let c = catalog.get(&name).ok_or_else(|| {
                 CliError::Input(format!("no built-in case `{name}` (`hexbench catalog list` lists the {})", catalog.cases.len()))
             })?;
-            if case {
-                print!("{}", c.text);
-                if !c.text.ends_with('\n') {
-                    println!();
-                }
-            } else {
-                println!("{}", serde_json::to_string_pretty(&c.job).context("serialising the job")?);
+            let text = if case { c.text.clone() } else { serde_json::to_string_pretty(&c.job).context("serialising the job")? };
+            let _ = out.write_all(text.as_bytes());
+            if !text.ends_with('\n') {
+                let _ = out.write_all(b"\n");
             }
         }
     }
+    let _ = out.flush();
     Ok(())
 }

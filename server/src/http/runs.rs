@@ -171,7 +171,7 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
     }
     let t0_s = (decimate - 1) as f64 / 2.0 / rec.sample_rate_hz;
     // Each channel's (mean, min and max) blocks.
-    type Blocks = Vec<(Channel, Option<(Vec<f64>, Vec<f64>)>)>;
+    type Blocks = Vec<Block>;
     let (fs, measured, commands) = tokio::task::spawn_blocking(move || -> hexbench_analysis::Result<(f64, Blocks, Blocks)> {
         let dec = |cs: Vec<Channel>| -> hexbench_analysis::Result<Blocks> {
             cs.into_iter()
@@ -210,7 +210,7 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
         return Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv).into_response());
     }
     let chan = |kind: &'static str| {
-        move |(c, env): (Channel, Option<(Vec<f64>, Vec<f64>)>)| {
+        move |(c, env): Block| {
             let (min, max) = env.map_or((None, None), |(lo, hi)| (Some(lo), Some(hi)));
             SignalChannel { name: c.name, unit: c.unit, kind, samples: c.samples, min, max }
         }
@@ -219,6 +219,9 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
     channels.extend(commands.into_iter().map(chan("command")));
     Ok(Json(Signals { run_id: run.id, sample_rate_hz: fs, decimate, method, t0_s, channels }).into_response())
 }
+
+/// A decimated channel: its block means, and with `minmax` each block's min and max.
+type Block = (Channel, Option<(Vec<f64>, Vec<f64>)>);
 
 /// Spectra of one channel.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
