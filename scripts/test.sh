@@ -4,9 +4,24 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# pip into this Python; on a Debian-like system Python that refuses (PEP 668, "externally
+# managed"), into the user's site instead.
+pip_install() {
+    if ! python3 -m pip --version >/dev/null 2>&1; then
+        sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
+        $sudo apt-get update && $sudo apt-get install -y python3-pip
+    fi
+    python3 -m pip install --quiet "$@" 2>/dev/null \
+        || python3 -m pip install --quiet --user --break-system-packages "$@"
+}
 # pyuff: the third-party UFF58 reader the service's export test reads its files back with.
-python3 -c 'import pyuff' 2>/dev/null || python3 -m pip install --quiet pyuff
+python3 -c 'import pyuff' 2>/dev/null || pip_install pyuff
 export HEXBENCH_REQUIRE_PYUFF=1
+# The contract tools (tests/e2e/contract.rs): the OpenAPI validator, the client generator, the
+# Prometheus parser and schemathesis.
+python3 -c 'import openapi_spec_validator, openapi_python_client, prometheus_client, schemathesis' 2>/dev/null \
+    || pip_install openapi-spec-validator openapi-python-client prometheus-client schemathesis
+export HEXBENCH_REQUIRE_CONTRACT_TOOLS=1
 # Headless Chromium and chromedriver: the dashboard's browser test (tests/browser) drives them.
 if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
     sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"

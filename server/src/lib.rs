@@ -10,6 +10,7 @@ pub mod http;
 pub mod job;
 pub mod jobfile;
 pub mod link;
+pub mod metrics;
 pub mod offline;
 pub mod pipeline;
 pub mod regress;

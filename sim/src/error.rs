@@ -104,3 +104,28 @@ mod tests {
         );
     }
 }
+
+/// A number as a message prints it: compactly (`1e300`, not 301 digits), exactly (the
+/// shortest form that reads back to the same `f64`).
+pub fn compact(v: f64) -> String {
+    let plain = format!("{v}");
+    let sci = format!("{v:e}");
+    if plain.len() <= sci.len() + 2 { plain } else { sci }
+}
+
+#[cfg(test)]
+mod compact_tests {
+    use super::compact;
+
+    #[test]
+    fn numbers_print_compactly_and_exactly() {
+        assert_eq!(compact(1e300), "1e300");
+        assert_eq!(compact(-1.0), "-1");
+        assert_eq!(compact(0.5), "0.5");
+        assert_eq!(compact(1.5e-9), "1.5e-9");
+        assert_eq!(compact(20000.0), "20000");
+        for v in [1e300, 0.1, 123456.789, 1.5e-9, f64::MAX] {
+            assert_eq!(compact(v).parse::<f64>().unwrap(), v);
+        }
+    }
+}

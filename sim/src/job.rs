@@ -224,10 +224,16 @@ impl JobSpec {
             ));
         }
         if !(self.sample_rate_hz.is_finite() && (100.0..=20_000.0).contains(&self.sample_rate_hz)) {
-            return Err(SimError::invalid("sample_rate_hz", format!("must be within 100..=20000 Hz, got {}", self.sample_rate_hz)));
+            return Err(SimError::invalid(
+                "sample_rate_hz",
+                format!("must be within 100..=20000 Hz, got {}", crate::error::compact(self.sample_rate_hz)),
+            ));
         }
         if !(self.noise.scale.is_finite() && (0.0..=1000.0).contains(&self.noise.scale)) {
-            return Err(SimError::invalid("noise.scale", format!("must be within 0..=1000, got {}", self.noise.scale)));
+            return Err(SimError::invalid(
+                "noise.scale",
+                format!("must be within 0..=1000, got {}", crate::error::compact(self.noise.scale)),
+            ));
         }
         let valid = self.excitation.validate("excitation", self.sample_rate_hz)?;
         let duration = valid.duration_s();

@@ -7,10 +7,21 @@
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-use crate::error::SimError;
+use crate::error::{SimError, compact};
 
 /// Most loose parts one payload may carry (each adds six DOF to the state).
 pub const MAX_LOOSE_PARTS: usize = 4;
+
+/// Heaviest body (P or a loose part) a job may carry, in kg: far above any hexapod's payload,
+/// and low enough that the simulator's state stays in range.
+pub const MAX_MASS_KG: f64 = 10_000.0;
+
+/// Farthest a centre of gravity or a part's position may lie from the platform centre, per
+/// axis, in m.
+pub const MAX_OFFSET_M: f64 = 10.0;
+
+/// Largest principal moment of inertia, in kg m^2.
+pub const MAX_INERTIA_KG_M2: f64 = 10_000.0;
 
 /// The test object.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -102,13 +113,25 @@ pub fn steel_cube_inertia(mass_kg: f64) -> [f64; 3] {
     [mass_kg * a * a / 6.0; 3]
 }
 
-fn check_finite3(field: String, v: &[f64; 3]) -> Result<(), SimError> {
-    if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(SimError::invalid(field, "must be finite numbers")) }
+fn check_offset3(field: String, v: &[f64; 3]) -> Result<(), SimError> {
+    if v.iter().all(|x| x.is_finite() && x.abs() <= MAX_OFFSET_M) {
+        Ok(())
+    } else {
+        Err(SimError::invalid(field, format!("must be finite numbers within +-{MAX_OFFSET_M} m")))
+    }
+}
+
+fn check_mass(field: String, m: f64) -> Result<(), SimError> {
+    if m.is_finite() && m > 0.0 && m <= MAX_MASS_KG {
+        Ok(())
+    } else {
+        Err(SimError::invalid(field, format!("must be a positive mass up to {MAX_MASS_KG} kg, got {}", compact(m))))
+    }
 }
 
 fn check_inertia(field: String, v: &[f64; 3]) -> Result<(), SimError> {
-    if !v.iter().all(|x| x.is_finite() && *x > 0.0) {
-        return Err(SimError::invalid(field, "principal moments must be positive"));
+    if !v.iter().all(|x| x.is_finite() && *x > 0.0 && *x <= MAX_INERTIA_KG_M2) {
+        return Err(SimError::invalid(field, format!("principal moments must be positive, up to {MAX_INERTIA_KG_M2} kg m^2")));
     }
     // Triangle inequality of principal moments of a real body.
     let [a, b, c] = *v;
@@ -121,10 +144,8 @@ fn check_inertia(field: String, v: &[f64; 3]) -> Result<(), SimError> {
 impl Payload {
     /// Checks every field; `field` is the JSON path prefix (e.g. `payload`).
     pub fn validate(&self, field: &str, duration_s: f64, nyquist_hz: f64) -> Result<(), SimError> {
-        if !(self.mass_kg.is_finite() && self.mass_kg > 0.0) {
-            return Err(SimError::invalid(format!("{field}.mass_kg"), format!("must be a positive mass, got {}", self.mass_kg)));
-        }
-        check_finite3(format!("{field}.cog_m"), &self.cog_m)?;
+        check_mass(format!("{field}.mass_kg"), self.mass_kg)?;
+        check_offset3(format!("{field}.cog_m"), &self.cog_m)?;
         if let Some(i) = &self.inertia_kg_m2 {
             check_inertia(format!("{field}.inertia_kg_m2"), i)?;
         }
@@ -157,17 +178,15 @@ impl Payload {
 
 impl LoosePart {
     fn validate(&self, field: &str, duration_s: f64, nyquist_hz: f64) -> Result<(), SimError> {
-        if !(self.mass_kg.is_finite() && self.mass_kg > 0.0) {
-            return Err(SimError::invalid(format!("{field}.mass_kg"), format!("must be a positive mass, got {}", self.mass_kg)));
-        }
+        check_mass(format!("{field}.mass_kg"), self.mass_kg)?;
         if let Some(i) = &self.inertia_kg_m2 {
             check_inertia(format!("{field}.inertia_kg_m2"), i)?;
         }
-        check_finite3(format!("{field}.position_m"), &self.position_m)?;
+        check_offset3(format!("{field}.position_m"), &self.position_m)?;
         let names = ["x", "y", "z", "roll", "pitch", "yaw"];
         for (n, f) in names.iter().zip(self.freq_hz.to_array()) {
             if !(f.is_finite() && f > 0.0) {
-                return Err(SimError::invalid(format!("{field}.freq_hz.{n}"), format!("must be a positive frequency, got {f}")));
+                return Err(SimError::invalid(format!("{field}.freq_hz.{n}"), format!("must be a positive frequency, got {}", compact(f))));
             }
             if f >= 0.25 * nyquist_hz {
                 return Err(SimError::invalid(
@@ -179,17 +198,23 @@ impl LoosePart {
             }
         }
         if !(self.damping_ratio.is_finite() && self.damping_ratio >= 0.0 && self.damping_ratio < 1.0) {
-            return Err(SimError::invalid(format!("{field}.damping_ratio"), format!("must be in [0, 1), got {}", self.damping_ratio)));
+            return Err(SimError::invalid(
+                format!("{field}.damping_ratio"),
+                format!("must be in [0, 1), got {}", compact(self.damping_ratio)),
+            ));
         }
         if let Some(t) = self.onset_s
             && !(t.is_finite() && t >= 0.0 && t <= duration_s)
         {
-            return Err(SimError::invalid(format!("{field}.onset_s"), format!("must lie within the run (0..{duration_s} s), got {t}")));
+            return Err(SimError::invalid(
+                format!("{field}.onset_s"),
+                format!("must lie within the run (0..{duration_s} s), got {}", compact(t)),
+            ));
         }
         if let Some(g) = self.gap_m
             && !(g.is_finite() && g > 0.0 && g < 0.02)
         {
-            return Err(SimError::invalid(format!("{field}.gap_m"), format!("must be in (0, 0.02) m, got {g}")));
+            return Err(SimError::invalid(format!("{field}.gap_m"), format!("must be in (0, 0.02) m, got {}", compact(g))));
         }
         Ok(())
     }

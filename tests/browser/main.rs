@@ -314,10 +314,13 @@ fn dashboard_endpoints_answer_and_validate() {
     for (k, v) in mins.iter().enumerate() {
         assert!((v.as_f64().unwrap() - z[2000 + k]).abs() <= 1e-6 * z[2000 + k].abs().max(1e-6), "sample {k}");
     }
-    for (q, field) in [("points=5", "points"), ("t0=3&t1=1", "t1"), ("t0=abc", "t0"), ("channels=nope", "channels"), ("bogus=1", "bogus")] {
+    for (q, field) in [("points=5", "points"), ("t0=3&t1=1", "t1"), ("t0=abc", "t0"), ("bogus=1", "bogus")] {
         let (status, body) = get(&base, &format!("/api/runs/{run}/envelope?{q}"));
         assert_eq!((status, body["field"].as_str()), (400, Some(field)), "{q}: {body}");
     }
+    // A channel the run lacks is a resource that is not there.
+    let (status, body) = get(&base, &format!("/api/runs/{run}/envelope?channels=nope"));
+    assert_eq!((status, body["message"].as_str()), (404, Some("no such channel")), "{body}");
 
     // The spectrogram of z follows the sweep: 4 to 18 Hz over 90 s.
     let (status, sg) = get(&base, &format!("/api/runs/{run}/spectrogram?channel=z&frame_s=1&max_hz=25"));
@@ -331,12 +334,11 @@ fn dashboard_endpoints_answer_and_validate() {
     let peak = freqs[(1..row.len()).max_by(|a, b| row[*a].total_cmp(&row[*b])).unwrap()];
     let commanded = 4.0 + (18.0 - 4.0) * t / 90.0;
     assert!((peak - commanded).abs() <= 2.0, "peak {peak} Hz at {t} s, commanded {commanded} Hz");
-    for (q, field) in
-        [("", "channel"), ("channel=nope", "channel"), ("channel=z&frame_s=0.01", "frame_s"), ("channel=z&max_hz=-1", "max_hz")]
-    {
+    for (q, field) in [("", "channel"), ("channel=z&frame_s=0.01", "frame_s"), ("channel=z&max_hz=-1", "max_hz")] {
         let (status, body) = get(&base, &format!("/api/runs/{run}/spectrogram?{q}"));
         assert_eq!((status, body["field"].as_str()), (400, Some(field)), "{q}: {body}");
     }
+    assert_eq!(get(&base, &format!("/api/runs/{run}/spectrogram?channel=nope")).0, 404);
     let (status, _) = get(&base, "/api/runs/999/spectrogram?channel=z");
     assert_eq!(status, 404);
 }

@@ -198,8 +198,9 @@ fn catalog_dir_overrides_the_embedded_catalog() {
     assert_eq!(c["items"].as_array().unwrap().len(), 1);
     assert_eq!(c["items"][0]["name"], "only-this");
     assert_eq!(status_field(s.post("/api/regressions", &json!({"cases": ["seed001-config1"]}))), (422, json!("cases[0]")));
-    // An empty body runs the whole (one-case) catalog.
-    let r = client().post(s.url("/api/regressions")).send().unwrap();
+    // An empty body is refused; `{"cases": "all"}` runs the whole (one-case) catalog.
+    assert_eq!(client().post(s.url("/api/regressions")).send().unwrap().status(), 400);
+    let r = s.post("/api/regressions", &json!({"cases": "all"}));
     assert_eq!(r.status(), 201);
     let id = r.json::<Value>().unwrap()["job_id"].as_i64().unwrap();
     assert_eq!(s.wait(id, 300)["state"], "succeeded");

@@ -14,6 +14,7 @@ use serde_json::{Value, json};
 
 #[path = "../common/mod.rs"]
 mod common;
+mod contract;
 mod library;
 use common::{bin, wait_listening};
 

@@ -72,7 +72,7 @@ pub(crate) fn router() -> Router<AppState> {
 /// Server-sent events of every job: `state` and `progress` events (the same `JobEvent` as
 /// `/api/jobs/{id}/events`) as they happen; a `resync` event when some were missed (the client
 /// then re-reads `/api/jobs`). The stream never ends by itself.
-#[utoipa::path(get, path = "/api/events", tag = "jobs",
+#[utoipa::path(get, path = "/api/events", tag = "jobs", operation_id = "all_events",
     responses((status = 200, description = "text/event-stream of JobEvent (events `state`, `progress`, `resync`)", body = JobEvent)))]
 async fn events(State(s): State<AppState>) -> Response {
     let mut rx = s.sched.subscribe();
@@ -170,8 +170,8 @@ async fn envelope(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap
     let (run, rec) = load(&s, &id).await?;
     let want: Option<Vec<String>> =
         q.get("channels").map(|names| names.split(',').map(str::trim).filter(|n| !n.is_empty()).map(str::to_owned).collect());
-    if let Some(bad) = want.iter().flatten().find(|n| rec.channel(n).is_none() && rec.command(n).is_none()) {
-        return Err(ApiError::bad("channels", format!("no channel `{bad}`")));
+    if want.iter().flatten().any(|n| rec.channel(n).is_none() && rec.command(n).is_none()) {
+        return Err(ApiError::NotFound { what: "channel" });
     }
     let chosen = move |c: &Channel| want.as_ref().is_none_or(|w| w.contains(&c.name));
     let fs = run.sample_rate_hz;
@@ -263,7 +263,7 @@ async fn spectrogram(State(s): State<AppState>, Path(id): Path<String>, q: Query
     })
     .await
     .map_err(|e| ApiError::Internal(e.into()))?
-    .ok_or_else(|| ApiError::bad("channel", format!("no channel `{name}`")))?
+    .ok_or(ApiError::NotFound { what: "channel" })?
     .map_err(|e| ApiError::invalid("frame_s", format!("no spectrogram of `{name}`: {e}")))?;
     let (sg, unit) = sg;
     let bins = ((max_hz / sg.df_hz).floor() as usize + 1).min(sg.frame_len / 2 + 1);

@@ -1,7 +1,5 @@
 //! `/healthz`, `/metrics`, `/api/openapi.json` and `/api/docs`.
 
-use std::sync::atomic::Ordering;
-
 use axum::Json;
 use axum::Router;
 
@@ -10,9 +8,8 @@ use axum::http::header;
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use serde::Serialize;
-use utoipa::OpenApi;
 
-use super::{ApiResult, AppState, QueryMap, query_map};
+use super::{ApiError, ApiResult, AppState, QueryMap, query_map};
 use crate::store;
 
 pub(crate) fn router() -> Router<AppState> {
@@ -24,7 +21,7 @@ pub(crate) fn router() -> Router<AppState> {
 }
 
 /// The OpenAPI document of the service.
-#[derive(Debug, OpenApi)]
+#[derive(Debug, utoipa::OpenApi)]
 #[openapi(
     info(title = "hexbench", description = "Vibration test-bench fault detection: jobs, runs, findings."),
     paths(
@@ -91,7 +88,13 @@ pub struct Health {
 #[utoipa::path(get, path = "/healthz", tag = "meta", params(("integrity" = Option<u8>, Query)), responses((status = 200, body = Health)))]
 async fn healthz(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<Health>> {
     sqlx::query("SELECT 1").execute(&s.pool).await?;
-    let deep = query_map(q)?.get("integrity").is_some_and(|v| v == "1");
+    let q = query_map(q)?;
+    super::only_params(&q, &["integrity"])?;
+    let deep = match q.get("integrity").map(String::as_str) {
+        None | Some("0") => false,
+        Some("1") => true,
+        Some(_) => return Err(ApiError::bad("integrity", "must be 0 or 1")),
+    };
     let integrity_check = if deep {
         let rows = sqlx::query("PRAGMA integrity_check").fetch_all(&s.pool).await?;
         let parts: Vec<String> = rows.iter().filter_map(|r| sqlx::Row::try_get::<String, _>(r, 0).ok()).collect();
@@ -110,40 +113,24 @@ async fn healthz(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<Healt
 }
 
 async fn metrics(State(s): State<AppState>) -> ApiResult<Response> {
-    let m = s.sched.metrics();
-    let mut out = String::new();
-    let mut counter = |name: &str, help: &str, kind: &str, v: String| {
-        out.push_str(&format!("# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {v}\n"));
+    let (slots_busy, slots) = s.sched.slots();
+    let (runs_stored, store_bytes) = store::store_size(&s.pool).await?;
+    let now = crate::metrics::Snapshot {
+        queue_depth: s.sched.queue_len(),
+        queue_capacity: s.sched.capacity(),
+        jobs_running: s.sched.running(),
+        slots_busy,
+        slots,
+        jobs: store::job_counts(&s.pool).await?,
+        runs_stored,
+        store_bytes,
     };
-    counter("hexbench_http_requests_total", "HTTP requests served.", "counter", m.http_requests.load(Ordering::Relaxed).to_string());
-    counter("hexbench_jobs_submitted_total", "Jobs accepted.", "counter", m.submitted.load(Ordering::Relaxed).to_string());
-    counter(
-        "hexbench_jobs_rejected_queue_full_total",
-        "Submissions refused with 429.",
-        "counter",
-        m.rejected_full.load(Ordering::Relaxed).to_string(),
-    );
-    counter("hexbench_jobs_succeeded_total", "Jobs succeeded.", "counter", m.succeeded.load(Ordering::Relaxed).to_string());
-    counter("hexbench_jobs_failed_total", "Jobs failed.", "counter", m.failed.load(Ordering::Relaxed).to_string());
-    counter("hexbench_jobs_cancelled_total", "Jobs cancelled.", "counter", m.cancelled.load(Ordering::Relaxed).to_string());
-    counter(
-        "hexbench_job_seconds_sum",
-        "Wall time of finished job attempts, in s.",
-        "counter",
-        format!("{}", m.job_ms_sum.load(Ordering::Relaxed) as f64 / 1000.0),
-    );
-    counter("hexbench_queue_depth", "Jobs waiting.", "gauge", s.sched.queue_len().to_string());
-    counter("hexbench_queue_capacity", "Queue capacity.", "gauge", s.sched.capacity().to_string());
-    counter("hexbench_jobs_running", "Jobs running.", "gauge", s.sched.running().to_string());
-    out.push_str("# HELP hexbench_jobs Jobs in the database per state.\n# TYPE hexbench_jobs gauge\n");
-    for (state, n) in store::job_counts(&s.pool).await? {
-        out.push_str(&format!("hexbench_jobs{{state=\"{state}\"}} {n}\n"));
-    }
-    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], out).into_response())
+    let out = s.sched.metrics().encode(&now).map_err(|e| ApiError::Internal(e.into()))?;
+    Ok(([(header::CONTENT_TYPE, crate::metrics::CONTENT_TYPE)], out).into_response())
 }
 
-async fn openapi() -> Json<utoipa::openapi::OpenApi> {
-    Json(ApiDoc::openapi())
+async fn openapi() -> Json<serde_json::Value> {
+    Json(super::openapi::document())
 }
 
 async fn docs() -> Html<&'static str> {

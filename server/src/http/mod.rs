@@ -5,6 +5,7 @@ pub mod error;
 mod jobs;
 mod link;
 mod meta;
+pub mod openapi;
 mod regressions;
 mod runs;
 mod signatures;
@@ -63,9 +64,18 @@ impl AppState {
     }
 }
 
+/// Counts every request (method, route template, status, time) and checks the token.
 async fn auth_and_count(State(s): State<AppState>, req: Request, next: Next) -> Response {
+    let started = Instant::now();
+    let method = req.method().as_str().to_owned();
+    let route = req.extensions().get::<axum::extract::MatchedPath>().map_or("unmatched", |p| p.as_str()).to_owned();
+    let r = authorised(&s, req, next).await;
+    s.sched.metrics().request(&method, &route, r.status().as_u16(), started.elapsed().as_secs_f64());
+    r
+}
+
+async fn authorised(s: &AppState, req: Request, next: Next) -> Response {
     use axum::response::IntoResponse;
-    s.sched.metrics().http_requests.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let write = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
     if write && let Some(token) = &s.config.token {
         let ok = req
@@ -79,6 +89,53 @@ async fn auth_and_count(State(s): State<AppState>, req: Request, next: Next) -> 
         }
     }
     next.run(req).await
+}
+
+/// Every error is JSON ([`ErrorBody`]), also those the router gives on its own (405, a path
+/// that is not UTF-8, ...); a request body must be `application/json` (415 otherwise).
+async fn json_errors(req: Request, next: Next) -> Response {
+    use axum::http::StatusCode;
+    use axum::response::IntoResponse;
+    let has_body = req.headers().get(header::CONTENT_LENGTH).and_then(|v| v.to_str().ok()).is_some_and(|v| v.trim() != "0")
+        || req.headers().contains_key(header::TRANSFER_ENCODING);
+    let content_type = req.headers().get(header::CONTENT_TYPE).map(|v| v.to_str().unwrap_or("").to_owned());
+    let json = |c: &str| {
+        let mime = c.split(';').next().unwrap_or("").trim().to_ascii_lowercase();
+        mime == "application/json" || (mime.starts_with("application/") && mime.ends_with("+json"))
+    };
+    if matches!(*req.method(), Method::POST | Method::PUT | Method::PATCH)
+        && (content_type.as_deref().is_some_and(|c| !json(c)) || (has_body && content_type.is_none()))
+    {
+        let body = ErrorBody {
+            error: "unsupported_media_type",
+            field: Some("content-type".into()),
+            message: format!("a request body must be application/json, got {}", content_type.as_deref().unwrap_or("no content-type")),
+        };
+        return (StatusCode::UNSUPPORTED_MEDIA_TYPE, axum::Json(body)).into_response();
+    }
+    let r = next.run(req).await;
+    let status = r.status();
+    let is_json = r.headers().get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).is_some_and(json);
+    if !(status.is_client_error() || status.is_server_error()) || is_json {
+        return r;
+    }
+    let (mut parts, body) = r.into_parts();
+    let bytes = axum::body::to_bytes(body, 64 * 1024).await.unwrap_or_default();
+    let text = String::from_utf8_lossy(&bytes).trim().to_owned();
+    let error = match status {
+        StatusCode::BAD_REQUEST => "bad_request",
+        StatusCode::NOT_FOUND => "not_found",
+        StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
+        StatusCode::PAYLOAD_TOO_LARGE => "payload_too_large",
+        StatusCode::UNSUPPORTED_MEDIA_TYPE => "unsupported_media_type",
+        s if s.is_server_error() => "internal",
+        _ => "error",
+    };
+    let message = if text.is_empty() { status.canonical_reason().unwrap_or("error").to_lowercase() } else { text };
+    let body = serde_json::to_vec(&ErrorBody { error, field: None, message }).unwrap_or_default();
+    parts.headers.insert(header::CONTENT_TYPE, axum::http::HeaderValue::from_static("application/json"));
+    parts.headers.remove(header::CONTENT_LENGTH);
+    Response::from_parts(parts, axum::body::Body::from(body))
 }
 
 fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
@@ -103,6 +160,7 @@ pub fn app(state: AppState) -> Router {
         .merge(regressions::router())
         .merge(signatures::router())
         .fallback(not_found)
+        .layer(axum::middleware::from_fn(json_errors))
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth_and_count))
         .layer(DefaultBodyLimit::max(limit))
         .with_state(state)
@@ -157,7 +215,8 @@ pub(crate) fn json_body(body: Result<axum::body::Bytes, axum::extract::rejection
 }
 
 /// Deserialises a JSON value, naming the offending field (400).
-pub(crate) fn from_value<T: serde::de::DeserializeOwned>(v: serde_json::Value, prefix: &str) -> ApiResult<T> {
+pub(crate) fn from_value<T: serde::de::DeserializeOwned>(mut v: serde_json::Value, prefix: &str) -> ApiResult<T> {
+    integral_floats_as_integers(&mut v);
     serde_path_to_error::deserialize::<_, T>(v).map_err(|e| {
         let path = e.path().to_string();
         let message = e.into_inner().to_string();
@@ -168,4 +227,38 @@ pub(crate) fn from_value<T: serde::de::DeserializeOwned>(v: serde_json::Value, p
         }
         ApiError::BadRequest { field: Some(if field.is_empty() { "(body)".into() } else { field }), message }
     })
+}
+
+/// JSON Schema's `integer` includes `3.0`: every float with an integral value that fits an
+/// integer becomes that integer, so that an integer field accepts what the document allows.
+/// Lossless (the integer is the float's exact value, and a float field reads it back exactly).
+pub(crate) fn integral_floats_as_integers(v: &mut serde_json::Value) {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) => {
+            if let Some(f) = n.as_f64().filter(|f| n.is_f64() && f.fract() == 0.0) {
+                // 2^63 and 2^64 are exact as f64; `as` is exact for integral values in range.
+                if (-9_223_372_036_854_775_808.0..9_223_372_036_854_775_808.0).contains(&f) {
+                    *v = Value::from(f as i64);
+                } else if (0.0..18_446_744_073_709_551_616.0).contains(&f) {
+                    *v = Value::from(f as u64);
+                }
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(integral_floats_as_integers),
+        Value::Object(m) => m.values_mut().for_each(integral_floats_as_integers),
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::json;
+
+    #[test]
+    fn integral_floats_become_integers_and_nothing_else_changes() {
+        let mut v = json!({"a": 113.0, "b": [-479001601.0, 0.5, 1e300, -0.0], "c": "3.0", "d": 18446744073709549568.0});
+        super::integral_floats_as_integers(&mut v);
+        assert_eq!(v, json!({"a": 113, "b": [-479001601, 0.5, 1e300, 0], "c": "3.0", "d": 18446744073709549568u64}));
+    }
 }

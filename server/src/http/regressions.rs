@@ -38,16 +38,27 @@ async fn catalog(State(s): State<AppState>) -> Json<CatalogList> {
     Json(CatalogList { items: s.catalog.cases.clone() })
 }
 
-/// The body of `POST /api/regressions` (an empty body runs the whole catalog).
-#[derive(Debug, Default, Deserialize, utoipa::ToSchema)]
+/// The body of `POST /api/regressions`: `{"cases": "all"}` runs the whole catalog, `{"cases":
+/// [names]}` those cases.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CreateRegression {
-    /// Case names of the catalog, run in this order (default: every case).
-    #[serde(default)]
-    pub cases: Option<Vec<String>>,
+    /// `"all"` (every case of the catalog), or case names of the catalog, run in this order.
+    #[schema(value_type = Object)]
+    pub cases: CaseChoice,
     /// Higher first; FIFO within a priority (default 0, within -100..=100).
     #[serde(default)]
     pub priority: Option<i64>,
+}
+
+/// Which cases a regression runs.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum CaseChoice {
+    /// `"all"`.
+    All(String),
+    /// Case names.
+    Names(Vec<String>),
 }
 
 /// A submitted regression.
@@ -64,16 +75,14 @@ pub struct Created {
     responses((status = 201, body = Created), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
               (status = 422, body = ErrorBody), (status = 429, body = ErrorBody)))]
 async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) -> ApiResult<Response> {
-    let bytes = body?;
-    let req: CreateRegression = if bytes.iter().all(u8::is_ascii_whitespace) {
-        CreateRegression::default()
-    } else {
-        let v = json_body(Ok(bytes))?;
-        if !v.is_object() {
-            return Err(ApiError::bad("(body)", "expected a JSON object {cases, priority}"));
-        }
-        from_value(v, "")?
-    };
+    let v = json_body(body)?;
+    if !v.is_object() {
+        return Err(ApiError::bad("(body)", "expected a JSON object {cases, priority}"));
+    }
+    let req: CreateRegression = from_value(v, "").map_err(|e| match e {
+        ApiError::BadRequest { field: Some(f), .. } if f == "cases" => ApiError::bad("cases", "must be \"all\" or a list of case names"),
+        e => e,
+    })?;
     let priority = req.priority.unwrap_or(0);
     if !(-100..=100).contains(&priority) {
         return Err(ApiError::invalid("priority", "must be within -100..=100"));
@@ -82,9 +91,10 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         return Err(ApiError::invalid("cases", "the catalog is empty"));
     }
     let chosen: Vec<&CatalogCase> = match &req.cases {
-        None => s.catalog.cases.iter().collect(),
-        Some(names) if names.is_empty() => return Err(ApiError::invalid("cases", "name at least one case, or leave `cases` out for all")),
-        Some(names) => {
+        CaseChoice::All(all) if all == "all" => s.catalog.cases.iter().collect(),
+        CaseChoice::All(_) => return Err(ApiError::bad("cases", "must be \"all\" or a list of case names")),
+        CaseChoice::Names(names) if names.is_empty() => return Err(ApiError::invalid("cases", "name at least one case, or \"all\"")),
+        CaseChoice::Names(names) => {
             let mut v = Vec::with_capacity(names.len());
             for (i, n) in names.iter().enumerate() {
                 let c =

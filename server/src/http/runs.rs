@@ -124,8 +124,8 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
     let mut rec = load_recording(&s, &run).await?;
     if let Some(names) = q.get("channels") {
         let want: Vec<&str> = names.split(',').map(str::trim).filter(|n| !n.is_empty()).collect();
-        if let Some(bad) = want.iter().find(|n| rec.channel(n).is_none() && rec.command(n).is_none()) {
-            return Err(ApiError::bad("channels", format!("no channel `{bad}`")));
+        if want.iter().any(|n| rec.channel(n).is_none() && rec.command(n).is_none()) {
+            return Err(ApiError::NotFound { what: "channel" });
         }
         rec.channels.retain(|c| want.contains(&c.name.as_str()));
         rec.commands.retain(|c| want.contains(&c.name.as_str()));
@@ -164,10 +164,8 @@ async fn spectra(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
     only_params(&q, &["channel"])?;
     let run = load_run(&s, &id).await?;
     let rows = store::spectra(&s.pool, run.id, q.get("channel").map(String::as_str)).await?;
-    if rows.is_empty()
-        && let Some(c) = q.get("channel")
-    {
-        return Err(ApiError::bad("channel", format!("no spectrum for channel `{c}`")));
+    if rows.is_empty() && q.contains_key("channel") {
+        return Err(ApiError::NotFound { what: "channel" });
     }
     Ok(Json(rows.into_iter().map(|(channel, points)| ChannelSpectrum { channel, points }).collect()))
 }
@@ -220,7 +218,7 @@ async fn compare(State(s): State<AppState>, Path((a, b)): Path<(String, String)>
 /// Export a run: `format=json` (summary, findings, spectra), `csv` (full-rate signals) or
 /// `uff58` (spectra and FRFs as UFF dataset 58, ASCII).
 #[utoipa::path(get, path = "/api/runs/{id}/export", tag = "runs",
-    params(("id" = i64, Path), ("format" = String, Query, description = "json | csv | uff58")),
+    params(("id" = i64, Path), ("format" = Option<String>, Query, description = "json (default) | csv | uff58")),
     responses((status = 200, description = "the export file"), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
 async fn export(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Response> {
     let q = query_map(q)?;

@@ -133,24 +133,7 @@ struct Slots {
     physical: HashSet<i64>,
 }
 
-/// Counters for `/metrics`.
-#[derive(Debug, Default)]
-pub struct Metrics {
-    /// Jobs accepted.
-    pub submitted: AtomicU64,
-    /// Submissions refused with 429.
-    pub rejected_full: AtomicU64,
-    /// Jobs succeeded.
-    pub succeeded: AtomicU64,
-    /// Jobs failed.
-    pub failed: AtomicU64,
-    /// Jobs cancelled.
-    pub cancelled: AtomicU64,
-    /// Sum of run times of finished jobs, in ms.
-    pub job_ms_sum: AtomicU64,
-    /// HTTP requests served.
-    pub http_requests: AtomicU64,
-}
+pub use crate::metrics::Metrics;
 
 #[derive(Debug)]
 struct Inner {
@@ -261,6 +244,13 @@ impl Scheduler {
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).len()
     }
 
+    /// Bench slots running a job, and all bench slots (the simulator pool and each
+    /// physical bench).
+    pub fn slots(&self) -> (usize, usize) {
+        let slots = self.inner.slots.lock().unwrap_or_else(|e| e.into_inner());
+        (slots.sim_running + slots.busy.len(), self.inner.sim_slots + slots.physical.len())
+    }
+
     /// Queue capacity.
     pub fn capacity(&self) -> usize {
         self.inner.capacity
@@ -295,7 +285,7 @@ impl Scheduler {
         {
             let q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
             if q.len() >= self.inner.capacity {
-                self.inner.metrics.rejected_full.fetch_add(1, Ordering::Relaxed);
+                self.inner.metrics.rejected_full(job.kind);
                 return Err(SubmitError::Full);
             }
         }
@@ -314,10 +304,10 @@ impl Scheduler {
         if full {
             // Lost a race for the last place: the row never becomes visible as a job.
             let _ = store::delete_queued(&self.inner.pool, row.id).await;
-            self.inner.metrics.rejected_full.fetch_add(1, Ordering::Relaxed);
+            self.inner.metrics.rejected_full(job.kind);
             return Err(SubmitError::Full);
         }
-        self.inner.metrics.submitted.fetch_add(1, Ordering::Relaxed);
+        self.inner.metrics.submitted(job.kind);
         self.state_event(&row);
         self.inner.notify.notify_one();
         Ok(row)
@@ -332,8 +322,8 @@ impl Scheduler {
         if store::cancel_queued(&self.inner.pool, id).await? {
             self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).retain(|e| e.id != id);
             self.inner.validated.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
-            self.inner.metrics.cancelled.fetch_add(1, Ordering::Relaxed);
             if let Some(j) = store::job(&self.inner.pool, id).await? {
+                self.inner.metrics.finished(j.kind, JobState::Cancelled, 0.0);
                 self.state_event(&j);
             }
             return Ok(CancelOutcome::Cancelled);
@@ -461,21 +451,15 @@ impl Scheduler {
             JobKind::Regression => self.execute_regression(&job, &live).await,
         };
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
-        let ms = live.started.elapsed().as_millis() as u64;
-        self.inner.metrics.job_ms_sum.fetch_add(ms, Ordering::Relaxed);
-        match result {
-            Ok(state) => {
-                let counter = match state {
-                    JobState::Succeeded => &self.inner.metrics.succeeded,
-                    JobState::Failed => &self.inner.metrics.failed,
-                    _ => &self.inner.metrics.cancelled,
-                };
-                counter.fetch_add(1, Ordering::Relaxed);
-            }
-            Err(e) => {
-                self.inner.metrics.failed.fetch_add(1, Ordering::Relaxed);
-                store::fail_job(pool, id, &e.to_string()).await?;
-            }
+        let seconds = live.started.elapsed().as_secs_f64();
+        let outcome = match &result {
+            Ok(JobState::Succeeded) => JobState::Succeeded,
+            Ok(JobState::Failed) | Err(_) => JobState::Failed,
+            Ok(_) => JobState::Cancelled,
+        };
+        self.inner.metrics.finished(job.kind, outcome, seconds);
+        if let Err(e) = result {
+            store::fail_job(pool, id, &e.to_string()).await?;
         }
         if let Some(j) = store::job(pool, id).await? {
             self.state_event(&j);

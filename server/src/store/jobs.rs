@@ -204,6 +204,14 @@ pub async fn job_counts(pool: &SqlitePool) -> sqlx::Result<Vec<(JobState, i64)>>
     rows.iter().map(|r| Ok((from_name("state", r.try_get("state")?)?, r.try_get("n")?))).collect()
 }
 
+/// The run store's size: runs stored, and the database's bytes (pages times page size).
+pub async fn store_size(pool: &SqlitePool) -> sqlx::Result<(i64, i64)> {
+    let runs: i64 = sqlx::query("SELECT count(*) AS n FROM runs").fetch_one(pool).await?.try_get("n")?;
+    let pages: i64 = sqlx::query("PRAGMA page_count").fetch_one(pool).await?.try_get(0)?;
+    let page_size: i64 = sqlx::query("PRAGMA page_size").fetch_one(pool).await?.try_get(0)?;
+    Ok((runs, pages.saturating_mul(page_size)))
+}
+
 /// Deletes a job that never became visible (it lost the race for the queue's last place).
 pub async fn delete_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<()> {
     sqlx::query("DELETE FROM jobs WHERE id = ? AND state = 'queued'").bind(id).execute(pool).await?;

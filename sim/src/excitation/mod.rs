@@ -210,15 +210,23 @@ pub struct MoveSpec {
 }
 
 fn finite(field: &str, v: f64) -> Result<f64, SimError> {
-    if v.is_finite() { Ok(v) } else { Err(SimError::invalid(field, format!("must be a finite number, got {v}"))) }
+    if v.is_finite() { Ok(v) } else { Err(SimError::invalid(field, format!("must be a finite number, got {}", crate::error::compact(v)))) }
 }
 
 fn positive(field: &str, v: f64) -> Result<f64, SimError> {
-    if v.is_finite() && v > 0.0 { Ok(v) } else { Err(SimError::invalid(field, format!("must be a positive finite number, got {v}"))) }
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(SimError::invalid(field, format!("must be a positive finite number, got {}", crate::error::compact(v))))
+    }
 }
 
 fn non_negative(field: &str, v: f64) -> Result<f64, SimError> {
-    if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(SimError::invalid(field, format!("must be a non-negative finite number, got {v}"))) }
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(SimError::invalid(field, format!("must be a non-negative finite number, got {}", crate::error::compact(v))))
+    }
 }
 
 /// A frequency in `[0, Nyquist)` (or `(0, Nyquist)` when `strict`).

@@ -1,0 +1,595 @@
+//! The OpenAPI document served at `/api/openapi.json`: utoipa's derive from the handlers'
+//! annotations ([`super::meta::ApiDoc`]), completed here with what the annotations do not say
+//! on their own, so that the document is the contract a client generator, a validator and a
+//! fuzzer (schemathesis) read:
+//!
+//! - unique `operationId`s (`{tag}_{handler}`), and a description on every response;
+//! - the error responses every operation can give (400 for a bad query or body, 401 for a
+//!   write without the token, 404 for a missing resource, 413/415 for a body too large or
+//!   not `application/json`), each with the [`super::ErrorBody`] schema;
+//! - the media types: `text/event-stream` for the SSE endpoints, `text/csv` and `text/plain`
+//!   for the exports, the OpenMetrics text of `/metrics`;
+//! - the ranges the server enforces on query parameters and request bodies;
+//! - the job spec, fully typed ([`job_spec_schemas`]).
+//!
+//! Why here and not in `sim`: the job spec's types live in the pure `sim` library, which has no
+//! HTTP or OpenAPI dependency and should not get one. Their schema is written here, in the
+//! one crate that serves HTTP, from the same constants `sim` validates with (`MAX_SAMPLES`,
+//! `MAX_LOOSE_PARTS`, the payload limits), and the bench parameters' schema is generated from
+//! the benches' own defaults (every field, its type and default); a test checks that every
+//! field the spec serialises is in the schema and that the catalog's jobs satisfy it.
+
+use serde_json::{Map, Value, json};
+use utoipa::OpenApi;
+
+use hexbench_sim::electric::ElectricParams;
+use hexbench_sim::pneumatic::PneumaticParams;
+
+const ERROR_REF: &str = "#/components/schemas/ErrorBody";
+
+/// The complete document.
+pub fn document() -> Value {
+    let mut doc = serde_json::to_value(super::meta::ApiDoc::openapi()).unwrap_or(Value::Null);
+    let schemas = doc.pointer_mut("/components/schemas").and_then(Value::as_object_mut).map(std::mem::take).unwrap_or_default();
+    let mut schemas = schemas;
+    schemas.extend(job_spec_schemas());
+    patch_schemas(&mut schemas);
+    if let Some(c) = doc.pointer_mut("/components").and_then(Value::as_object_mut) {
+        c.insert("schemas".into(), Value::Object(schemas));
+    }
+    add_metrics(&mut doc);
+    drop_unbounded(&mut doc);
+    if let Some(paths) = doc.get_mut("paths").and_then(Value::as_object_mut) {
+        for (path, item) in paths.iter_mut() {
+            let Some(item) = item.as_object_mut() else { continue };
+            for (method, op) in item.iter_mut() {
+                if let Some(op) = op.as_object_mut() {
+                    complete_operation(path, method, op);
+                }
+            }
+        }
+    }
+    doc
+}
+
+/// `minimum: -1e300` / `maximum: 1e300` stand for "any finite number" where the schemas are
+/// written; the server takes every finite value there, so the bound is left out.
+fn drop_unbounded(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            for k in ["minimum", "maximum"] {
+                if m.get(k).and_then(Value::as_f64).is_some_and(|b| b.abs() >= 1e300) {
+                    m.remove(k);
+                }
+            }
+            m.values_mut().for_each(drop_unbounded);
+        }
+        Value::Array(a) => a.iter_mut().for_each(drop_unbounded),
+        _ => {}
+    }
+}
+
+fn error_response(description: &str) -> Value {
+    json!({"description": description, "content": {"application/json": {"schema": {"$ref": ERROR_REF}}}})
+}
+
+fn status_description(status: &str) -> &'static str {
+    match status {
+        "200" => "OK",
+        "201" => "Created",
+        "202" => "Accepted: the job stops within one control cycle",
+        "204" => "Done: no content",
+        "400" => "Bad request: malformed JSON, a field or query parameter of the wrong shape, or an unknown one (`field` names it)",
+        "401" => "Unauthorised: the server has a token and this write lacks `Authorization: Bearer <token>`",
+        "404" => "No such resource",
+        "409" => "Conflict: the resource is in a state that does not allow this",
+        "413" => "The body is over the size limit",
+        "415" => "The body is not `application/json`",
+        "422" => {
+            "Well-formed but refused: a value outside what the server accepts, or a reference to a missing resource (`field` names it)"
+        }
+        "429" => "The job queue is full: retry after the `Retry-After` seconds",
+        _ => "Response",
+    }
+}
+
+/// Ranges of query parameters, by parameter name (the server's checks in `http/`).
+fn param_schema(path: &str, name: &str) -> Option<Value> {
+    Some(match (path, name) {
+        (_, "limit") => json!({"type": "integer", "minimum": 1, "maximum": 500, "default": 50}),
+        (_, "offset") => json!({"type": "integer", "minimum": 0, "maximum": i64::MAX, "default": 0}),
+        (_, "integrity") => json!({"type": "integer", "enum": [0, 1], "default": 0}),
+        (_, "state") => json!({"type": "string", "enum": ["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]}),
+        (_, "verdict") => json!({"type": "string", "enum": ["pass", "loose_part"]}),
+        (_, "specimen_id") => json!({"type": "integer", "format": "int64"}),
+        (_, "rematch") => json!({"type": "boolean", "default": false}),
+        (_, "points") => json!({"type": "integer", "minimum": 10, "maximum": 20000, "default": 1000}),
+        (_, "decimate") => json!({"type": "integer", "minimum": 1, "maximum": 10000, "default": 1}),
+        (_, "t0" | "t1") => json!({"type": "number", "description": "in s; any finite number"}),
+        (_, "channel" | "channels") => json!({"type": "string", "pattern": "[^,\\s]",
+            "description": "channel names (comma-separated for `channels`), e.g. z or leg_1; a name the run lacks is a 404"}),
+        (_, "frame_s") => json!({"type": "number", "minimum": 0.25, "maximum": 20, "default": 2}),
+        (_, "max_hz") => json!({"type": "number", "exclusiveMinimum": 0, "default": 30}),
+        (p, "format") if p.ends_with("/export") => json!({"type": "string", "enum": ["json", "csv", "uff58"], "default": "json"}),
+        (_, "format") => json!({"type": "string", "enum": ["json", "csv"], "default": "json"}),
+        _ => return None,
+    })
+}
+
+fn complete_operation(path: &str, method: &str, op: &mut Map<String, Value>) {
+    // operationId: `{tag}_{handler}`, unique across the document.
+    let tag = op.get("tags").and_then(|t| t.get(0)).and_then(Value::as_str).unwrap_or("api").to_owned();
+    if let Some(id) = op.get("operationId").and_then(Value::as_str).map(str::to_owned)
+        && !id.starts_with(&format!("{tag}_"))
+    {
+        op.insert("operationId".into(), json!(format!("{tag}_{id}")));
+    }
+    if op.get("summary").is_none() {
+        let d = op.get("description").and_then(Value::as_str).unwrap_or("").to_owned();
+        let first = d.split(['.', '\n']).next().unwrap_or("").trim().to_owned();
+        op.insert("summary".into(), json!(if first.is_empty() { format!("{} {path}", method.to_uppercase()) } else { first }));
+    }
+    let mut has_query = false;
+    let mut has_path = false;
+    if let Some(params) = op.get_mut("parameters").and_then(Value::as_array_mut) {
+        for p in params.iter_mut() {
+            let name = p.get("name").and_then(Value::as_str).unwrap_or("").to_owned();
+            match p.get("in").and_then(Value::as_str) {
+                Some("query") => {
+                    has_query = true;
+                    if let Some(s) = param_schema(path, &name) {
+                        p["schema"] = s;
+                    }
+                }
+                Some("path") => {
+                    has_path = true;
+                    if p.pointer("/schema/type") == Some(&json!("integer")) {
+                        p["schema"] = json!({"type": "integer", "format": "int64", "minimum": 1});
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let has_body = op.contains_key("requestBody");
+    if has_body && let Some(rb) = op.get_mut("requestBody").and_then(Value::as_object_mut) {
+        rb.insert("required".into(), json!(true));
+    }
+    let write = method != "get";
+    let Some(responses) = op.get_mut("responses").and_then(Value::as_object_mut) else { return };
+    // Query parameters are checked (unknown ones too): 400 wherever there are any. Every
+    // operation answers 400 for a malformed request the router refuses (a path that is not
+    // UTF-8).
+    let mut add = |status: &str| {
+        responses.entry(status.to_owned()).or_insert_with(|| error_response(status_description(status)));
+    };
+    add("400");
+    if has_query || has_body {
+        add("400");
+    }
+    if has_body {
+        add("413");
+        add("415");
+    }
+    if write {
+        add("401");
+    }
+    if has_path {
+        add("404");
+    }
+    for (status, r) in responses.iter_mut() {
+        let Some(r) = r.as_object_mut() else { continue };
+        let d = r.get("description").and_then(Value::as_str).unwrap_or("");
+        if d.is_empty() {
+            r.insert("description".into(), json!(status_description(status)));
+        }
+    }
+    // Media types of what is not JSON.
+    let sse = path.ends_with("/events");
+    if sse && let Some(ok) = responses.get_mut("200") {
+        ok["content"] = json!({"text/event-stream": {"schema": {"type": "object",
+            "description": "One server-sent event: `event` is `state`, `progress` or `resync`; `data` a JobEvent as JSON (see the JobEvent schema; `{}` for resync).",
+            "properties": {"event": {"type": "string", "enum": ["state", "progress", "resync"]}, "data": {"type": "string"},
+                "id": {"type": "string"}, "retry": {"type": "integer"}}}}});
+    }
+    if path.ends_with("/export")
+        && let Some(ok) = responses.get_mut("200")
+    {
+        ok["content"] = json!({
+            "application/json": {"schema": {"type": "object", "description": "`format=json`: {run, findings, spectra}"}},
+            "text/csv": {"schema": {"type": "string", "description": "`format=csv`: the recording, one row per sample"}},
+            "text/plain": {"schema": {"type": "string", "description": "`format=uff58`: universal file format dataset 58 (ASCII)"}}
+        });
+    }
+    if path.ends_with("/signals")
+        && let Some(ok) = responses.get_mut("200")
+        && let Some(c) = ok.get_mut("content").and_then(Value::as_object_mut)
+    {
+        c.insert("text/csv".into(), json!({"schema": {"type": "string", "description": "`format=csv`: one row per (decimated) sample"}}));
+    }
+}
+
+fn add_metrics(doc: &mut Value) {
+    let Some(paths) = doc.get_mut("paths").and_then(Value::as_object_mut) else { return };
+    paths.insert(
+        "/metrics".into(),
+        json!({"get": {
+            "tags": ["meta"],
+            "operationId": "meta_metrics",
+            "summary": "Prometheus metrics",
+            "description": "The service's metrics in the OpenMetrics text format (prometheus-client): HTTP requests by method, route and status, request and job durations (histograms), jobs by kind and outcome, queue depth, bench slots busy, run-store size.",
+            "responses": {
+                "200": {"description": "OpenMetrics text exposition", "content": {crate::metrics::CONTENT_TYPE.split(';').next().unwrap_or("text/plain"): {"schema": {"type": "string"}}}},
+                "400": error_response(status_description("400"))
+            }
+        }}),
+    );
+}
+
+/// Ranges the request bodies' checks enforce (the handlers in `http/`), by schema and property.
+fn patch_schemas(schemas: &mut Map<String, Value>) {
+    let name = json!({"type": "string", "minLength": 1, "maxLength": 200, "pattern": "\\S"});
+    let description = json!({"type": "string", "maxLength": 10000, "default": ""});
+    let priority = json!({"type": ["integer", "null"], "minimum": -100, "maximum": 100, "default": 0,
+        "description": "Higher first; FIFO within a priority (default 0)."});
+    let patches: Vec<(&str, &str, Value)> = vec![
+        ("CreateJob", "job", json!({"$ref": "#/components/schemas/JobSpec"})),
+        ("CreateJob", "priority", priority.clone()),
+        ("CreateRegression", "priority", priority),
+        ("CreateSpecimen", "name", name.clone()),
+        ("CreateSpecimen", "description", description.clone()),
+        ("CreateSpecimen", "mass_kg", json!({"type": "number", "exclusiveMinimum": 0, "maximum": 10000, "description": "Mass in kg."})),
+        ("CreateSpecimen", "cog_m", vec3(-10.0, 10.0, "Centre of gravity, in m (default: origin).")),
+        ("CreateSpecimen", "inertia_kg_m2", vec3(0.0, 1e300, "Principal inertia, in kg m^2 (default: zero).")),
+        ("CreateSignature", "name", name.clone()),
+        ("CreateSignature", "description", description.clone()),
+        ("EditSignature", "name", name.clone()),
+        ("EditSignature", "description", description),
+        (
+            "CreateRegression",
+            "cases",
+            json!({"description": "`\"all\"` (every case of the catalog), or case names of the catalog (each once), run in this order.",
+            "oneOf": [{"type": "string", "enum": ["all"]}, {"type": "array", "items": {"type": "string"}, "minItems": 1, "uniqueItems": true}]}),
+        ),
+        (
+            "CreateSignature",
+            "freq_band_hz",
+            json!({"type": ["array", "null"], "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}),
+        ),
+        (
+            "CreateSignature",
+            "damping_range",
+            json!({"type": ["array", "null"], "items": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1}, "minItems": 2, "maxItems": 2}),
+        ),
+        (
+            "EditSignature",
+            "freq_band_hz",
+            json!({"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}),
+        ),
+        (
+            "EditSignature",
+            "damping_range",
+            json!({"type": "array", "items": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1}, "minItems": 2, "maxItems": 2}),
+        ),
+        ("CreateBench", "name", json!({"type": "string", "minLength": 1, "maxLength": 100, "pattern": "\\S"})),
+    ];
+    for (schema, prop, v) in patches {
+        if let Some(p) = schemas.get_mut(schema).and_then(|s| s.get_mut("properties")).and_then(Value::as_object_mut) {
+            let doc = p.get(prop).and_then(|o| o.get("description")).cloned();
+            let mut v = v;
+            if let (Some(d), Some(o)) = (doc, v.as_object_mut()) {
+                o.entry("description").or_insert(d);
+            }
+            p.insert(prop.into(), v);
+        }
+    }
+}
+
+fn vec3(min: f64, max: f64, description: &str) -> Value {
+    json!({"type": "array", "items": {"type": "number", "minimum": min, "maximum": max}, "minItems": 3, "maxItems": 3, "description": description})
+}
+
+fn num(min: Option<f64>, max: Option<f64>, description: &str) -> Value {
+    let mut s = json!({"type": "number", "description": description});
+    if let Some(m) = min {
+        s["minimum"] = json!(m);
+    }
+    if let Some(m) = max {
+        s["maximum"] = json!(m);
+    }
+    s
+}
+
+/// The schema of a parameter-override object generated from a bench's defaults: every field,
+/// its type and its default; every field optional (left out keeps the default).
+fn overrides_schema(default: &Value, name: &str) -> Value {
+    match default {
+        Value::Object(m) => {
+            let props: Map<String, Value> = m.iter().map(|(k, v)| (k.clone(), overrides_schema(v, k))).collect();
+            json!({"type": "object", "additionalProperties": false, "properties": props})
+        }
+        Value::Array(a) => {
+            let items = a.first().map_or(json!({}), |v| overrides_schema(v, name));
+            json!({"type": "array", "items": items, "minItems": a.len(), "maxItems": a.len(), "default": default})
+        }
+        Value::Number(n) if n.is_f64() => json!({"type": "number", "default": default, "description": unit_of(name)}),
+        Value::Number(_) => json!({"type": "integer", "minimum": 0, "maximum": u32::MAX, "default": default, "description": unit_of(name)}),
+        Value::Bool(_) => json!({"type": "boolean", "default": default}),
+        Value::String(_) => json!({"type": "string", "default": default}),
+        Value::Null => json!({"description": "optional (default: none)"}),
+    }
+}
+
+/// The unit a field's name carries (the project's naming rule: units in names).
+fn unit_of(name: &str) -> String {
+    const UNITS: [(&str, &str); 14] = [
+        ("_hz", "Hz"),
+        ("_s", "s"),
+        ("_m", "m"),
+        ("_kg", "kg"),
+        ("_pa", "Pa"),
+        ("_n", "N"),
+        ("_rad", "rad"),
+        ("_m_s", "m/s"),
+        ("_m_s2", "m/s^2"),
+        ("_kg_m2", "kg m^2"),
+        ("_n_m", "N m"),
+        ("_v", "V"),
+        ("_a", "A"),
+        ("_ohm", "ohm"),
+    ];
+    let unit = UNITS.iter().filter(|(suffix, _)| name.ends_with(suffix)).max_by_key(|(suffix, _)| suffix.len()).map(|(_, u)| *u);
+    match unit {
+        Some(u) => format!("in {u} (the unit of its name); checked by the bench at submit (422 naming the field)"),
+        None => "checked by the bench at submit (422 naming the field)".to_owned(),
+    }
+}
+
+/// The job spec's schemas (`JobSpec` and its parts), as `sim` reads and validates them.
+pub fn job_spec_schemas() -> Map<String, Value> {
+    use hexbench_sim::payload::MAX_LOOSE_PARTS;
+    let r = |n: &str| json!({"$ref": format!("#/components/schemas/{n}")});
+    let pneumatic = serde_json::to_value(PneumaticParams::default()).unwrap_or(Value::Null);
+    let electric = serde_json::to_value(ElectricParams::default()).unwrap_or(Value::Null);
+    let dofs_props = |what: &str| {
+        let mut m = Map::new();
+        for d in ["x", "y", "z", "roll", "pitch", "yaw"] {
+            let unit = if ["x", "y", "z"].contains(&d) { "m-related units (translation)" } else { "rad-related units (rotation)" };
+            m.insert(d.into(), json!({"type": "number", "default": 0, "minimum": -1e300, "maximum": 1e300, "description": format!("{what} {d}, in {unit}")}));
+        }
+        Value::Object(m)
+    };
+    let pivot = vec3(-1e300, 1e300, "Point the rotations turn about, in the platform frame, in m (default: [0, 0, 0]).");
+    let fade = |which: &str| {
+        json!({"type": "number", "minimum": 0, "maximum": 1e300, "default": 1.0,
+            "description": format!("Length of the cosine fade-{which}, in s (default 1; fade-in plus fade-out fit in the duration).")})
+    };
+    let dur = json!({"type": "number", "exclusiveMinimum": 0, "maximum": 1e300,
+        "description": "Duration, in s (duration times sample rate at most 1.2 million samples)."});
+    let mut m = Map::new();
+    m.insert(
+        "JobSpec".into(),
+        json!({
+            "type": "object", "additionalProperties": false,
+            "description": "A test job (job spec version 1): the bench, the test object, the commanded motion, sampling, noise and seed. Every field is checked at submit, and the whole trajectory against the bench's limits (leg stroke, joint angles, velocity, acceleration): a violation is a 422 naming the field.",
+            "required": ["bench", "payload", "excitation"],
+            "properties": {
+                "version": {"type": "integer", "enum": [1], "default": 1, "description": "Spec version (the only one: 1)."},
+                "bench": r("BenchSpec"),
+                "payload": r("Payload"),
+                "excitation": r("Excitation"),
+                "sample_rate_hz": num(Some(100.0), Some(20000.0), "Sample rate of sensors and controller, in Hz (default 1000)."),
+                "noise": r("NoiseSpec"),
+                "seed": {"type": "integer", "minimum": 0, "maximum": u64::MAX, "default": 0, "description": "Seed of every random number of the run (default 0)."}
+            }
+        }),
+    );
+    m["JobSpec"]["properties"]["sample_rate_hz"]["default"] = json!(1000.0);
+    m.insert(
+        "NoiseSpec".into(),
+        json!({"type": "object", "additionalProperties": false, "description": "Sensor noise.",
+            "properties": {"scale": {"type": "number", "minimum": 0, "maximum": 1000, "default": 1.0,
+                "description": "Factor on every sensor noise of the bench, dimensionless (default 1)."}}}),
+    );
+    m.insert(
+        "BenchSpec".into(),
+        json!({"description": "The bench model and overrides of its parameters (fields left out keep the bench's default).",
+            "oneOf": [r("PneumaticBenchSpec"), r("ElectricBenchSpec")],
+            "discriminator": {"propertyName": "model", "mapping": {
+                "pneumatic": "#/components/schemas/PneumaticBenchSpec", "electric": "#/components/schemas/ElectricBenchSpec"}}}),
+    );
+    for (name, model, params, what) in [
+        ("PneumaticBenchSpec", "pneumatic", &pneumatic, "The pneumatic muscle hexapod of seed 001 (sim/src/pneumatic/)."),
+        ("ElectricBenchSpec", "electric", &electric, "The stepper linear-drive hexapod of seed 000 (sim/src/electric/)."),
+    ] {
+        let mut p = overrides_schema(params, "params");
+        p["description"] = json!("Overrides of the bench's parameters; each field's default is the bench's.");
+        m.insert(
+            name.into(),
+            json!({"type": "object", "additionalProperties": false, "description": what, "required": ["model"],
+                "properties": {"model": {"type": "string", "enum": [model]}, "params": p}}),
+        );
+    }
+    m.insert(
+        "Payload".into(),
+        json!({
+            "type": "object", "additionalProperties": false, "required": ["mass_kg"],
+            "description": "The test object: body P and the parts that may be loose.",
+            "properties": {
+                "mass_kg": {"type": "number", "exclusiveMinimum": 0, "maximum": hexbench_sim::payload::MAX_MASS_KG, "description": "Mass of body P, in kg."},
+                "cog_m": {"type": "array", "items": {"type": "number", "minimum": -hexbench_sim::payload::MAX_OFFSET_M, "maximum": hexbench_sim::payload::MAX_OFFSET_M},
+                    "minItems": 3, "maxItems": 3, "default": [0.0, 0.0, 0.03],
+                    "description": "Centre of gravity of P in the platform frame, relative to the centre of the platform joint circle, in m."},
+                "inertia_kg_m2": r("Inertia"),
+                "loose_parts": {"type": "array", "items": r("LoosePart"), "maxItems": MAX_LOOSE_PARTS, "default": [],
+                    "description": "Parts that may be loose (default none)."}
+            }
+        }),
+    );
+    m.insert(
+        "Inertia".into(),
+        json!({"type": ["array", "null"], "default": null,
+            "items": {"type": "number", "exclusiveMinimum": 0, "maximum": hexbench_sim::payload::MAX_INERTIA_KG_M2},
+            "minItems": 3, "maxItems": 3,
+            "description": "Principal moments of inertia about the centre of gravity, axes along the platform frame, in kg m^2; they must satisfy the triangle inequality (default: a solid steel cube of the same mass)."}),
+    );
+    let freq = |d: &str| {
+        json!({"type": "number", "exclusiveMinimum": 0, "maximum": 20000.0 / 8.0,
+            "description": format!("Natural frequency of the {d} mount, in Hz (below a quarter of the Nyquist frequency, i.e. sample_rate_hz / 8).")})
+    };
+    m.insert(
+        "DofFrequencies".into(),
+        json!({"type": "object", "additionalProperties": false, "required": ["x", "y", "z", "roll", "pitch", "yaw"],
+            "description": "Natural frequencies of a loose part on its mount, per relative DOF, in Hz.",
+            "properties": {"x": freq("x"), "y": freq("y"), "z": freq("z"), "roll": freq("roll"), "pitch": freq("pitch"), "yaw": freq("yaw")}}),
+    );
+    m.insert(
+        "LoosePart".into(),
+        json!({
+            "type": "object", "additionalProperties": false, "required": ["mass_kg", "position_m", "freq_hz", "damping_ratio"],
+            "description": "A second body on a spring: a part that has worked loose (seed 001's body B).",
+            "properties": {
+                "name": {"type": ["string", "null"], "default": null, "description": "Optional label."},
+                "mass_kg": {"type": "number", "exclusiveMinimum": 0, "maximum": hexbench_sim::payload::MAX_MASS_KG, "description": "Mass of B, in kg."},
+                "inertia_kg_m2": r("Inertia"),
+                "position_m": {"type": "array", "items": {"type": "number", "minimum": -hexbench_sim::payload::MAX_OFFSET_M, "maximum": hexbench_sim::payload::MAX_OFFSET_M},
+                    "minItems": 3, "maxItems": 3, "description": "Where B's centre of gravity sits, in the platform frame relative to the centre of the platform joint circle, in m."},
+                "freq_hz": r("DofFrequencies"),
+                "damping_ratio": {"type": "number", "minimum": 0, "exclusiveMaximum": 1, "description": "Damping ratio of every relative DOF, dimensionless."},
+                "onset_s": {"type": ["number", "null"], "minimum": 0, "maximum": 1e300, "default": null,
+                    "description": "Time at which the part works loose, in s, within the run (default: loose from the start)."},
+                "gap_m": {"type": ["number", "null"], "exclusiveMinimum": 0, "exclusiveMaximum": 0.02, "default": null,
+                    "description": "Clearance of the translational mount, in m: the part rattles (default: none)."},
+                "rigid": {"type": "boolean", "default": false, "description": "Merged into P for the whole run (default false)."}
+            }
+        }),
+    );
+    m.insert(
+        "Dofs".into(),
+        json!({"type": "object", "additionalProperties": false, "description": "One value per DOF; missing keys are 0.", "properties": dofs_props("along/about")}),
+    );
+    m.insert(
+        "Amplitude".into(),
+        json!({"type": "object", "additionalProperties": false,
+            "description": "Either `{displacement}` or `{acceleration, max_displacement}`.",
+            "properties": {
+                "displacement": {"type": "number", "exclusiveMinimum": 0, "maximum": 1e300, "description": "Displacement amplitude, in m (rad along rotational weights)."},
+                "acceleration": {"type": "number", "exclusiveMinimum": 0, "maximum": 1e300, "description": "Acceleration amplitude, in m/s^2 (rad/s^2 along rotational weights)."},
+                "max_displacement": {"type": "number", "exclusiveMinimum": 0, "maximum": 1e300, "description": "Cap of the displacement with `acceleration`, in m (rad)."}
+            },
+            "oneOf": [{"required": ["displacement"], "not": {"anyOf": [{"required": ["acceleration"]}, {"required": ["max_displacement"]}]}},
+                      {"required": ["acceleration", "max_displacement"], "not": {"required": ["displacement"]}}]}),
+    );
+    let freq_hz = |what: &str| json!({"type": "number", "minimum": 0, "maximum": 10000, "description": format!("{what}, in Hz (below the Nyquist frequency).")});
+    m.insert(
+        "SweepExcitation".into(),
+        json!({"type": "object", "additionalProperties": false, "required": ["type", "dofs", "law", "start_hz", "end_hz", "amplitude"],
+            "description": "A sine sweep between two frequencies: give `duration_s`, or the rate of its law (`rate_hz_per_s` linear, `rate_oct_per_min` logarithmic).",
+            "properties": {
+                "type": {"type": "string", "enum": ["sweep"]},
+                "dofs": r("Dofs"),
+                "law": {"type": "string", "enum": ["linear", "logarithmic"], "description": "`linear`: f = f0 + k t; `logarithmic`: f = f0 2^(t R / 60), needs start_hz > 0."},
+                "start_hz": freq_hz("Start frequency"), "end_hz": freq_hz("End frequency"),
+                "duration_s": dur,
+                "rate_hz_per_s": {"type": "number", "exclusiveMinimum": 0, "maximum": 1e300, "description": "Linear sweep rate, in Hz/s."},
+                "rate_oct_per_min": {"type": "number", "exclusiveMinimum": 0, "maximum": 1e300, "description": "Logarithmic sweep rate, in octaves/min."},
+                "amplitude": r("Amplitude"), "fade_in_s": fade("in"), "fade_out_s": fade("out"), "pivot_m": pivot}}),
+    );
+    m.insert(
+        "DwellExcitation".into(),
+        json!({"type": "object", "additionalProperties": false, "required": ["type", "dofs", "freq_hz", "duration_s", "amplitude"],
+            "description": "A sine at one constant frequency.",
+            "properties": {"type": {"type": "string", "enum": ["dwell"]}, "dofs": r("Dofs"),
+                "freq_hz": {"type": "number", "exclusiveMinimum": 0, "maximum": 10000, "description": "Frequency, in Hz (below the Nyquist frequency)."},
+                "duration_s": dur, "amplitude": r("Amplitude"), "fade_in_s": fade("in"), "fade_out_s": fade("out"), "pivot_m": pivot}}),
+    );
+    m.insert(
+        "MoveExcitation".into(),
+        json!({"type": "object", "additionalProperties": false, "required": ["type", "move_s"],
+            "description": "A smooth move to a pose (offsets from the neutral pose), then a hold.",
+            "properties": {"type": {"type": "string", "enum": ["move"]}, "target": r("Dofs"),
+                "move_s": {"type": "number", "exclusiveMinimum": 0, "maximum": 1e300, "description": "Time of the move, in s."},
+                "hold_s": {"type": "number", "minimum": 0, "maximum": 1e300, "default": 0, "description": "Time held at the target, in s (default 0)."},
+                "pivot_m": pivot}}),
+    );
+    m.insert(
+        "Excitation".into(),
+        json!({"description": "The commanded motion: `{\"type\": \"sweep\" | \"dwell\" | \"move\", ...}`.",
+            "oneOf": [r("SweepExcitation"), r("DwellExcitation"), r("MoveExcitation")],
+            "discriminator": {"propertyName": "type", "mapping": {
+                "sweep": "#/components/schemas/SweepExcitation", "dwell": "#/components/schemas/DwellExcitation",
+                "move": "#/components/schemas/MoveExcitation"}}}),
+    );
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every key a value holds, as JSON paths with array indices dropped.
+    fn keys(v: &Value, at: &str, out: &mut Vec<String>) {
+        match v {
+            Value::Object(m) => {
+                for (k, v) in m {
+                    let p = format!("{at}.{k}");
+                    out.push(p.clone());
+                    keys(v, &p, out);
+                }
+            }
+            Value::Array(a) => a.iter().for_each(|v| keys(v, at, out)),
+            _ => {}
+        }
+    }
+
+    /// The schema's properties at a path, following `$ref`s and `oneOf`s.
+    fn has(schemas: &Map<String, Value>, schema: &Value, path: &[&str]) -> bool {
+        let s = match schema.get("$ref").and_then(Value::as_str) {
+            Some(r) => &schemas[r.trim_start_matches("#/components/schemas/")],
+            None => schema,
+        };
+        if let Some(alts) = s.get("oneOf").and_then(Value::as_array) {
+            return alts.iter().any(|a| has(schemas, a, path));
+        }
+        let Some((first, rest)) = path.split_first() else { return true };
+        if let Some(items) = s.get("items") {
+            return has(schemas, items, path);
+        }
+        s.get("properties").and_then(|p| p.get(*first)).is_some_and(|p| has(schemas, p, rest))
+    }
+
+    #[test]
+    fn every_field_the_catalog_jobs_use_is_in_the_job_spec_schema() {
+        let schemas = job_spec_schemas();
+        let catalog = crate::catalog::Catalog::embedded().unwrap();
+        assert!(!catalog.cases.is_empty());
+        for case in &catalog.cases {
+            // The spec as the server stores it: every field written out, defaults included.
+            let spec: hexbench_sim::JobSpec = serde_json::from_value(case.job.clone()).unwrap();
+            let mut paths = Vec::new();
+            keys(&serde_json::to_value(&spec).unwrap(), "", &mut paths);
+            for p in paths {
+                let parts: Vec<&str> = p.trim_start_matches('.').split('.').collect();
+                assert!(has(&schemas, &schemas["JobSpec"], &parts), "{}: `{p}` is not in the JobSpec schema", case.name);
+            }
+        }
+    }
+
+    #[test]
+    fn operation_ids_are_unique_and_every_response_has_a_description() {
+        let doc = document();
+        let mut ids = std::collections::HashSet::new();
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                let id = op["operationId"].as_str().unwrap();
+                assert!(ids.insert(id.to_owned()), "{method} {path}: duplicate operationId {id}");
+                assert!(op["summary"].as_str().is_some_and(|s| !s.is_empty()), "{method} {path}: no summary");
+                for (status, r) in op["responses"].as_object().unwrap() {
+                    assert!(r["description"].as_str().is_some_and(|s| !s.is_empty()), "{method} {path} {status}");
+                }
+            }
+        }
+        assert!(doc["paths"]["/metrics"]["get"].is_object());
+        assert!(doc["paths"]["/api/jobs/{id}/events"]["get"]["responses"]["200"]["content"]["text/event-stream"].is_object());
+    }
+}
