@@ -301,15 +301,29 @@ fn num(min: Option<f64>, max: Option<f64>, description: &str) -> Value {
 }
 
 /// The schema of a parameter-override object generated from a bench's defaults: every field,
-/// its type and its default; every field optional (left out keeps the default).
-fn overrides_schema(default: &Value, name: &str) -> Value {
+/// its type and its default. A field left out keeps its default, except inside the structs
+/// that have no default of their own (`requires_all(path)` says which: it asks serde whether
+/// an empty object reads at that path), where every field is required.
+fn overrides_schema(default: &Value, path: &[String], requires_all: &dyn Fn(&[String]) -> bool) -> Value {
+    let name = path.last().map_or("", String::as_str);
     match default {
         Value::Object(m) => {
-            let props: Map<String, Value> = m.iter().map(|(k, v)| (k.clone(), overrides_schema(v, k))).collect();
-            json!({"type": "object", "additionalProperties": false, "properties": props})
+            let props: Map<String, Value> = m
+                .iter()
+                .map(|(k, v)| {
+                    let mut p = path.to_vec();
+                    p.push(k.clone());
+                    (k.clone(), overrides_schema(v, &p, requires_all))
+                })
+                .collect();
+            let mut s = json!({"type": "object", "additionalProperties": false, "properties": props});
+            if !path.is_empty() && requires_all(path) {
+                s["required"] = json!(m.keys().collect::<Vec<_>>());
+            }
+            s
         }
         Value::Array(a) => {
-            let items = a.first().map_or(json!({}), |v| overrides_schema(v, name));
+            let items = a.first().map_or(json!({}), |v| overrides_schema(v, path, requires_all));
             json!({"type": "array", "items": items, "minItems": a.len(), "maxItems": a.len(), "default": default})
         }
         Value::Number(n) if n.is_f64() => json!({"type": "number", "default": default, "description": unit_of(name)}),
@@ -318,6 +332,24 @@ fn overrides_schema(default: &Value, name: &str) -> Value {
         Value::String(_) => json!({"type": "string", "default": default}),
         Value::Null => json!({"description": "optional (default: none)"}),
     }
+}
+
+/// Whether the parameters `P` refuse an empty object at `path` (a struct without a default).
+fn empty_refused<P: serde::de::DeserializeOwned>(default: &Value, path: &[String]) -> bool {
+    // Arrays on the way (and at the end) stand for their first element: each must read.
+    fn first(v: &mut Value) -> &mut Value {
+        if v.is_array() { first(&mut v[0]) } else { v }
+    }
+    let mut v = default.clone();
+    let mut at = &mut v;
+    for k in path {
+        match first(at).get_mut(k.as_str()) {
+            Some(next) => at = next,
+            None => return false,
+        }
+    }
+    *first(at) = json!({});
+    serde_json::from_value::<P>(v).is_err()
 }
 
 /// The unit a field's name carries (the project's naming rule: units in names).
@@ -402,7 +434,13 @@ pub fn job_spec_schemas() -> Map<String, Value> {
         ("PneumaticBenchSpec", "pneumatic", &pneumatic, "The pneumatic muscle hexapod of seed 001 (sim/src/pneumatic/)."),
         ("ElectricBenchSpec", "electric", &electric, "The stepper linear-drive hexapod of seed 000 (sim/src/electric/)."),
     ] {
-        let mut p = overrides_schema(params, "params");
+        let mut p = overrides_schema(params, &[], &|path: &[String]| {
+            if model == "pneumatic" {
+                empty_refused::<PneumaticParams>(params, path)
+            } else {
+                empty_refused::<ElectricParams>(params, path)
+            }
+        });
         p["description"] = json!("Overrides of the bench's parameters; each field's default is the bench's.");
         m.insert(
             name.into(),
