@@ -586,7 +586,7 @@ mod tests {
             Some(r) => &schemas[r.trim_start_matches("#/components/schemas/")],
             None => schema,
         };
-        if let Some(alts) = s.get("oneOf").and_then(Value::as_array) {
+        if let Some(alts) = s.get("oneOf").and_then(Value::as_array).filter(|_| s.get("properties").is_none()) {
             return alts.iter().any(|a| has(schemas, a, path));
         }
         let Some((first, rest)) = path.split_first() else { return true };
