@@ -14,6 +14,7 @@ use serde_json::{Value, json};
 
 #[path = "../common/mod.rs"]
 mod common;
+mod contract;
 mod library;
 use common::{bin, wait_listening};
 
@@ -307,7 +308,7 @@ fn config0_passes_and_listing_filters_and_paginates() {
     assert_eq!(s.get_json("/api/jobs?offset=2")["items"].as_array().unwrap().len(), 0);
     assert!(s.get_json("/healthz")["status"] == "ok");
     let m = s.get("/metrics").text().unwrap();
-    assert!(m.contains("hexbench_jobs_succeeded_total 2"), "{m}");
+    assert!(m.contains(r#"hexbench_jobs_finished_total{kind="simulation",outcome="succeeded"} 2"#), "{m}");
 }
 
 #[test]
