@@ -350,9 +350,13 @@ fn invalid_inputs_get_their_status_and_field() {
         assert!(e["error"].is_string() && e["message"].is_string(), "{e}");
     }
     // Malformed JSON, a body over the limit, unknown ids, bad query parameters.
-    let r = client().post(s.url("/api/jobs")).body("{\"job\": ").send().unwrap();
+    let r = client().post(s.url("/api/jobs")).header("content-type", "application/json").body("{\"job\": ").send().unwrap();
     assert_eq!(r.status(), 400);
-    let r = client().post(s.url("/api/jobs")).body(vec![b' '; 2 << 20]).send().unwrap();
+    // A body that does not say it is JSON is refused as such, with a JSON error.
+    let r = client().post(s.url("/api/jobs")).body("{}").send().unwrap();
+    assert_eq!(r.status(), 415);
+    assert!(r.json::<Value>().unwrap()["message"].is_string());
+    let r = client().post(s.url("/api/jobs")).header("content-type", "application/json").body(vec![b' '; 2 << 20]).send().unwrap();
     assert_eq!(r.status(), 413);
     assert_eq!(r.json::<Value>().unwrap()["error"], "payload_too_large");
     for p in ["/api/jobs/12345", "/api/jobs/abc", "/api/runs/9", "/api/specimens/3", "/nope", "/../../etc/passwd", "/web/../Cargo.toml"] {

@@ -105,6 +105,7 @@ fn param_schema(path: &str, name: &str) -> Option<Value> {
         (_, "rematch") => json!({"type": "boolean", "default": false}),
         (_, "points") => json!({"type": "integer", "minimum": 10, "maximum": 20000, "default": 1000}),
         (_, "decimate") => json!({"type": "integer", "minimum": 1, "maximum": 10000, "default": 1}),
+        (_, "method") => json!({"type": "string", "enum": ["mean", "minmax"], "default": "mean"}),
         (_, "t0" | "t1") => json!({"type": "number", "description": "in s; any finite number"}),
         (_, "channel" | "channels") => json!({"type": "string", "pattern": "[^,\\s]",
             "description": "channel names (comma-separated for `channels`), e.g. z or leg_1; a name the run lacks is a 404"}),
@@ -281,6 +282,12 @@ fn patch_schemas(schemas: &mut Map<String, Value>) {
                 o.entry("description").or_insert(d);
             }
             p.insert(prop.into(), v);
+        }
+    }
+    // A baseline choice refuses fields its kind does not have (`deny_unknown_fields`).
+    if let Some(alts) = schemas.get_mut("BaselineChoice").and_then(|s| s.get_mut("oneOf")).and_then(Value::as_array_mut) {
+        for alt in alts.iter_mut().filter_map(Value::as_object_mut) {
+            alt.insert("additionalProperties".into(), Value::Bool(false));
         }
     }
 }
