@@ -100,6 +100,19 @@ fn read_file(path: &Path) -> anyhow::Result<FileConfig> {
     toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
+/// A token as a client can send it in `Authorization: Bearer TOKEN`: not empty, visible ASCII
+/// only (no spaces, no control characters). An empty or blank token is refused rather than
+/// ignored: it would silently fall back to the file's token, or open writes to everyone.
+fn check_token(source: &str, token: String) -> anyhow::Result<String> {
+    if token.trim().is_empty() {
+        anyhow::bail!("{source} is set but empty or blank: give a token, or unset it for an open loopback-only service");
+    }
+    if let Some(c) = token.chars().find(|c| !c.is_ascii_graphic()) {
+        anyhow::bail!("{source} contains {c:?}: a bearer token must be visible ASCII without spaces");
+    }
+    Ok(token)
+}
+
 impl Config {
     /// Resolves flags/env over the TOML file over defaults, and checks the result.
     ///
@@ -112,7 +125,11 @@ impl Config {
         };
         let addr_text = o.addr.or(file.addr).unwrap_or_else(|| DEFAULT_ADDR.into());
         let addr: SocketAddr = addr_text.parse().map_err(|e| anyhow::anyhow!("address `{addr_text}`: {e}"))?;
-        let token = o.token.or(file.token).filter(|t| !t.is_empty());
+        let token = match (o.token, file.token) {
+            (Some(t), _) => Some(check_token("HEXBENCH_TOKEN", t)?),
+            (None, Some(t)) => Some(check_token("the config file's `token`", t)?),
+            (None, None) => None,
+        };
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let sim_benches = o.sim_benches.or(file.sim_benches).unwrap_or(cores);
         let queue_capacity = o.queue_capacity.or(file.queue_capacity).unwrap_or(DEFAULT_QUEUE_CAPACITY);
@@ -211,5 +228,24 @@ mod tests {
         let o = Overrides { addr: Some("0.0.0.0:8080".into()), ..Default::default() };
         assert!(Config::resolve(o.clone()).is_err());
         assert!(Config::resolve(Overrides { token: Some("s3cret".into()), ..o }).is_ok());
+    }
+
+    #[test]
+    fn an_empty_blank_or_spaced_token_is_refused_not_ignored() {
+        let o = Overrides { addr: Some("0.0.0.0:8080".into()), ..Default::default() };
+        for bad in ["", "   ", "\t", "two words", " s3cret", "s3cret\n"] {
+            let e = Config::resolve(Overrides { token: Some(bad.into()), ..o.clone() }).unwrap_err().to_string();
+            assert!(e.contains("HEXBENCH_TOKEN"), "{bad:?}: {e}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("h.toml");
+        std::fs::write(&f, "token = \"\"\n").unwrap();
+        let e = Config::resolve(Overrides { config: Some(f.clone()), ..Default::default() }).unwrap_err().to_string();
+        assert!(e.contains("`token`"), "{e}");
+        // The environment's token wins over the file's, and is checked itself.
+        std::fs::write(&f, "token = \"from-file\"\n").unwrap();
+        let c = Config::resolve(Overrides { config: Some(f.clone()), token: Some("from-env".into()), ..o.clone() }).unwrap();
+        assert_eq!(c.token.as_deref(), Some("from-env"));
+        assert!(Config::resolve(Overrides { config: Some(f), token: Some(String::new()), ..o }).is_err());
     }
 }

@@ -405,6 +405,20 @@ fn auth_on_and_off() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("HEXBENCH_TOKEN"));
+    // An empty or blank token is refused at start-up, not taken as "no token" (or as a token
+    // no client can send), on a loopback address too.
+    for (token, addr) in [("", "127.0.0.1:0"), ("   ", "0.0.0.0:0"), ("a b", "0.0.0.0:0")] {
+        let out = Command::new(bin())
+            .args(["serve", "--addr", addr, "--db"])
+            .arg(dir.path().join("y.db"))
+            .env("HEXBENCH_TOKEN", token)
+            .env_remove("HEXBENCH_CONFIG")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{token:?}: {err}");
+        assert!(err.contains("HEXBENCH_TOKEN"), "{token:?}: {err}");
+    }
 }
 
 #[test]
