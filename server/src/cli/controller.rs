@@ -105,13 +105,7 @@ struct Opts {
 /// # Errors
 /// Bad flags (exit code 2) or a failure to bind.
 pub fn controller(args: ControllerArgs) -> Result<(), CliError> {
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("HEXBENCH_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    super::init_logging();
     if !(args.speed.is_finite() && args.speed > 0.0 && args.speed <= 1000.0) {
         return Err(CliError::Input(format!("--speed must be within (0, 1000], got {}", args.speed)));
     }

@@ -153,3 +153,15 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
         Command::Controller(args) => controller::controller(args),
     }
 }
+
+/// Logs to stderr, filtered by `HEXBENCH_LOG` (default `info`), coloured only on a terminal
+/// (`serve` and `controller`).
+fn init_logging() {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("HEXBENCH_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+}

@@ -40,13 +40,7 @@ pub struct ServeArgs {
 /// # Errors
 /// Bad configuration (exit code 2), or a failure to open the database or bind.
 pub fn serve(args: ServeArgs) -> Result<(), CliError> {
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("HEXBENCH_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    super::init_logging();
     let token = std::env::var("HEXBENCH_TOKEN").ok();
     let config = Config::resolve(Overrides {
         addr: args.addr,
