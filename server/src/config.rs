@@ -25,6 +25,9 @@ pub struct FileConfig {
     /// Folder of regression case files served and run instead of the embedded catalog
     /// (default: none, the `tests/faults` catalog embedded at build time).
     pub catalog_dir: Option<PathBuf>,
+    /// Seconds a graceful shutdown (SIGTERM, Ctrl-C) waits for running jobs before it marks
+    /// them `interrupted`, to resume after the restart (default: `30`).
+    pub shutdown_grace_s: Option<f64>,
     /// Networked benches (`[[benches]]` tables).
     pub benches: Option<Vec<BenchConfig>>,
 }
@@ -65,6 +68,8 @@ pub struct Overrides {
     pub benches: Vec<String>,
     /// `--catalog-dir` / `HEXBENCH_CATALOG_DIR`.
     pub catalog_dir: Option<PathBuf>,
+    /// `--shutdown-grace-s` / `HEXBENCH_SHUTDOWN_GRACE_S`.
+    pub shutdown_grace_s: Option<f64>,
 }
 
 /// The resolved configuration.
@@ -86,6 +91,8 @@ pub struct Config {
     pub benches: Vec<BenchConfig>,
     /// Catalog folder read at start (`None`: the embedded catalog).
     pub catalog_dir: Option<PathBuf>,
+    /// How long a graceful shutdown waits for running jobs.
+    pub shutdown_grace: std::time::Duration,
 }
 
 /// Default listen address.
@@ -94,6 +101,8 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 pub const DEFAULT_QUEUE_CAPACITY: usize = 256;
 /// Default body limit.
 pub const DEFAULT_MAX_BODY_BYTES: usize = 1 << 20;
+/// Default shutdown grace, in s.
+pub const DEFAULT_SHUTDOWN_GRACE_S: f64 = 30.0;
 
 fn read_file(path: &Path) -> anyhow::Result<FileConfig> {
     let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -139,6 +148,10 @@ impl Config {
         if queue_capacity == 0 {
             anyhow::bail!("queue_capacity must be at least 1");
         }
+        let grace_s = o.shutdown_grace_s.or(file.shutdown_grace_s).unwrap_or(DEFAULT_SHUTDOWN_GRACE_S);
+        if !(0.0..=3600.0).contains(&grace_s) {
+            anyhow::bail!("shutdown_grace_s must be within 0..=3600 s, got {grace_s}");
+        }
         let mut benches = file.benches.unwrap_or_default();
         for b in &o.benches {
             let (name, a) = b.split_once('=').ok_or_else(|| anyhow::anyhow!("--bench `{b}`: expected NAME=HOST:PORT"))?;
@@ -160,6 +173,7 @@ impl Config {
             max_body_bytes: file.max_body_bytes.unwrap_or(DEFAULT_MAX_BODY_BYTES),
             benches,
             catalog_dir: o.catalog_dir.or(file.catalog_dir),
+            shutdown_grace: std::time::Duration::from_secs_f64(grace_s),
         })
     }
 }

@@ -29,7 +29,10 @@ pub enum JobState {
     Failed,
     /// Stopped on request (a running job keeps what it recorded).
     Cancelled,
-    /// Found running after a server restart (for a moment, during recovery).
+    /// Stopped by the server, not by the job: found running after a crash, or still running
+    /// when a graceful shutdown's grace ran out. It waits for a slot like a queued job and
+    /// resumes from the start (`interruptions` counts them); interrupted a second time after a
+    /// restart, it fails (end reason `interrupted`).
     Interrupted,
 }
 

@@ -16,6 +16,7 @@ use serde_json::{Value, json};
 mod common;
 mod contract;
 mod library;
+mod lifecycle;
 use common::{bin, wait_listening};
 
 struct Server {
@@ -522,10 +523,10 @@ fn sigkill_while_running_then_restart() {
     // The finished run is intact.
     assert_eq!(s.get_json(&format!("/api/runs/{}", done_job["run_id"]))["summary"], done_run["summary"]);
     assert_eq!(s.get(&format!("/api/runs/{}/signals?format=csv", done_job["run_id"])).text().unwrap(), done_sig);
-    // The interrupted job was re-queued once (documented) and finishes; so does the queued one.
+    // The interrupted job waits to resume (documented), runs once more and finishes; so does the queued one.
     let j = s.get_json(&format!("/api/jobs/{running}"));
     assert_eq!(j["interruptions"], 1, "{j}");
-    assert!(j["state"] == "queued" || j["state"] == "running", "{j}");
+    assert!(j["state"] == "interrupted" || j["state"] == "running", "{j}");
     let j = s.wait(running, 120);
     assert_eq!((j["state"].as_str(), j["verdict"].as_str()), (Some("succeeded"), Some("loose_part")));
     assert_eq!(j["attempts"], 2);

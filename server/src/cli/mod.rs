@@ -22,6 +22,7 @@ Environment:
   HEXBENCH_QUEUE_CAPACITY  serve: --queue-capacity
   HEXBENCH_CONFIG          serve: --config
   HEXBENCH_CATALOG_DIR     serve: --catalog-dir
+  HEXBENCH_SHUTDOWN_GRACE_S serve: --shutdown-grace-s
 Logs carry ANSI colour only when stderr is a terminal.";
 
 /// hexbench: loose-part detection on a hexapod vibration test bench.

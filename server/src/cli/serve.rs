@@ -33,6 +33,10 @@ pub struct ServeArgs {
     /// [default: the tests/faults catalog embedded in the binary].
     #[arg(long, env = "HEXBENCH_CATALOG_DIR")]
     pub catalog_dir: Option<PathBuf>,
+    /// Seconds SIGTERM / Ctrl-C waits for running jobs before it marks them `interrupted`
+    /// (they resume after the restart); no job is taken meanwhile [default: 30].
+    #[arg(long, env = "HEXBENCH_SHUTDOWN_GRACE_S")]
+    pub shutdown_grace_s: Option<f64>,
 }
 
 /// Runs the service until Ctrl-C / SIGTERM.
@@ -51,6 +55,7 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
         config: args.config,
         benches: args.benches,
         catalog_dir: args.catalog_dir,
+        shutdown_grace_s: args.shutdown_grace_s,
     })
     .map_err(|e| CliError::Input(e.to_string()))?;
     let catalog = match &config.catalog_dir {
@@ -66,7 +71,10 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
         .max_blocking_threads(config.sim_benches + 8)
         .build()
         .map_err(|e| CliError::Other(e.into()))?;
-    rt.block_on(run(config, catalog)).map_err(CliError::Other)
+    let result = rt.block_on(run(config, catalog));
+    // Simulations still running were interrupted and are stored as such: do not wait for them.
+    rt.shutdown_timeout(std::time::Duration::from_secs(1));
+    result.map_err(CliError::Other)
 }
 
 async fn run(config: Config, catalog: crate::catalog::Catalog) -> anyhow::Result<()> {
@@ -78,11 +86,12 @@ async fn run(config: Config, catalog: crate::catalog::Catalog) -> anyhow::Result
         tracing::info!(bench = %b.name, id, addr = %b.addr, "networked bench");
     }
     let sched = crate::scheduler::Scheduler::start(pool.clone(), config.sim_benches, config.queue_capacity).await?;
+    let config_grace = config.shutdown_grace;
     let listener = tokio::net::TcpListener::bind(config.addr).await?;
     let addr = listener.local_addr()?;
     tracing::info!(%addr, db = %config.db.display(), sim_benches = config.sim_benches, "hexbench serve");
     tracing::info!(cases = catalog.cases.len(), dir = ?config.catalog_dir, "fault catalog");
-    let mut state = crate::http::AppState::new(pool.clone(), sched, config, bench_id);
+    let mut state = crate::http::AppState::new(pool.clone(), sched.clone(), config, bench_id);
     state.catalog = std::sync::Arc::new(catalog);
     let app = crate::http::app(state);
     {
@@ -90,12 +99,52 @@ async fn run(config: Config, catalog: crate::catalog::Catalog) -> anyhow::Result
         writeln!(out, "listening on http://{addr}")?;
         out.flush()?;
     }
-    axum::serve(listener, app).with_graceful_shutdown(shutdown()).await?;
-    pool.close().await;
+    let grace = config_grace;
+    let (signalled_tx, signalled_rx) = tokio::sync::watch::channel(false);
+    let drain = {
+        let sched = sched.clone();
+        async move {
+            signal().await;
+            let _ = signalled_tx.send(true);
+            drain(&sched, grace).await;
+        }
+    };
+    let server = axum::serve(listener, app).with_graceful_shutdown(drain);
+    // Open streams (SSE followers) would hold a graceful shutdown forever: a second after the
+    // grace, the server stops whatever is still open.
+    let bounded = async move {
+        let mut rx = signalled_rx;
+        let _ = rx.wait_for(|s| *s).await;
+        tokio::time::sleep(grace + std::time::Duration::from_secs(1)).await;
+    };
+    tokio::select! {
+        r = server => r?,
+        () = bounded => tracing::info!("closing the connections still open"),
+    }
+    if !sched.is_draining() {
+        sched.drain();
+    }
+    let interrupted = sched.interrupt_running().await?;
+    if !interrupted.is_empty() {
+        tracing::warn!(jobs = ?interrupted, "interrupted; they resume after the restart");
+    }
+    let _ = tokio::time::timeout(std::time::Duration::from_secs(2), pool.close()).await;
+    tracing::info!("stopped");
     Ok(())
 }
 
-async fn shutdown() {
+/// A graceful shutdown: no job is taken any more; running jobs get `grace` to finish.
+async fn drain(sched: &crate::scheduler::Scheduler, grace: std::time::Duration) {
+    sched.drain();
+    let running = sched.running();
+    tracing::info!(running, grace_s = grace.as_secs_f64(), "shutting down: no new jobs; waiting for the running ones");
+    let t = tokio::time::Instant::now();
+    while sched.running() > 0 && t.elapsed() < grace {
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+}
+
+async fn signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };
@@ -108,5 +157,5 @@ async fn shutdown() {
     #[cfg(not(unix))]
     let term = std::future::pending::<()>();
     tokio::select! { () = ctrl_c => {}, () = term => {} }
-    tracing::info!("shutting down");
+    tracing::info!("shutdown requested");
 }

@@ -22,6 +22,12 @@ pub enum ApiError {
     Invalid { field: Option<String>, message: String },
     /// 429: the queue is full.
     QueueFull { retry_after_s: u64 },
+    /// 503: the server is shutting down (draining) and takes no jobs.
+    ShuttingDown { retry_after_s: u64 },
+    /// 503: the database's storage is full; nothing was written.
+    StorageFull { retry_after_s: u64 },
+    /// 503: every place for expensive reads stayed taken (see `HEAVY_READS`).
+    Busy { retry_after_s: u64 },
     /// 500: logged, never detailed to the client.
     Internal(anyhow::Error),
 }
@@ -30,7 +36,7 @@ pub enum ApiError {
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct ErrorBody {
     /// Machine-readable kind: `bad_request`, `unauthorized`, `not_found`, `conflict`,
-    /// `payload_too_large`, `invalid`, `queue_full`, `internal`.
+    /// `payload_too_large`, `invalid`, `queue_full`, `shutting_down`, `storage_full`, `busy`, `internal`.
     pub error: &'static str,
     /// JSON path of the offending field, when there is one.
     pub field: Option<String>,
@@ -49,6 +55,7 @@ impl ApiError {
             ApiError::TooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::Invalid { .. } => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::QueueFull { .. } => StatusCode::TOO_MANY_REQUESTS,
+            ApiError::ShuttingDown { .. } | ApiError::StorageFull { .. } | ApiError::Busy { .. } => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -74,7 +81,23 @@ impl ApiError {
 
 impl From<sqlx::Error> for ApiError {
     fn from(e: sqlx::Error) -> Self {
+        // SQLite's SQLITE_FULL (13): the database's disk is full. Nothing is wrong with the
+        // request: the client may retry once the operator has freed space.
+        if e.as_database_error().and_then(|d| d.code()).is_some_and(|c| c == "13") {
+            tracing::error!(error = %e, "storage full");
+            return ApiError::StorageFull { retry_after_s: 30 };
+        }
         ApiError::Internal(e.into())
+    }
+}
+
+impl From<crate::scheduler::SubmitError> for ApiError {
+    fn from(e: crate::scheduler::SubmitError) -> Self {
+        match e {
+            crate::scheduler::SubmitError::Full => ApiError::QueueFull { retry_after_s: 5 },
+            crate::scheduler::SubmitError::Draining => ApiError::ShuttingDown { retry_after_s: 10 },
+            crate::scheduler::SubmitError::Db(e) => e.into(),
+        }
     }
 }
 
@@ -100,12 +123,15 @@ impl IntoResponse for ApiError {
             ApiError::Conflict { field, message } => ("conflict", field, message),
             ApiError::TooLarge { message } => ("payload_too_large", None, message),
             ApiError::Invalid { field, message } => ("invalid", field, message),
-            ApiError::QueueFull { retry_after_s } => {
-                let body =
-                    ErrorBody { error: "queue_full", field: None, message: format!("the job queue is full; retry in {retry_after_s} s") };
-                let mut r = (status, axum::Json(body)).into_response();
-                r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(retry_after_s));
-                return r;
+            ApiError::QueueFull { retry_after_s } => return retry_later(status, "queue_full", "the job queue is full", retry_after_s),
+            ApiError::ShuttingDown { retry_after_s } => {
+                return retry_later(status, "shutting_down", "the server is shutting down and takes no jobs", retry_after_s);
+            }
+            ApiError::StorageFull { retry_after_s } => {
+                return retry_later(status, "storage_full", "the database's disk is full; nothing was written", retry_after_s);
+            }
+            ApiError::Busy { retry_after_s } => {
+                return retry_later(status, "busy", "too many large reads at once", retry_after_s);
             }
             ApiError::Internal(e) => {
                 tracing::error!(error = %e, "internal error");
@@ -118,6 +144,14 @@ impl IntoResponse for ApiError {
         }
         r
     }
+}
+
+/// A refusal to retry later: the JSON error body and `Retry-After`.
+fn retry_later(status: StatusCode, error: &'static str, message: &str, retry_after_s: u64) -> Response {
+    let body = ErrorBody { error, field: None, message: format!("{message}; retry in {retry_after_s} s") };
+    let mut r = (status, axum::Json(body)).into_response();
+    r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(retry_after_s));
+    r
 }
 
 /// A handler result.

@@ -18,7 +18,7 @@ use tokio_stream::wrappers::ReceiverStream;
 use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, from_value, json_body, only_params, page, parse_id, query_map};
 use crate::job::{BaselineChoice, JobKind, JobState};
 use crate::jobfile::{JobFileError, job_from_value};
-use crate::scheduler::{CancelOutcome, JobEvent, SubmitError};
+use crate::scheduler::{CancelOutcome, JobEvent};
 use crate::store::{self, JobFilter, JobRow, NewJob};
 
 pub(crate) fn router() -> Router<AppState> {
@@ -64,8 +64,13 @@ fn job_error(e: JobFileError) -> ApiError {
 /// Submit a job: validated (including IK over the whole trajectory) before it is queued.
 #[utoipa::path(post, path = "/api/jobs", tag = "jobs", request_body = CreateJob,
     responses((status = 201, body = JobRow), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
-              (status = 413, body = ErrorBody), (status = 422, body = ErrorBody), (status = 429, body = ErrorBody)))]
+              (status = 413, body = ErrorBody), (status = 422, body = ErrorBody), (status = 429, body = ErrorBody),
+              (status = 503, body = ErrorBody)))]
 async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) -> ApiResult<Response> {
+    // A full queue (or a shutdown) refuses before the costly validation of the trajectory.
+    if let Some(refused) = s.sched.refuses() {
+        return Err(refused.into());
+    }
     let v = json_body(body)?;
     if !v.is_object() {
         return Err(ApiError::bad("(body)", "expected a JSON object {job, specimen_id, bench_id, baseline, priority}"));
@@ -117,14 +122,9 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
     let spec_json = serde_json::to_string(valid.spec()).map_err(|e| ApiError::Internal(e.into()))?;
     let new =
         NewJob { kind: JobKind::Simulation, regression_cases: None, spec_json, priority, specimen_id: req.specimen_id, bench_id, baseline };
-    match s.sched.submit(new, Some(valid)).await {
-        Ok(row) => {
-            let loc = format!("/api/jobs/{}", row.id);
-            Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(row)).into_response())
-        }
-        Err(SubmitError::Full) => Err(ApiError::QueueFull { retry_after_s: 5 }),
-        Err(SubmitError::Db(e)) => Err(e.into()),
-    }
+    let row = s.sched.submit(new, Some(valid)).await?;
+    let loc = format!("/api/jobs/{}", row.id);
+    Ok((StatusCode::CREATED, [(header::LOCATION, loc)], Json(row)).into_response())
 }
 
 /// A page of jobs.

@@ -70,7 +70,7 @@ pub struct ApiDoc;
 /// Health.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct Health {
-    /// `ok`.
+    /// `ok`, or `draining` during a graceful shutdown (no job is taken; running ones finish).
     pub status: &'static str,
     /// Software version.
     pub version: &'static str,
@@ -103,7 +103,7 @@ async fn healthz(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<Healt
         None
     };
     Ok(Json(Health {
-        status: "ok",
+        status: if s.sched.is_draining() { "draining" } else { "ok" },
         version: crate::SOFTWARE_VERSION,
         uptime_s: s.started.elapsed().as_secs_f64(),
         queued: s.sched.queue_len(),

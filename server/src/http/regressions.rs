@@ -13,7 +13,6 @@ use serde::{Deserialize, Serialize};
 use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, from_value, json_body, only_params, page, parse_id, query_map};
 use crate::catalog::CatalogCase;
 use crate::job::{BaselineChoice, JobKind, JobState};
-use crate::scheduler::SubmitError;
 use crate::store::NewJob;
 use crate::store::regressions::{self, CaseHistoryItem, CaseRow, RegressionRow};
 
@@ -73,8 +72,11 @@ pub struct Created {
 /// Submit a regression run: a job of kind `regression`, queued and scheduled like every job.
 #[utoipa::path(post, path = "/api/regressions", tag = "regressions", request_body = CreateRegression,
     responses((status = 201, body = Created), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
-              (status = 422, body = ErrorBody), (status = 429, body = ErrorBody)))]
+              (status = 422, body = ErrorBody), (status = 429, body = ErrorBody), (status = 503, body = ErrorBody)))]
 async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) -> ApiResult<Response> {
+    if let Some(refused) = s.sched.refuses() {
+        return Err(refused.into());
+    }
     let v = json_body(body)?;
     if !v.is_object() {
         return Err(ApiError::bad("(body)", "expected a JSON object {cases, priority}"));
@@ -118,11 +120,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         bench_id: s.bench_id,
         baseline: BaselineChoice::RigidTwin,
     };
-    let job = match s.sched.submit(new, None).await {
-        Ok(job) => job,
-        Err(SubmitError::Full) => return Err(ApiError::QueueFull { retry_after_s: 5 }),
-        Err(SubmitError::Db(e)) => return Err(e.into()),
-    };
+    let job = s.sched.submit(new, None).await?;
     let reg =
         regressions::regression_of_job(&s.pool, job.id).await?.ok_or_else(|| anyhow::anyhow!("regression of job {} missing", job.id))?;
     let loc = format!("/api/regressions/{}", reg.id);

@@ -150,6 +150,8 @@ struct Inner {
     /// Simulated bench slots: also the number of cases a regression job runs in parallel.
     sim_slots: usize,
     slots: Mutex<Slots>,
+    /// Set by a graceful shutdown: no job is taken or started any more.
+    draining: AtomicBool,
 }
 
 /// A handle on the scheduler (cheap to clone).
@@ -163,6 +165,8 @@ pub struct Scheduler {
 pub enum SubmitError {
     /// The queue holds `capacity` jobs already.
     Full,
+    /// The server is shutting down and takes no jobs.
+    Draining,
     /// The database failed.
     Db(sqlx::Error),
 }
@@ -202,15 +206,16 @@ impl Scheduler {
             metrics: Metrics::default(),
             sim_slots: slots.max(1),
             slots: Mutex::new(Slots::default()),
+            draining: AtomicBool::new(false),
         });
         for b in store::benches(&inner.pool).await? {
             if b.driver == "network" {
                 inner.slots.lock().unwrap_or_else(|e| e.into_inner()).physical.insert(b.id);
             }
         }
-        let (requeued, failed) = store::recover_interrupted(&inner.pool).await?;
-        if requeued + failed > 0 {
-            tracing::warn!(requeued, failed, "jobs interrupted by a restart");
+        let (resuming, failed) = store::recover_interrupted(&inner.pool).await?;
+        if resuming + failed > 0 {
+            tracing::warn!(resuming, failed, "jobs interrupted by a restart or shutdown");
         }
         let queued = store::queued_jobs(&inner.pool).await?;
         inner.queue.lock().unwrap_or_else(|e| e.into_inner()).extend(queued.into_iter().map(|(id, priority, bench_id)| Entry {
@@ -256,6 +261,50 @@ impl Scheduler {
         self.inner.capacity
     }
 
+    /// Whether a submission would be refused now (the queue is full, or the server is
+    /// draining): checked before a job's costly validation, so a refusal costs microseconds.
+    /// [`Scheduler::submit`] checks again, atomically.
+    pub fn refuses(&self) -> Option<SubmitError> {
+        if self.is_draining() {
+            return Some(SubmitError::Draining);
+        }
+        (self.queue_len() >= self.inner.capacity).then_some(SubmitError::Full)
+    }
+
+    /// Whether a graceful shutdown has begun.
+    pub fn is_draining(&self) -> bool {
+        self.inner.draining.load(Ordering::Relaxed)
+    }
+
+    /// Begins a graceful shutdown: submissions are refused, and no queued job starts; running
+    /// jobs go on.
+    pub fn drain(&self) {
+        self.inner.draining.store(true, Ordering::Relaxed);
+        self.inner.notify.notify_waiters();
+    }
+
+    /// Ends a graceful shutdown whose grace ran out: every job still running is marked
+    /// `interrupted` in the database (it resumes after the restart) and its in-process run is
+    /// asked to stop. Returns the jobs interrupted.
+    pub async fn interrupt_running(&self) -> sqlx::Result<Vec<i64>> {
+        let mut ids: Vec<i64> = {
+            let live = self.inner.live.lock().unwrap_or_else(|e| e.into_inner());
+            live.keys().copied().collect()
+        };
+        ids.sort_unstable();
+        if ids.is_empty() {
+            return Ok(ids);
+        }
+        store::interrupt_running(&self.inner.pool, &ids).await?;
+        // Stop the runs without storing them: a job that is no longer `running` in the
+        // database cannot be finished (see `process`).
+        for l in self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).values() {
+            l.cancel.store(true, Ordering::Relaxed);
+        }
+        tracing::warn!(jobs = ?ids, "shutdown grace over: jobs interrupted, to resume after the restart");
+        Ok(ids)
+    }
+
     /// Subscribes to every job's events.
     pub fn subscribe(&self) -> broadcast::Receiver<JobEvent> {
         self.inner.events.subscribe()
@@ -281,6 +330,9 @@ impl Scheduler {
     /// Queues a new job, or refuses when the queue is full. `valid` is the job spec as the
     /// submission validated it (a simulation job); the worker runs it without validating again.
     pub async fn submit(&self, job: store::NewJob, valid: Option<ValidJob>) -> Result<store::JobRow, SubmitError> {
+        if self.is_draining() {
+            return Err(SubmitError::Draining);
+        }
         // Reserve a place first so concurrent submissions cannot overshoot the capacity.
         {
             let q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
@@ -372,6 +424,9 @@ impl Scheduler {
 
     /// The highest-priority queued job whose bench has a free slot; takes the slot.
     fn pick(&self) -> Option<Entry> {
+        if self.is_draining() {
+            return None;
+        }
         let mut q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
         let mut slots = self.inner.slots.lock().unwrap_or_else(|e| e.into_inner());
         let mut skipped = Vec::new();
@@ -416,11 +471,8 @@ impl Scheduler {
                 Some(e) => {
                     if let Err(err) = self.process(e.id).await {
                         tracing::error!(job = e.id, error = %err, "job processing failed");
-                        let _ = store::fail_job(&self.inner.pool, e.id, &format!("internal error: {err}")).await;
                         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&e.id);
-                        if let Ok(Some(j)) = store::job(&self.inner.pool, e.id).await {
-                            self.state_event(&j);
-                        }
+                        self.settle(&e, &format!("{err:#}")).await;
                     }
                     self.release(&e);
                 }
@@ -430,6 +482,47 @@ impl Scheduler {
                     let _ = tokio::time::timeout(std::time::Duration::from_millis(250), self.inner.notify.notified()).await;
                 }
             }
+        }
+    }
+
+    /// A job whose processing failed (most often a storage error: a full disk, a locked or
+    /// unreachable database) must still end, or run again. A job the database still has as
+    /// waiting (its start could not be written) goes back into the queue after a pause; a
+    /// running one is failed with the reason, and the write is retried with a growing pause
+    /// (up to 5 s) until the storage takes it. Nothing is left `running` or lost from the queue.
+    async fn settle(&self, e: &Entry, reason: &str) {
+        let mut pause = std::time::Duration::from_millis(100);
+        loop {
+            match store::job(&self.inner.pool, e.id).await {
+                Ok(None) => return,
+                Ok(Some(j)) if j.state.is_terminal() => {
+                    self.state_event(&j);
+                    return;
+                }
+                Ok(Some(j)) if matches!(j.state, JobState::Queued | JobState::Interrupted) => {
+                    if self.is_draining() {
+                        return; // it stays waiting in the database and runs after the restart
+                    }
+                    let (s, entry) = (self.clone(), Entry { priority: e.priority, id: e.id, bench_id: e.bench_id });
+                    tokio::spawn(async move {
+                        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+                        s.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).push(entry);
+                        s.inner.notify.notify_one();
+                    });
+                    tracing::warn!(job = e.id, "job could not start; back in the queue");
+                    return;
+                }
+                Ok(Some(j)) => match store::fail_job(&self.inner.pool, e.id, &format!("internal error: {reason}")).await {
+                    Ok(()) => {
+                        self.inner.metrics.finished(j.kind, JobState::Failed, 0.0);
+                        continue; // read it back and announce it
+                    }
+                    Err(err) => tracing::error!(job = e.id, error = %err, "cannot record the job's failure; retrying"),
+                },
+                Err(err) => tracing::error!(job = e.id, error = %err, "cannot read the job back; retrying"),
+            }
+            tokio::time::sleep(pause).await;
+            pause = (pause * 2).min(std::time::Duration::from_secs(5));
         }
     }
 
@@ -457,10 +550,13 @@ impl Scheduler {
             Ok(JobState::Failed) | Err(_) => JobState::Failed,
             Ok(_) => JobState::Cancelled,
         };
-        self.inner.metrics.finished(job.kind, outcome, seconds);
-        if let Err(e) = result {
-            store::fail_job(pool, id, &e.to_string()).await?;
+        if let Err(e) = result
+            && let Err(db) = store::fail_job(pool, id, &e.to_string()).await
+        {
+            // `settle` records it once the storage takes it.
+            return Err(e.context(format!("recording the failure: {db}")));
         }
+        self.inner.metrics.finished(job.kind, outcome, seconds);
         if let Some(j) = store::job(pool, id).await? {
             self.state_event(&j);
         }

@@ -200,9 +200,11 @@ pub async fn jobs(pool: &SqlitePool, f: &JobFilter, limit: i64, offset: i64) -> 
     Ok((rows.iter().map(job_of).collect::<sqlx::Result<_>>()?, total))
 }
 
-/// Ids of queued jobs with their priority, oldest first.
+/// Ids of the jobs waiting for a slot (queued, or interrupted and waiting to resume) with their
+/// priority and bench, oldest first.
 pub async fn queued_jobs(pool: &SqlitePool) -> sqlx::Result<Vec<(i64, i64, i64)>> {
-    let rows = sqlx::query("SELECT id, priority, bench_id FROM jobs WHERE state = 'queued' ORDER BY id").fetch_all(pool).await?;
+    let rows =
+        sqlx::query("SELECT id, priority, bench_id FROM jobs WHERE state IN ('queued', 'interrupted') ORDER BY id").fetch_all(pool).await?;
     rows.iter().map(|r| Ok((r.try_get("id")?, r.try_get("priority")?, r.try_get("bench_id")?))).collect()
 }
 
@@ -226,35 +228,51 @@ pub async fn delete_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<()> {
     Ok(())
 }
 
-/// Restart recovery: every job left `running` by a crash becomes `interrupted`; then an
-/// interrupted job started only once is re-queued, one started twice fails. Returns
-/// (re-queued, failed).
+/// Restart recovery: every job left `running` by a crash becomes `interrupted`
+/// (`interruptions` + 1). An interrupted job started only once stays `interrupted` and waits for
+/// a slot like a queued one (it resumes from the start); one started twice fails. Returns
+/// (waiting to resume, failed).
 pub async fn recover_interrupted(pool: &SqlitePool) -> sqlx::Result<(u64, u64)> {
     let mut tx = pool.begin().await?;
-    sqlx::query("UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1 WHERE state = 'running'")
+    sqlx::query("UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0 WHERE state = 'running'")
         .execute(&mut *tx)
         .await?;
-    let requeued = sqlx::query("UPDATE jobs SET state = 'queued', progress = 0 WHERE state = 'interrupted' AND attempts < 2")
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
     let failed = sqlx::query(
-        "UPDATE jobs SET state = 'failed', error = 'interrupted by a server restart twice; not re-queued again', \
+        "UPDATE jobs SET state = 'failed', error = 'interrupted twice (server restart or shutdown); not resumed again', \
          end_reason = 'interrupted', finished_at_ms = ? \
-         WHERE state = 'interrupted'",
+         WHERE state = 'interrupted' AND attempts >= 2",
     )
     .bind(now_ms())
     .execute(&mut *tx)
     .await?
     .rows_affected();
+    let waiting: i64 = sqlx::query("SELECT count(*) AS n FROM jobs WHERE state = 'interrupted'").fetch_one(&mut *tx).await?.try_get("n")?;
     tx.commit().await?;
-    Ok((requeued, failed))
+    Ok((u64::try_from(waiting).unwrap_or(0), failed))
 }
 
-/// `queued -> running` (only from queued); false when the job was not queued any more.
+/// A graceful shutdown whose grace ran out: the running jobs `ids` become `interrupted`
+/// (`interruptions` + 1), to resume after the restart. Returns how many changed.
+pub async fn interrupt_running(pool: &SqlitePool, ids: &[i64]) -> sqlx::Result<u64> {
+    let mut n = 0;
+    let mut tx = pool.begin().await?;
+    for id in ids {
+        n += sqlx::query(
+            "UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0 WHERE id = ? AND state = 'running'",
+        )
+        .bind(id)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+    }
+    tx.commit().await?;
+    Ok(n)
+}
+
+/// `queued | interrupted -> running`; false when the job was not waiting any more.
 pub async fn start_job(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
     let r = sqlx::query(
-        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = ?, progress = 0 WHERE id = ? AND state = 'queued'",
+        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = ?, progress = 0 WHERE id = ? AND state IN ('queued', 'interrupted')",
     )
     .bind(now_ms())
     .bind(id)
@@ -263,9 +281,9 @@ pub async fn start_job(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
     Ok(r.rows_affected() == 1)
 }
 
-/// `queued -> cancelled`; false when it was not queued.
+/// `queued | interrupted -> cancelled`; false when it was not waiting.
 pub async fn cancel_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
-    let r = sqlx::query("UPDATE jobs SET state = 'cancelled', end_reason = 'cancel', finished_at_ms = ? WHERE id = ? AND state = 'queued'")
+    let r = sqlx::query("UPDATE jobs SET state = 'cancelled', end_reason = 'cancel', finished_at_ms = ? WHERE id = ? AND state IN ('queued', 'interrupted')")
         .bind(now_ms())
         .bind(id)
         .execute(pool)
@@ -310,6 +328,8 @@ pub struct JobEnd {
 }
 
 /// A job's final state with the run it recorded (inside the transaction that stores the run).
+/// Only a `running` job finishes: one a shutdown marked `interrupted` meanwhile gives
+/// `RowNotFound`, and the transaction (its run) is rolled back, as the job runs again.
 pub(crate) async fn finish_with_run(
     tx: &mut SqliteConnection,
     id: i64,
@@ -319,9 +339,9 @@ pub(crate) async fn finish_with_run(
     error: Option<&str>,
 ) -> sqlx::Result<()> {
     let state = end.state;
-    sqlx::query(
+    let r = sqlx::query(
         "UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ?, error = ?, end_reason = ?, \
-         end_run_time_s = ? WHERE id = ?",
+         end_run_time_s = ? WHERE id = ? AND state = 'running'",
     )
     .bind(name_of(&state)?)
     .bind(run_id)
@@ -334,6 +354,9 @@ pub(crate) async fn finish_with_run(
     .bind(id)
     .execute(tx)
     .await?;
+    if r.rows_affected() == 0 {
+        return Err(sqlx::Error::RowNotFound);
+    }
     Ok(())
 }
 

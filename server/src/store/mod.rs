@@ -33,8 +33,8 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePo
 pub use benches::{Bench, bench, benches, ensure_sim_bench, upsert_network_bench};
 pub use findings::{FindingRow, finding, findings};
 pub use jobs::{
-    JobEnd, JobFilter, JobRow, NewJob, cancel_queued, delete_queued, fail_job, finish_job, insert_job, job, job_counts, jobs, queued_jobs,
-    recover_interrupted, start_job, store_size,
+    JobEnd, JobFilter, JobRow, NewJob, cancel_queued, delete_queued, fail_job, finish_job, insert_job, interrupt_running, job, job_counts,
+    jobs, queued_jobs, recover_interrupted, start_job, store_size,
 };
 pub use runs::{Blob, RunRecord, RunRow, SpectrumPoint, encode_channels, recording, run, run_channels, run_reference, spectra, store_run};
 pub use specimens::{Specimen, add_baseline, baselines, insert_specimen, remove_baseline, specimen, specimens};
