@@ -20,26 +20,78 @@ pub fn write_csv(rec: &Recording) -> Result<String> {
 /// [`write_csv`] with the first row at `t0_s` (row `i` at `t0_s + i / sample_rate_hz`), e.g.
 /// block averages stamped at their blocks' centres; `t0_s == 0` is [`write_csv`] exactly.
 pub fn write_csv_from(rec: &Recording, t0_s: f64) -> Result<String> {
+    let mut chunks = csv_chunks(rec, t0_s, usize::MAX)?;
+    let mut out = String::with_capacity((chunks.cols.len() + 1) * rec.len() * 24);
+    while chunks.write_next(&mut out) {}
+    Ok(out)
+}
+
+/// [`write_csv_from`] in pieces, for writing a long recording out without holding all of its
+/// text: the first item is the header, then up to `rows_per_chunk` rows each. Concatenated,
+/// the pieces are [`write_csv_from`]'s text exactly.
+///
+/// # Errors
+/// The recording's channels differ in length (as [`Recording::validate`]).
+pub fn csv_chunks(rec: &Recording, t0_s: f64, rows_per_chunk: usize) -> Result<CsvChunks<'_>> {
     if rec.channels.iter().chain(&rec.commands).any(|c| !c.samples.is_empty()) {
         rec.validate()?;
     }
-    let n = rec.len();
     let cols: Vec<&Channel> = rec.channels.iter().chain(&rec.commands).collect();
-    let mut out = String::with_capacity((cols.len() + 1) * n * 24);
-    out.push_str(TIME_COLUMN);
-    for c in &cols {
-        let _ = write!(out, ",{}[{}]", c.name, c.unit);
-    }
-    out.push('\n');
-    for i in 0..n {
-        let t = i as f64 / rec.sample_rate_hz;
-        let _ = write!(out, "{:e}", if t0_s == 0.0 { t } else { t0_s + t });
-        for c in &cols {
-            let _ = write!(out, ",{:e}", c.samples[i]);
+    Ok(CsvChunks { rows: rec.len(), sample_rate_hz: rec.sample_rate_hz, cols, t0_s, step: rows_per_chunk.max(1), next: None })
+}
+
+/// The pieces of a recording's CSV text ([`csv_chunks`]).
+#[derive(Debug)]
+pub struct CsvChunks<'a> {
+    rows: usize,
+    sample_rate_hz: f64,
+    cols: Vec<&'a Channel>,
+    t0_s: f64,
+    step: usize,
+    /// The next row to write; `None` before the header.
+    next: Option<usize>,
+}
+
+impl CsvChunks<'_> {
+    /// Appends the next piece to `out`; false when there is none left.
+    fn write_next(&mut self, out: &mut String) -> bool {
+        let Some(start) = self.next else {
+            out.push_str(TIME_COLUMN);
+            for c in &self.cols {
+                let _ = write!(out, ",{}[{}]", c.name, c.unit);
+            }
+            out.push('\n');
+            self.next = Some(0);
+            return true;
+        };
+        if start >= self.rows {
+            return false;
         }
-        out.push('\n');
+        let end = start.saturating_add(self.step).min(self.rows);
+        for i in start..end {
+            let t = i as f64 / self.sample_rate_hz;
+            let _ = write!(out, "{:e}", if self.t0_s == 0.0 { t } else { self.t0_s + t });
+            for c in &self.cols {
+                let _ = write!(out, ",{:e}", c.samples[i]);
+            }
+            out.push('\n');
+        }
+        self.next = Some(end);
+        true
     }
-    Ok(out)
+}
+
+impl Iterator for CsvChunks<'_> {
+    type Item = String;
+
+    fn next(&mut self) -> Option<String> {
+        let rows = match self.next {
+            None => 0,
+            Some(start) => self.step.min(self.rows.saturating_sub(start)),
+        };
+        let mut out = String::with_capacity((self.cols.len() + 1) * (rows + 1) * 24);
+        self.write_next(&mut out).then_some(out)
+    }
 }
 
 fn err(line: usize, reason: impl Into<String>) -> CsvError {
@@ -132,6 +184,18 @@ fn round_sig(x: f64, digits: i32) -> f64 {
 mod tests {
     use super::*;
     use crate::error::AnalysisError;
+
+    #[test]
+    fn chunks_concatenate_to_the_whole_text() {
+        let r = rec();
+        for step in [1, 7, 50, 1000] {
+            let pieces: Vec<String> = csv_chunks(&r, 0.0, step).unwrap().collect();
+            assert_eq!(pieces.len(), 1 + r.len().div_ceil(step), "header + ceil(50 / {step}) pieces");
+            assert_eq!(pieces.concat(), write_csv(&r).unwrap());
+        }
+        let empty = Recording { sample_rate_hz: 1000.0, channels: vec![Channel::new("z", "m", vec![])], commands: vec![] };
+        assert_eq!(csv_chunks(&empty, 0.0, 10).unwrap().collect::<Vec<_>>(), vec!["time_s,z[m]\n".to_owned()]);
+    }
 
     fn rec() -> Recording {
         let n = 50;

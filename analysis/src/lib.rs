@@ -43,7 +43,7 @@ pub mod wrench;
 pub use channels::{COMMAND_PREFIX, LEG_CHANNELS, POSE_CHANNELS, TIME_COLUMN, WRENCH_CHANNELS, WRENCH_PREFIX};
 pub use compare::{Band, FrequencyGrid, complex_mean_variance, magnitude_band, robust_noise_variance};
 pub use control::{ControlLossConfig, control_lost_at};
-pub use csv::{read_csv, write_csv, write_csv_from};
+pub use csv::{CsvChunks, csv_chunks, read_csv, write_csv, write_csv_from};
 pub use decimate::{
     ANTIALIAS_STOPBAND_DB, antialias_taps, boxcar_response, choose_decimation_factor, decimate_boxcar, decimate_fir, decimate_minmax,
 };

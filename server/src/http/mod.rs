@@ -46,7 +46,13 @@ pub struct AppState {
     pub recordings: Arc<RecordingCache>,
     /// The fault catalog regressions run (embedded, or `catalog_dir` read at start).
     pub catalog: Arc<crate::catalog::Catalog>,
+    /// Places for expensive reads (a run's full recording, a comparison): each holds a
+    /// decoded recording, so their number bounds the memory they take together.
+    pub heavy_reads: Arc<tokio::sync::Semaphore>,
 }
+
+/// Expensive reads served at once ([`AppState::heavy_reads`]); more wait (up to 30 s, then 503).
+pub const HEAVY_READS: usize = 2;
 
 impl AppState {
     /// Bundles the state.
@@ -60,6 +66,7 @@ impl AppState {
             summaries: Arc::default(),
             recordings: Arc::default(),
             catalog: Arc::default(),
+            heavy_reads: Arc::new(tokio::sync::Semaphore::new(HEAVY_READS)),
         }
     }
 }

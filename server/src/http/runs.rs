@@ -12,6 +12,75 @@ use serde::Serialize;
 use super::{ApiError, ApiResult, AppState, ErrorBody, QueryMap, only_params, parse_id, query_map};
 use crate::store::{self, FindingRow, RunRow, SpectrumPoint};
 
+/// Rows per piece of a streamed CSV.
+const CSV_ROWS_PER_PIECE: usize = 4096;
+
+/// A streamed body: the pieces `produce` sends, made on a blocking thread and at most two
+/// pieces ahead of the client (bounded memory whatever the run's length). `permit` (a place
+/// among the expensive reads) is held until the last piece is made.
+fn stream_body(
+    permit: tokio::sync::OwnedSemaphorePermit,
+    produce: impl FnOnce(&mut dyn FnMut(String) -> bool) + Send + 'static,
+) -> axum::body::Body {
+    let (tx, rx) = tokio::sync::mpsc::channel::<Result<axum::body::Bytes, std::io::Error>>(2);
+    tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        produce(&mut |piece| tx.blocking_send(Ok(axum::body::Bytes::from(piece))).is_ok());
+    });
+    axum::body::Body::from_stream(tokio_stream::wrappers::ReceiverStream::new(rx))
+}
+
+/// A recording's full-rate CSV, streamed ([`stream_body`]).
+fn csv_stream(permit: tokio::sync::OwnedSemaphorePermit, rec: Recording) -> ApiResult<axum::body::Body> {
+    // Checked before the first byte, so a bad recording is a status, not a cut stream.
+    hexbench_analysis::csv_chunks(&rec, 0.0, CSV_ROWS_PER_PIECE).map_err(|e| ApiError::Internal(anyhow::anyhow!("{e}")))?;
+    Ok(stream_body(permit, move |send| {
+        if let Ok(pieces) = hexbench_analysis::csv_chunks(&rec, 0.0, CSV_ROWS_PER_PIECE) {
+            for p in pieces {
+                if !send(p) {
+                    return; // the client went away
+                }
+            }
+        }
+    }))
+}
+
+/// Full-rate signals as JSON, streamed one channel at a time ([`stream_body`]): the same
+/// document as [`Signals`] serialised whole.
+fn json_stream(permit: tokio::sync::OwnedSemaphorePermit, run_id: i64, rec: Recording) -> axum::body::Body {
+    stream_body(permit, move |send| {
+        let head =
+            serde_json::json!({"run_id": run_id, "sample_rate_hz": rec.sample_rate_hz, "decimate": 1, "method": "none", "t0_s": 0.0});
+        let mut head = head.to_string();
+        head.pop(); // the closing brace: the channels follow
+        head.push_str(",\"channels\":[");
+        if !send(head) {
+            return;
+        }
+        let kinds = rec.channels.into_iter().map(|c| ("measured", c)).chain(rec.commands.into_iter().map(|c| ("command", c)));
+        for (i, (kind, c)) in kinds.enumerate() {
+            let ch = SignalChannel { name: c.name, unit: c.unit, kind, samples: c.samples, min: None, max: None };
+            let Ok(mut text) = serde_json::to_string(&ch) else { return };
+            if i > 0 {
+                text.insert(0, ',');
+            }
+            if !send(text) {
+                return;
+            }
+        }
+        send("]}".to_owned());
+    })
+}
+
+/// A place among the expensive reads (full recordings, comparisons), waiting up to 30 s for
+/// one; past that, 503 `busy` with `Retry-After`.
+async fn heavy_read(s: &AppState) -> ApiResult<tokio::sync::OwnedSemaphorePermit> {
+    match tokio::time::timeout(std::time::Duration::from_secs(30), s.heavy_reads.clone().acquire_owned()).await {
+        Ok(Ok(p)) => Ok(p),
+        _ => Err(ApiError::Busy { retry_after_s: 5 }),
+    }
+}
+
 pub(crate) fn router() -> Router<AppState> {
     Router::new()
         .route("/api/runs/{id}", get(summary))
@@ -142,6 +211,7 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
         Some("minmax") => true,
         Some(_) => return Err(ApiError::bad("method", "must be mean or minmax")),
     };
+    let permit = heavy_read(&s).await?;
     let mut rec = load_recording(&s, &run).await?;
     if let Some(names) = q.get("channels") {
         let want: Vec<&str> = names.split(',').map(str::trim).filter(|n| !n.is_empty()).collect();
@@ -157,17 +227,12 @@ async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap)
         (_, true) => "minmax",
     };
     if decimate == 1 {
+        // Full rate: streamed, never built whole.
         if format == "csv" {
-            return Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv_of(&rec)?).into_response());
+            return Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv_stream(permit, rec)?).into_response());
         }
-        let chan = |kind: &'static str| {
-            move |c: Channel| SignalChannel { name: c.name, unit: c.unit, kind, samples: c.samples, min: None, max: None }
-        };
-        let mut channels: Vec<SignalChannel> = rec.channels.into_iter().map(chan("measured")).collect();
-        channels.extend(rec.commands.into_iter().map(chan("command")));
-        return Ok(
-            Json(Signals { run_id: run.id, sample_rate_hz: rec.sample_rate_hz, decimate, method, t0_s: 0.0, channels }).into_response()
-        );
+        debug_assert_eq!(method, "none");
+        return Ok(([(header::CONTENT_TYPE, "application/json")], json_stream(permit, run.id, rec)).into_response());
     }
     let t0_s = (decimate - 1) as f64 / 2.0 / rec.sample_rate_hz;
     // Each channel's (mean, min and max) blocks.
@@ -337,11 +402,6 @@ async fn no_spectra(s: &AppState, run: &RunRow) -> ApiResult<ApiError> {
     Ok(ApiError::Conflict { field: None, message: format!("run {} has no spectra: {why} ({} samples recorded)", run.id, run.samples) })
 }
 
-/// CSV text of a recording; a run without samples gives the header alone.
-fn csv_of(rec: &Recording) -> ApiResult<String> {
-    hexbench_analysis::write_csv(rec).map_err(|e| ApiError::Internal(anyhow::anyhow!("{e}")))
-}
-
 /// Compare two runs: the analysis of `a` against `b` as its baseline.
 #[utoipa::path(get, path = "/api/runs/{a}/compare/{b}", tag = "runs", params(("a" = i64, Path), ("b" = i64, Path)),
     responses((status = 200, body = Object), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
@@ -349,8 +409,10 @@ async fn compare(State(s): State<AppState>, Path((a, b)): Path<(String, String)>
     let ra = load_run(&s, &a).await?;
     let rb = load_run(&s, &b).await?;
     let model = bench_model(&ra, "a")?;
+    let permit = heavy_read(&s).await?;
     let (reca, recb) = (load_recording(&s, &ra).await?, load_recording(&s, &rb).await?);
     let v = tokio::task::spawn_blocking(move || {
+        let _permit = permit;
         hexbench_analysis::Detector::new(hexbench_analysis::DetectConfig::default()).detect(
             &reca,
             std::slice::from_ref(&recb),
@@ -387,8 +449,9 @@ async fn export(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) 
             Ok(([(header::CONTENT_DISPOSITION, disposition("json"))], Json(body)).into_response())
         }
         "csv" => {
+            let permit = heavy_read(&s).await?;
             let rec = load_recording(&s, &run).await?;
-            let csv = csv_of(&rec)?;
+            let csv = csv_stream(permit, rec)?;
             Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8".to_owned()), (header::CONTENT_DISPOSITION, disposition("csv"))], csv)
                 .into_response())
         }
