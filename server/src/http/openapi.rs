@@ -89,7 +89,9 @@ fn status_description(status: &str) -> &'static str {
             "Well-formed but refused: a value outside what the server accepts, or a reference to a missing resource (`field` names it)"
         }
         "429" => "The job queue is full: retry after the `Retry-After` seconds",
-        "503" => "The server is shutting down and takes no jobs: retry after the `Retry-After` seconds (on the restarted server)",
+        "503" => {
+            "Not now: the server is shutting down (`shutting_down`), its disk is full (`storage_full`) or too many large reads run at once (`busy`); retry after the `Retry-After` seconds"
+        }
         _ => "Response",
     }
 }

@@ -189,7 +189,8 @@ async fn load_recording(s: &AppState, run: &RunRow) -> ApiResult<Recording> {
            ("format" = Option<String>, Query, description = "json (default) | csv"),
            ("method" = Option<String>, Query, description = "mean (default) | minmax: how a block becomes one value; minmax adds each block's min and max (CSV columns NAME_min, NAME_max)"),
            ("channels" = Option<String>, Query, description = "comma-separated names (default: all)")),
-    responses((status = 200, body = Signals), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+    responses((status = 200, body = Signals), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+              (status = 503, body = ErrorBody)))]
 async fn signals(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Response> {
     let q = query_map(q)?;
     only_params(&q, &["decimate", "format", "channels", "method"])?;
@@ -404,7 +405,8 @@ async fn no_spectra(s: &AppState, run: &RunRow) -> ApiResult<ApiError> {
 
 /// Compare two runs: the analysis of `a` against `b` as its baseline.
 #[utoipa::path(get, path = "/api/runs/{a}/compare/{b}", tag = "runs", params(("a" = i64, Path), ("b" = i64, Path)),
-    responses((status = 200, body = Object), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+    responses((status = 200, body = Object), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody),
+              (status = 503, body = ErrorBody)))]
 async fn compare(State(s): State<AppState>, Path((a, b)): Path<(String, String)>) -> ApiResult<Json<Verdict>> {
     let ra = load_run(&s, &a).await?;
     let rb = load_run(&s, &b).await?;
@@ -430,7 +432,8 @@ async fn compare(State(s): State<AppState>, Path((a, b)): Path<(String, String)>
 #[utoipa::path(get, path = "/api/runs/{id}/export", tag = "runs",
     params(("id" = i64, Path), ("format" = Option<String>, Query, description = "json (default) | csv | uff58")),
     responses((status = 200, description = "the export file"), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
-               (status = 409, description = "uff58 of a run without spectra (its job ended before the analysis)", body = ErrorBody)))]
+               (status = 409, description = "uff58 of a run without spectra (its job ended before the analysis)", body = ErrorBody),
+               (status = 503, body = ErrorBody)))]
 async fn export(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Response> {
     let q = query_map(q)?;
     only_params(&q, &["format"])?;
