@@ -44,5 +44,6 @@ fi
 # The end-to-end tests run the real binary: build it first.
 cargo build --bin hexbench
 cargo test --workspace
-# The catalog of known faults (issue 8): every case must pass; JUnit XML for CI systems.
-./target/debug/hexbench regress tests/faults --junit target/regress-junit.xml
+# The catalog of known faults (issue 8): every case must pass on 3 seeds (its own and two
+# derived from it, issue 24); JUnit XML for CI systems.
+./target/debug/hexbench regress tests/faults --seeds 3 --junit target/regress-junit.xml

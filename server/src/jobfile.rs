@@ -52,6 +52,9 @@ pub struct JobDocument {
     pub expect: Option<Value>,
     /// JSON path prefix of the job inside the document (`""` or `"job."`).
     pub prefix: &'static str,
+    /// The `seeds` of a regression case file: the noise seeds it must pass on (`None`: the
+    /// job's own seed).
+    pub seeds: Option<Vec<u64>>,
 }
 
 /// Deserializes a job from a JSON value, naming the offending field on error.
@@ -71,15 +74,25 @@ pub fn parse_document(text: &str) -> Result<JobDocument, JobFileError> {
         Value::Object(mut map) if map.contains_key("job") => {
             let job = map.remove("job").unwrap_or(Value::Null);
             let expect = map.remove("expect");
+            let seeds = match map.remove("seeds") {
+                None => None,
+                Some(v) => match serde_json::from_value::<Vec<u64>>(v) {
+                    Ok(s) if !s.is_empty() => Some(s),
+                    Ok(_) => return Err(JobFileError::Field { field: "seeds".into(), reason: "must list at least one seed".into() }),
+                    Err(e) => {
+                        return Err(JobFileError::Field { field: "seeds".into(), reason: format!("a list of seeds (integers >= 0): {e}") });
+                    }
+                },
+            };
             if let Some(k) = map.keys().find(|k| *k != "description") {
                 return Err(JobFileError::Field {
                     field: k.clone(),
-                    reason: "unknown field of a case file (expected `job`, `expect`, `description`)".into(),
+                    reason: "unknown field of a case file (expected `job`, `expect`, `seeds`, `description`)".into(),
                 });
             }
-            Ok(JobDocument { job: job_from_value(job, "job.")?, expect, prefix: "job." })
+            Ok(JobDocument { job: job_from_value(job, "job.")?, expect, prefix: "job.", seeds })
         }
-        other => Ok(JobDocument { job: job_from_value(other, "")?, expect: None, prefix: "" }),
+        other => Ok(JobDocument { job: job_from_value(other, "")?, expect: None, prefix: "", seeds: None }),
     }
 }
 
@@ -127,5 +140,12 @@ mod tests {
         let doc = parse_document(&case).unwrap();
         assert!(doc.expect.is_some());
         assert_eq!(doc.job.payload.mass_kg, 20.0);
+        assert_eq!(doc.seeds, None);
+        let seeded = parse_document(&case.replace("\"description\"", "\"seeds\": [3, 4], \"description\"")).unwrap();
+        assert_eq!(seeded.seeds, Some(vec![3, 4]));
+        for bad in ["[]", "[-1]", "\"3\""] {
+            let e = parse_document(&case.replace("\"description\"", &format!("\"seeds\": {bad}, \"description\""))).unwrap_err();
+            assert_eq!(e.field().as_deref(), Some("seeds"), "{bad}: {e}");
+        }
     }
 }

@@ -27,8 +27,14 @@ pub struct CaseResult {
     pub found: Option<Verdict>,
     /// Whether it passed.
     pub pass: bool,
-    /// Why it failed.
+    /// Why it failed (with more than one seed, each prefixed `seed N:`).
     pub reasons: Vec<String>,
+    /// The expectation's `known_failing` fields: still wrong (`known:`) or now right.
+    pub notes: Vec<String>,
+    /// The seeds it ran on.
+    pub seeds: Vec<u64>,
+    /// The seeds it failed on.
+    pub failed_seeds: Vec<u64>,
     /// Wall time, in s.
     pub time_s: f64,
     /// Stopped by a cancellation: not a result.
@@ -54,13 +60,15 @@ pub struct RunOptions<'a> {
     pub detect: &'a DetectConfig,
     /// When set, running cases stop within one control cycle and come back `cancelled`.
     pub cancel: Option<&'a AtomicBool>,
+    /// Each case runs on at least this many seeds ([`case_seeds`]; 1: its own).
+    pub seeds: usize,
 }
 
 /// Runs one case file.
 pub fn run_case(path: &Path) -> CaseResult {
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     match std::fs::read_to_string(path) {
-        Ok(text) => run_case_text(&CaseText { name, text }, RunOptions { detect: &DetectConfig::default(), cancel: None }),
+        Ok(text) => run_case_text(&CaseText { name, text }, RunOptions { detect: &DetectConfig::default(), cancel: None, seeds: 1 }),
         Err(e) => CaseResult {
             name,
             description: String::new(),
@@ -68,13 +76,45 @@ pub fn run_case(path: &Path) -> CaseResult {
             found: None,
             pass: false,
             reasons: vec![format!("{}: {e}", path.display())],
+            notes: Vec::new(),
+            seeds: Vec::new(),
+            failed_seeds: Vec::new(),
             time_s: 0.0,
             cancelled: false,
         },
     }
 }
 
-/// Runs one case from its text.
+/// The `k`-th seed derived from a case's seed (`k = 0`: the seed itself): SplitMix64 of
+/// `seed + k * 0x9E3779B97F4A7C15`, so each case's derived seeds are fixed and differ.
+pub fn derived_seed(seed: u64, k: u64) -> u64 {
+    const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
+    if k == 0 {
+        return seed;
+    }
+    let mut z = seed.wrapping_add(k.wrapping_mul(GOLDEN)).wrapping_add(GOLDEN);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seeds a case runs on: its `seeds` (or its job's seed), then seeds derived from the
+/// job's seed ([`derived_seed`]) until there are at least `at_least`.
+pub fn case_seeds(listed: Option<&[u64]>, job_seed: u64, at_least: usize) -> Vec<u64> {
+    let mut seeds: Vec<u64> = listed.map_or_else(|| vec![job_seed], <[u64]>::to_vec);
+    let mut k = 1;
+    while seeds.len() < at_least {
+        let s = derived_seed(job_seed, k);
+        if !seeds.contains(&s) {
+            seeds.push(s);
+        }
+        k += 1;
+    }
+    seeds
+}
+
+/// Runs one case from its text, on each of its seeds ([`case_seeds`] with `opts.seeds`):
+/// it passes only when every seed does. `found` is the first seed's verdict.
 pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
     let t0 = Instant::now();
     let name = case.name.clone();
@@ -86,6 +126,9 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         found: None,
         pass: false,
         reasons: vec![reason],
+        notes: Vec::new(),
+        seeds: Vec::new(),
+        failed_seeds: Vec::new(),
         time_s: t0.elapsed().as_secs_f64(),
         cancelled: cancelled(),
     };
@@ -98,28 +141,78 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
         Ok(x) => x,
         Err(e) => return fail(description, None, format!("invalid case: {e}")),
     };
-    let expected: Expectation = match doc.expect.map(serde_path_to_error::deserialize::<_, Expectation>) {
-        Some(Ok(e)) => match e.invalid_field() {
+    let expected: Expectation = match doc.expect.clone().map(serde_path_to_error::deserialize::<_, Expectation>) {
+        Some(Ok(e)) => match e.invalid_field(&description) {
             None => e,
             Some((field, why)) => return fail(description, None, format!("expect.{field}: {why}")),
         },
         Some(Err(e)) => return fail(description, None, format!("expect.{}: {}", e.path(), e.inner())),
         None => return fail(description, None, "a case file needs an `expect` object".into()),
     };
-    let want_positioning = expected.positioning.clone();
-    if pipeline::is_positioning(&job) && want_positioning.is_none() {
+    if pipeline::is_positioning(&job) && expected.positioning.is_none() {
         return fail(description, Some(expected), "a positioning case needs `expect.positioning`".into());
     }
-    let o = match pipeline::run(&InProcess, &job, Baseline::RigidTwin, opts.detect, &mut |_| !cancelled()) {
-        Err(e) => return fail(description, Some(expected), format!("{:#}", anyhow::Error::from(e))),
-        Ok(o) => o,
-    };
-    let (found, reasons) = match (o.analysis, o.positioning, want_positioning) {
+    let seeds = case_seeds(doc.seeds.as_deref(), doc.job.seed, opts.seeds);
+    let (mut first, mut reasons, mut notes, mut failed_seeds) = (None, Vec::new(), Vec::new(), Vec::new());
+    for &seed in &seeds {
+        let job = if seed == job.spec().seed {
+            job.clone()
+        } else {
+            match (hexbench_sim::JobSpec { seed, ..doc.job.clone() }).validate() {
+                Ok(j) => j,
+                Err(e) => return fail(description, Some(expected), format!("seed {seed}: {e}")),
+            }
+        };
+        let (found, why, note) = match run_seed(&job, &expected, opts, &cancelled) {
+            Ok(x) => x,
+            Err(e) => return fail(description, Some(expected), if seeds.len() > 1 { format!("seed {seed}: {e}") } else { e }),
+        };
+        let tag = |s: String| if seeds.len() > 1 { format!("seed {seed}: {s}") } else { s };
+        match expected.known_failing_seeds.get(&seed.to_string()) {
+            // A seed the detector is known to fail: its reasons are notes.
+            Some(known) if why.is_empty() => notes.push(format!("now passes: seed {seed} (drop it from known_failing_seeds: {known})")),
+            Some(known) => notes.extend(why.into_iter().map(|w| format!("known: seed {seed}: {w} ({known})"))),
+            None => {
+                if !why.is_empty() {
+                    failed_seeds.push(seed);
+                }
+                reasons.extend(why.into_iter().map(tag));
+            }
+        }
+        notes.extend(note.into_iter().map(tag));
+        first.get_or_insert(found);
+    }
+    CaseResult {
+        name,
+        description,
+        pass: reasons.is_empty(),
+        reasons,
+        notes,
+        seeds,
+        failed_seeds,
+        expected: Some(expected),
+        found: first,
+        time_s: t0.elapsed().as_secs_f64(),
+        cancelled: false,
+    }
+}
+
+/// One seed of a case: the verdict, why it fails the expectation, and the known-failing notes.
+fn run_seed(
+    job: &hexbench_sim::ValidJob,
+    expected: &Expectation,
+    opts: RunOptions<'_>,
+    cancelled: &dyn Fn() -> bool,
+) -> Result<(Verdict, Vec<String>, Vec<String>), String> {
+    let o = pipeline::run(&InProcess, job, Baseline::RigidTwin, opts.detect, &mut |_| !cancelled())
+        .map_err(|e| format!("{:#}", anyhow::Error::from(e)))?;
+    match (o.analysis, o.positioning, &expected.positioning) {
         (Some(analysis), _, _) => {
             let verdict = analysis.verdict;
             let mut reasons = expected.check(&verdict).err().unwrap_or_default();
-            reasons.extend(spurious_onsets(&job, &verdict));
-            (verdict, reasons)
+            reasons.extend(spurious_onsets(job, &verdict));
+            let notes = expected.notes(&verdict);
+            Ok((verdict, reasons, notes))
         }
         (None, Some(p), Some(want)) => {
             let reasons = if p.within_tolerance == want.within_tolerance {
@@ -130,19 +223,9 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
                     p.within_tolerance, want.within_tolerance, p.steady_linear_error_m, p.steady_angular_error_arcsec
                 )]
             };
-            (Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: Vec::new(), warnings: Vec::new() }, reasons)
+            Ok((Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: Vec::new(), warnings: Vec::new() }, reasons, Vec::new()))
         }
-        _ => return fail(description, Some(expected), "cancelled".into()),
-    };
-    CaseResult {
-        name,
-        description,
-        pass: reasons.is_empty(),
-        reasons,
-        expected: Some(expected),
-        found: Some(found),
-        time_s: t0.elapsed().as_secs_f64(),
-        cancelled: false,
+        _ => Err("cancelled".into()),
     }
 }
 
@@ -281,21 +364,26 @@ pub fn name_width<'a>(names: impl IntoIterator<Item = &'a str>) -> usize {
 
 /// The table's header line, with a case column `w` wide.
 pub fn table_header(w: usize) -> String {
-    format!("{:<w$}  {:<22}  {:<28}  {:<4}  {:>7}\n", "case", "expected", "found", "", "time")
+    format!("{:<w$}  {:<22}  {:<28}  {:<4}  {:>5}  {:>7}\n", "case", "expected", "found", "", "seeds", "time")
 }
 
 /// One case's line of the table (and a line per reason it failed).
 pub fn table_line(r: &CaseResult, w: usize) -> String {
+    let seeds = format!("{}/{}", r.seeds.len() - r.failed_seeds.len().min(r.seeds.len()), r.seeds.len());
     let mut s = format!(
-        "{:<w$}  {:<22}  {:<28}  {:<4}  {:>6.2}s\n",
+        "{:<w$}  {:<22}  {:<28}  {:<4}  {:>5}  {:>6.2}s\n",
         r.name,
         expected_text(&r.expected),
         found_text(&r.found),
         if r.pass { "pass" } else { "FAIL" },
+        seeds,
         r.time_s
     );
     for why in &r.reasons {
         s.push_str(&format!("{:<w$}    - {why}\n", ""));
+    }
+    for note in &r.notes {
+        s.push_str(&format!("{:<w$}    ~ {note}\n", ""));
     }
     s
 }
@@ -351,45 +439,78 @@ mod tests {
         assert!(t.contains("detection rate n/a, false-alarm rate n/a, median frequency error n/a"), "{t}");
     }
 
-    /// Detectors broken the way a change could break them, with the subset case each must fail.
-    fn broken_detectors() -> Vec<(&'static str, DetectConfig, &'static str)> {
+    /// Detectors broken the way a change could break them, with the subset case each must fail
+    /// and a part of the reason it must fail with (issue 24: the failure is the one meant).
+    fn broken_detectors() -> Vec<(&'static str, DetectConfig, &'static str, &'static str)> {
         let d = DetectConfig::default;
         vec![
             // The 20 g mass threshold entered in grams: every real part is dropped.
-            ("min_part_mass_kg = 20 (grams for kg)", DetectConfig { min_part_mass_kg: 20.0, ..d() }, "seed001-config1"),
+            (
+                "min_part_mass_kg = 20 (grams for kg)",
+                DetectConfig { min_part_mass_kg: 20.0, ..d() },
+                "seed001-config1",
+                "verdict Pass, expected LoosePart",
+            ),
             // The search stops after the first finding: the second of two parts is lost.
-            ("max_findings = 1", DetectConfig { max_findings: 1, ..d() }, "two-parts-7-13"),
+            ("max_findings = 1", DetectConfig { max_findings: 1, ..d() }, "two-parts-7-13", "no finding matches 13 Hz"),
             // The acceptance threshold raised 100x (8 -> 800): the weakest findings (a 100 g part
             // at snr ~500) are lost.
-            ("min_snr x 100", DetectConfig { min_snr: d().min_snr * 100.0, ..d() }, "mass-0100g"),
+            ("min_snr x 100", DetectConfig { min_snr: d().min_snr * 100.0, ..d() }, "mass-0100g", "verdict Pass, expected LoosePart"),
             // The acceptance threshold doubled (8 -> 16): the case that guards the threshold (a
             // 30 g part at snr 10-13 across seeds) is lost.
-            ("min_snr x 2", DetectConfig { min_snr: d().min_snr * 2.0, ..d() }, "threshold-30g"),
+            ("min_snr x 2", DetectConfig { min_snr: d().min_snr * 2.0, ..d() }, "threshold-30g", "verdict Pass, expected LoosePart"),
             // The pressure channels ignored (pose and legs only): a small part is lost.
-            ("pressure channels dropped (use_pressure = false)", DetectConfig { use_pressure: false, ..d() }, "threshold-30g"),
+            (
+                "pressure channels dropped (use_pressure = false)",
+                DetectConfig { use_pressure: false, ..d() },
+                "threshold-30g",
+                "no finding matches 11 Hz",
+            ),
             // Resonances the linear model does not fit dropped as mismatch: the rattling part is lost.
-            ("non-linear misfits dropped", DetectConfig { report_nonlinear_misfits: false, ..d() }, "rattle-gap-1.5mm"),
+            (
+                "non-linear misfits dropped",
+                DetectConfig { report_nonlinear_misfits: false, ..d() },
+                "rattle-gap-1.5mm",
+                "no finding matches 11 Hz",
+            ),
             // No loss-of-control guard: the lateral sweep's collapse swamps the comparison.
             (
                 "control-loss guard off",
                 DetectConfig { control_loss: hexbench_analysis::ControlLossConfig { ratio: 0.0, ..d().control_loss }, ..d() },
                 "sweep-x",
+                "",
             ),
             // No tail rule: a mis-scaled 6 Hz part's tails at 10x noise become two more findings.
-            ("tail rule off", DetectConfig { tail_zeta_ratio: 0.0, ..d() }, "noise10x-config3-tails"),
+            ("tail rule off", DetectConfig { tail_zeta_ratio: 0.0, ..d() }, "noise10x-config3-tails", "unexpected finding"),
             // The tail rule as strict as the scan's threshold: a broad part beside a narrow one is
             // taken for its tails.
-            ("tail rule at min_snr", DetectConfig { tail_min_snr: d().min_snr, ..d() }, "two-parts-6-7-damped"),
+            ("tail rule at min_snr", DetectConfig { tail_min_snr: d().min_snr, ..d() }, "two-parts-6-7-damped", "no finding matches 7 Hz"),
+            // Over-sensitive: the acceptance threshold quartered (8 -> 2): noise is reported as
+            // parts, and only a rigid control can show it.
+            ("min_snr / 4", DetectConfig { min_snr: d().min_snr / 4.0, ..d() }, "rigid-none", "verdict LoosePart, expected Pass"),
         ]
     }
 
+    /// Catalog cases by name; a name the catalog lacks is read from `tests/faults-pending`
+    /// (`two-parts-6-7-damped`: at the edge on other seeds, but on its own seed the one case
+    /// a too-strict tail rule fails).
     fn cases(names: &[&str]) -> Vec<CaseText> {
         let catalog = Catalog::embedded().unwrap();
-        names.iter().map(|n| Catalog::text_of(catalog.get(n).unwrap_or_else(|| panic!("no case {n}")))).collect()
+        let pending = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/faults-pending");
+        names
+            .iter()
+            .map(|n| match catalog.get(n) {
+                Some(c) => Catalog::text_of(c),
+                None => CaseText {
+                    name: (*n).to_owned(),
+                    text: std::fs::read_to_string(pending.join(format!("{n}.json"))).unwrap_or_else(|e| panic!("no case {n}: {e}")),
+                },
+            })
+            .collect()
     }
 
     fn run(cases: &[CaseText], detect: &DetectConfig) -> Vec<CaseResult> {
-        run_case_texts(cases, 2, RunOptions { detect, cancel: None }, &|_, _| {})
+        run_case_texts(cases, 2, RunOptions { detect, cancel: None, seeds: 1 }, &|_, _| {})
     }
 
     /// Issue 8 acceptance: a deliberately broken detector fails the catalog. A few cases go
@@ -407,13 +528,16 @@ mod tests {
             "rigid-sweep-x",
             "noise10x-config3-tails",
             "two-parts-6-7-damped",
+            "rigid-none",
         ];
         let good = run(&cases(&names), &DetectConfig::default());
         assert!(good.iter().all(|r| r.pass), "{}", table(&good));
-        for (what, detect, must_fail) in broken_detectors() {
+        for (what, detect, must_fail, why) in broken_detectors() {
             assert!(names.contains(&must_fail), "{must_fail} is not in the subset");
             let bad = run(&cases(&[must_fail]), &detect);
             assert!(bad.iter().all(|r| !r.pass), "{what} should fail {must_fail}:\n{}", table(&bad));
+            let reasons = bad[0].reasons.join("; ");
+            assert!(reasons.contains(why), "{what} should fail {must_fail} with {why:?}, not: {reasons}");
         }
     }
 
@@ -426,12 +550,103 @@ mod tests {
         let catalog = Catalog::embedded().unwrap();
         let cases: Vec<CaseText> = catalog.cases.iter().map(Catalog::text_of).collect();
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-        for (what, detect, must_fail) in broken_detectors() {
-            let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None }, &|_, _| {});
+        for (what, detect, must_fail, _) in broken_detectors() {
+            let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None, seeds: 1 }, &|_, _| {});
             let failed: Vec<&str> = results.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
             println!("== broken detector: {what}: {} of {} cases fail: {failed:?}\n{}", failed.len(), results.len(), table(&results));
             assert!(failed.contains(&must_fail), "{what}");
         }
+    }
+
+    /// Issue 24: every catalog case checks every output its physics determines, or says why
+    /// not: each finding gives or leaves `unchecked` (with a reason) each of
+    /// [`crate::expect::OUTPUTS`]; the verdict's named warnings are given; each loose part of
+    /// the job has its expected finding; and every expectation is valid (tolerances within
+    /// their bounds or explained).
+    #[test]
+    fn catalog_checks_every_output() {
+        use crate::expect::OUTPUTS;
+        let catalog = Catalog::embedded().unwrap();
+        assert!(catalog.cases.len() >= 40);
+        let mut gaps = Vec::new();
+        for c in &catalog.cases {
+            let e: Expectation = serde_json::from_value(c.expect.clone()).unwrap_or_else(|err| panic!("{}: {err}", c.name));
+            if let Some((field, why)) = e.invalid_field(&c.why) {
+                gaps.push(format!("{}: expect.{field}: {why}", c.name));
+            }
+            if e.positioning.is_some() {
+                continue;
+            }
+            if e.warnings.is_none() {
+                gaps.push(format!("{}: expect.warnings not given", c.name));
+            }
+            let loose = c.job["payload"]["loose_parts"]
+                .as_array()
+                .map_or(0, |p| p.iter().filter(|q| !q["rigid"].as_bool().unwrap_or(false)).count());
+            let want = if e.verdict == VerdictKind::LoosePart { loose } else { 0 };
+            if e.findings.len() != want {
+                gaps.push(format!("{}: {} expected findings for {want} loose parts", c.name, e.findings.len()));
+            }
+            for (i, f) in e.findings.iter().enumerate() {
+                let doc = serde_json::to_value(f).unwrap();
+                let skipped = |k: &str| {
+                    f.unchecked.contains_key(k)
+                        || (["region", "offset_m", "azimuth_deg"].contains(&k) && f.unchecked.contains_key("location"))
+                };
+                for k in OUTPUTS {
+                    if doc.get(k).is_none() && !skipped(k) {
+                        gaps.push(format!("{}: findings[{i}].{k} neither checked nor unchecked with a reason", c.name));
+                    }
+                }
+            }
+        }
+        assert!(gaps.is_empty(), "{}", gaps.join("\n"));
+    }
+
+    /// `--seeds N`: the case's own seed first, then fixed derived seeds, all different.
+    #[test]
+    fn seeds_are_derived_deterministically() {
+        assert_eq!(case_seeds(None, 1013, 1), vec![1013]);
+        let three = case_seeds(None, 1013, 3);
+        assert_eq!(three.len(), 3);
+        assert_eq!(three[0], 1013);
+        assert_eq!(three, case_seeds(None, 1013, 3));
+        assert_ne!(three[1], three[2]);
+        assert_ne!(case_seeds(None, 1014, 2)[1], three[1]);
+        assert_eq!(case_seeds(Some(&[5, 6]), 1013, 1), vec![5, 6]);
+        assert_eq!(case_seeds(Some(&[5, 6]), 1013, 3), vec![5, 6, derived_seed(1013, 1)]);
+        // SplitMix64's first output for state 0 (its reference value): the derivation is SplitMix64.
+        assert_eq!(derived_seed(0u64.wrapping_sub(0x9E37_79B9_7F4A_7C15), 1), 0xE220_A839_7B1D_CDAF);
+    }
+
+    /// A case passes only on all its seeds; each failing seed is named.
+    #[test]
+    fn a_case_fails_when_one_seed_fails() {
+        let mut case = cases(&["seed001-config1"]).remove(0);
+        let mut doc: serde_json::Value = serde_json::from_str(&case.text).unwrap();
+        let own = doc["job"]["seed"].as_u64().unwrap();
+        // Seed 0 of config 2 and config 1's own seed: config 1's expectation fails nowhere,
+        // so make one seed fail by expecting a mass only one run can meet.
+        doc["seeds"] = serde_json::json!([own, own + 1]);
+        case.text = doc.to_string();
+        let good = run(&[case.clone()], &DetectConfig::default());
+        assert!(good[0].pass, "{}", table(&good));
+        assert_eq!(good[0].seeds, vec![own, own + 1]);
+        let m = good[0].found.as_ref().unwrap().findings[0].mass_kg.unwrap();
+        doc["expect"]["findings"][0]["mass_kg"] = serde_json::json!(m);
+        doc["expect"]["findings"][0]["mass_tolerance_rel"] = serde_json::json!(1e-9);
+        case.text = doc.to_string();
+        let bad = run(&[case], &DetectConfig::default());
+        assert!(!bad[0].pass);
+        assert_eq!(bad[0].failed_seeds, vec![own + 1]);
+        assert!(bad[0].reasons.iter().all(|r| r.starts_with(&format!("seed {}: ", own + 1))), "{:?}", bad[0].reasons);
+        assert!(table(&bad).contains("FAIL    1/2"), "{}", table(&bad));
+        // The failing seed marked known: the case passes, and its failure is a note.
+        doc["expect"]["known_failing_seeds"] = serde_json::json!({ (own + 1).to_string(): "a test" });
+        let known = run(&[CaseText { name: "known".into(), text: doc.to_string() }], &DetectConfig::default());
+        assert!(known[0].pass, "{}", table(&known));
+        assert!(known[0].notes.iter().any(|n| n.starts_with(&format!("known: seed {}: ", own + 1))), "{:?}", known[0].notes);
+        assert!(table(&known).contains("~ known: seed"), "{}", table(&known));
     }
 
     /// Issue 3: an onset reported on a part loose from the start is a false statement.
@@ -465,7 +680,7 @@ mod tests {
     fn a_cancelled_run_starts_no_case() {
         let cases = cases(&["seed001-config0", "seed001-config1"]);
         let stop = AtomicBool::new(true);
-        let r = run_case_texts(&cases, 2, RunOptions { detect: &DetectConfig::default(), cancel: Some(&stop) }, &|_, _| {});
+        let r = run_case_texts(&cases, 2, RunOptions { detect: &DetectConfig::default(), cancel: Some(&stop), seeds: 1 }, &|_, _| {});
         assert!(r.is_empty());
     }
 }

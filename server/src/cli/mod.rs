@@ -84,6 +84,10 @@ pub enum Command {
         /// Threads (default: the number of cores).
         #[arg(long)]
         jobs: Option<usize>,
+        /// Run each case on at least N seeds: its `seeds` (or its job's seed), then seeds
+        /// derived from the job's seed; a case passes only when every seed does.
+        #[arg(long, default_value_t = 1)]
+        seeds: usize,
     },
     /// The fault catalog built into the binary (`tests/faults` of its build): list its cases,
     /// or print one's job, so examples need no checkout.
@@ -147,7 +151,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Run { file, out, baseline, report } => run::run(&file, out.as_deref(), baseline.as_deref(), report.as_deref()),
         Command::Analyze { recording, baseline, pneumatic_model } => analyze::analyze(&recording, &baseline, pneumatic_model),
-        Command::Regress { dir, junit, jobs } => regress::regress(dir.as_deref(), junit.as_deref(), jobs),
+        Command::Regress { dir, junit, jobs, seeds } => regress::regress(dir.as_deref(), junit.as_deref(), jobs, seeds),
         Command::Serve(args) => serve::serve(args),
         Command::Catalog { what } => catalog::catalog(what),
         Command::Controller(args) => controller::controller(args),

@@ -26,11 +26,14 @@ fn cases(dir: Option<&Path>) -> Result<Vec<CaseText>, CliError> {
 /// Runs the command: exit 0 when every case passes, 1 otherwise, 2 for a bad directory.
 /// Each case's line is printed (and flushed) as the case finishes, in the order they finish;
 /// the rates follow once all have.
-pub fn regress(dir: Option<&Path>, junit: Option<&Path>, jobs: Option<usize>) -> Result<(), CliError> {
+pub fn regress(dir: Option<&Path>, junit: Option<&Path>, jobs: Option<usize>, seeds: usize) -> Result<(), CliError> {
     let cases = cases(dir)?;
     let threads = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if threads == 0 {
         return Err(CliError::Input("--jobs: must be at least 1".into()));
+    }
+    if seeds == 0 {
+        return Err(CliError::Input("--seeds: must be at least 1".into()));
     }
     let w = name_width(cases.iter().map(|c| c.name.as_str()));
     // One write per line under stdout's lock: lines from the worker threads never interleave.
@@ -41,7 +44,7 @@ pub fn regress(dir: Option<&Path>, junit: Option<&Path>, jobs: Option<usize>) ->
     };
     print(&table_header(w));
     let detect = hexbench_analysis::DetectConfig::default();
-    let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None }, &|_, r| print(&table_line(r, w)));
+    let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None, seeds }, &|_, r| print(&table_line(r, w)));
     print(&table_rates(&results));
     if let Some(path) = junit {
         std::fs::write(path, junit_xml(&results)).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;

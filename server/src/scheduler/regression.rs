@@ -41,7 +41,7 @@ impl Scheduler {
         let runner = tokio::task::spawn_blocking(move || {
             let texts: Vec<CaseText> = todo.iter().map(|(_, c)| c.clone()).collect();
             let detect = hexbench_analysis::DetectConfig::default();
-            let opts = RunOptions { detect: &detect, cancel: Some(stop.as_ref()) };
+            let opts = RunOptions { detect: &detect, cancel: Some(stop.as_ref()), seeds: 1 };
             run_case_texts(&texts, threads, opts, &|i, r| {
                 let _ = tx.send((todo[i].0, r.clone()));
             });
