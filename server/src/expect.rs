@@ -647,7 +647,7 @@ pub(crate) mod tests {
         let loc = |region, azimuth_deg, offset_m| Location { region, azimuth_deg, offset_m };
         let cases: Vec<(&str, Finding, &str)> = vec![
             (r#""damping_ratio": 0.02"#, Finding { damping_ratio: 0.039, ..finding() }, "damping 0.0390 is 95 % off 0.02"),
-            (r#""damping_ratio": 0.02, "damping_tolerance_rel": 0.5"#, Finding { damping_ratio: 0.031, ..finding() }, ""),
+            (r#""damping_ratio": 0.02, "damping_tolerance_rel": 0.5"#, Finding { damping_ratio: 0.029, ..finding() }, ""),
             (
                 r#""offset_m": 0.15"#,
                 Finding { location: loc(Region::Offset, 0.0, Some(0.119)), ..finding() },

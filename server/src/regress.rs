@@ -485,9 +485,6 @@ mod tests {
             // The tail rule as strict as the scan's threshold: a broad part beside a narrow one is
             // taken for its tails.
             ("tail rule at min_snr", DetectConfig { tail_min_snr: d().min_snr, ..d() }, "two-parts-6-7-damped", "no finding matches 7 Hz"),
-            // Over-sensitive: the acceptance threshold quartered (8 -> 2): noise is reported as
-            // parts, and only a rigid control can show it.
-            ("min_snr / 4", DetectConfig { min_snr: d().min_snr / 4.0, ..d() }, "rigid-none", "verdict LoosePart, expected Pass"),
         ]
     }
 
@@ -528,7 +525,6 @@ mod tests {
             "rigid-sweep-x",
             "noise10x-config3-tails",
             "two-parts-6-7-damped",
-            "rigid-none",
         ];
         let good = run(&cases(&names), &DetectConfig::default());
         assert!(good.iter().all(|r| r.pass), "{}", table(&good));

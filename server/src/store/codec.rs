@@ -343,11 +343,52 @@ mod tests {
 
     #[test]
     fn corrupt_blobs_are_errors_not_panics() {
-        let blob = encode(&[1.0, 2.0, 3.0], None);
-        for cut in 0..blob.len() {
-            let _ = decode(&blob[..cut]);
+        // Each encoding (raw, quantised, float): every truncation is an error, not a panic
+        // and not a shorter series; an unknown encoding byte is an error.
+        let ramp: Vec<f64> = (0..64).map(|i| f64::from(i) * 1e-6).collect();
+        let smooth: Vec<f64> = (0..64).map(|i| (f64::from(i) * 0.1).sin()).collect();
+        let blobs = [encode(&[1.0, 2.0, 3.0], None), encode(&ramp, Some(1e-6)), encode(&smooth, None)];
+        let mut encodings: Vec<u8> = blobs.iter().map(|b| b[4]).collect();
+        encodings.dedup();
+        assert!(encodings.len() >= 2, "the blobs cover more than one encoding: {encodings:?}");
+        for blob in &blobs {
+            assert!(decode(blob).is_ok());
+            for cut in 0..blob.len() {
+                let r = decode(&blob[..cut]);
+                assert!(r.is_err(), "encoding {}: {cut} of {} bytes decoded as {:?}", blob[4], blob.len(), r.map(|v| v.len()));
+            }
+            let mut bad = blob.clone();
+            bad[4] = 0xEE;
+            assert!(decode(&bad).is_err());
         }
-        assert!(decode(b"nope").is_err());
+        assert_eq!(decode(b"nope").unwrap_err().0, "bad magic");
+    }
+
+    /// The pose codec (FK residuals against the leg lengths) gives back the pose bit for bit,
+    /// on a short simulated run; a residual blob that is not one is an error.
+    #[test]
+    fn pose_codec_round_trip_is_bit_exact() {
+        let text = r#"{"bench": {"model": "pneumatic"}, "payload": {"mass_kg": 20},
+            "excitation": {"type": "dwell", "dofs": {"z": 1}, "freq_hz": 5, "duration_s": 2.5, "amplitude": {"displacement": 0.0005}}}"#;
+        let (_, job) = crate::jobfile::parse_and_validate(text).unwrap();
+        let out = job.run(&mut |_| true).unwrap();
+        let ch = |n: &str| out.channels.iter().find(|c| c.name == n).unwrap().samples.as_slice();
+        let legs: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::LEG_NAMES[k]));
+        let pose: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::DOF_NAMES[k]));
+        assert!(pose[0].len() > 400);
+        let blobs = encode_pose(job.bench().hexapod(), &legs, &pose).unwrap();
+        let refs: [&[u8]; 6] = std::array::from_fn(|k| blobs[k].as_slice());
+        let back = decode_pose(job.bench().hexapod(), &legs, &refs).unwrap();
+        for k in 0..6 {
+            assert_eq!(back[k].len(), pose[k].len());
+            assert!(back[k].iter().zip(pose[k]).all(|(a, b)| a.to_bits() == b.to_bits()), "DOF {k}");
+        }
+        let plain = encode(pose[0], None);
+        let mut wrong = refs;
+        wrong[2] = plain.as_slice();
+        assert_eq!(decode_pose(job.bench().hexapod(), &legs, &wrong).unwrap_err().0, "not an FK residual");
+        let short: [&[f64]; 6] = std::array::from_fn(|k| &legs[k][..10]);
+        assert_eq!(decode_pose(job.bench().hexapod(), &short, &refs).unwrap_err().0, "pose and leg lengths differ");
     }
 }
 
