@@ -207,16 +207,14 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     let invalid = s.exec("return document.querySelector('[name=\"job.payload.mass_kg\"]').getAttribute('aria-invalid')", json!([]));
     assert_eq!(invalid, "true");
 
-    // No console errors. Allowed network entries: the deliberate invalid submission (422) and
-    // endpoints of features not on this server yet (404 of /api/catalog, answered by hiding it).
+    // No console errors. Allowed network entries: the deliberate invalid submission (422) only.
     let logs = s.browser_log();
     let bad_logs: Vec<&Value> = logs
         .iter()
         .filter(|l| l["level"] == "SEVERE")
         .filter(|l| {
             let msg = l["message"].as_str().unwrap_or("");
-            let expected = l["source"] == "network"
-                && ((msg.contains("/api/jobs ") && msg.contains("422")) || (msg.contains("/api/catalog ") && msg.contains("404")));
+            let expected = l["source"] == "network" && msg.contains("/api/jobs ") && msg.contains("422");
             !expected
         })
         .collect();

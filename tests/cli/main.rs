@@ -236,6 +236,66 @@ fn regress_prints_each_case_as_it_finishes_and_defaults_to_the_built_in_catalog(
     let _ = child.wait();
 }
 
+/// `regress` itself (issue 24): exit 0 when all pass, 1 when one fails, 2 for a bad folder or
+/// `--seeds 0`; the table (a line per case with its seeds passed / run, the reasons prefixed by
+/// seed, the totals); JUnit XML with one test case per case and the reasons as the failure.
+#[test]
+fn regress_exit_code_table_and_junit() {
+    let dir = tempfile::tempdir().unwrap();
+    let short = |name: &str| {
+        let mut c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(faults(name)).unwrap()).unwrap();
+        c["job"]["excitation"]["start_hz"] = serde_json::json!(4.0);
+        c["job"]["excitation"]["duration_s"] = serde_json::json!(30.0);
+        c
+    };
+    // A rigid payload expected to pass, and the same expected to hold a loose part.
+    let pass = short("seed001-config0.json");
+    let mut fail = pass.clone();
+    fail["expect"] = serde_json::json!({"verdict": "loose_part", "findings": [{"frequency_hz": 11.0}]});
+    write(dir.path(), "a-pass.json", &pass.to_string());
+    write(dir.path(), "b-fail.json", &fail.to_string());
+    let junit = dir.path().join("out.xml");
+    let o =
+        Command::new(hexbench()).args(["regress", "--jobs", "2", "--seeds", "2", "--junit"]).arg(&junit).arg(dir.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout).into_owned();
+    let lines: Vec<&str> = table.lines().collect();
+    assert!(lines[0].starts_with("case") && lines[0].contains("seeds") && lines[0].contains("time"), "{table}");
+    let line = |name: &str| *lines.iter().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("no {name} line: {table}"));
+    assert!(line("a-pass").contains(" pass ") && line("a-pass").contains(" 2/2 "), "{table}");
+    assert!(line("b-fail").contains(" FAIL ") && line("b-fail").contains(" 0/2 "), "{table}");
+    let seed = pass["job"]["seed"].as_u64().unwrap();
+    assert!(table.contains(&format!("- seed {seed}: verdict Pass, expected LoosePart")), "{table}");
+    assert_eq!(table.matches("verdict Pass, expected LoosePart").count(), 2, "{table}");
+    assert!(table.contains("1 passed, 1 failed"), "{table}");
+    assert!(table.contains("detection rate 0.0 %, false-alarm rate 0.0 %"), "{table}");
+    assert!(stderr(&o).contains("1 of 2 cases failed"), "{}", stderr(&o));
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        xml.starts_with("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"hexbench-regress\" tests=\"2\" failures=\"1\""),
+        "{xml}"
+    );
+    assert_eq!(xml.matches("<testcase ").count(), 2, "{xml}");
+    assert!(xml.contains("<testcase classname=\"faults\" name=\"a-pass\""), "{xml}");
+    assert_eq!(xml.matches("<failure message=\"").count(), 1, "{xml}");
+    assert!(xml.contains(&format!("<failure message=\"seed {seed}: verdict Pass, expected LoosePart")), "{xml}");
+    assert!(xml.trim_end().ends_with("</testsuite>"), "{xml}");
+
+    // All passing: exit 0.
+    std::fs::remove_file(dir.path().join("b-fail.json")).unwrap();
+    let o = Command::new(hexbench()).args(["regress", "--jobs", "1"]).arg(dir.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("1 passed, 0 failed"));
+    // A folder without cases, and --seeds 0: exit 2 with the reason.
+    let empty = tempfile::tempdir().unwrap();
+    let o = Command::new(hexbench()).arg("regress").arg(empty.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no case files"), "{}", stderr(&o));
+    let o = Command::new(hexbench()).args(["regress", "--seeds", "0"]).arg(dir.path()).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--seeds: must be at least 1"), "{}", stderr(&o));
+}
+
 #[test]
 fn bad_files_exit_2_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();

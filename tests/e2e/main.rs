@@ -133,12 +133,28 @@ fn config1_over_http_is_a_loose_part_at_11_hz() {
     let job = s.submit(&c["job"]);
     let id = job["id"].as_i64().unwrap();
     assert_eq!(job["state"], "queued");
+    let started = Instant::now();
     let events = s.follow(id);
     let (last_name, last) = events.last().unwrap();
     assert_eq!(last_name, "state");
     assert_eq!(last["state"], "succeeded", "{events:?}");
     assert!(events.iter().any(|(n, e)| n == "state" && e["state"] == "running"));
-    assert!(events.iter().any(|(n, e)| n == "progress" && e["progress"].as_f64().unwrap() > 0.0));
+    // Progress (issue 24): in 0..=1, never going back, reaching 1; every progress event has an
+    // ETA that is finite, not negative and no longer than the whole job could take.
+    let progress: Vec<(f64, Option<f64>)> =
+        events.iter().filter(|(n, _)| n == "progress").map(|(_, e)| (e["progress"].as_f64().unwrap(), e["eta_s"].as_f64())).collect();
+    assert!(progress.len() >= 2, "{events:?}");
+    assert!(progress.iter().all(|(p, _)| (0.0..=1.0).contains(p)), "{progress:?}");
+    assert!(progress.windows(2).all(|w| w[1].0 >= w[0].0), "progress goes back: {progress:?}");
+    assert!(progress.iter().any(|(p, _)| *p > 0.0));
+    assert_eq!(last["progress"].as_f64(), Some(1.0), "the final state reaches 1: {last}");
+    let elapsed_s = started.elapsed().as_secs_f64();
+    for (p, eta) in &progress {
+        if *p > 0.0 {
+            let eta = eta.unwrap_or_else(|| panic!("no ETA at {p}: {progress:?}"));
+            assert!(eta.is_finite() && eta >= 0.0 && eta <= 10.0 * elapsed_s + 10.0, "ETA {eta} s at {p} (job took {elapsed_s} s)");
+        }
+    }
     let job = s.get_json(&format!("/api/jobs/{id}"));
     assert_eq!(job["verdict"], "loose_part");
     let run_id = job["run_id"].as_i64().unwrap();
@@ -378,6 +394,50 @@ fn invalid_inputs_get_their_status_and_field() {
     assert_eq!((r.status().as_u16(), r.json::<Value>().unwrap()["field"].clone()), (422, json!("name")));
     let r = s.post("/api/specimens", &json!({"name": "x", "mass_kg": "1"}));
     assert_eq!((r.status().as_u16(), r.json::<Value>().unwrap()["field"].clone()), (400, json!("mass_kg")));
+}
+
+/// Issue 24: with a token, every write route of the OpenAPI document (and so every write the
+/// dashboard makes, which goes through the same routes with `Authorization: Bearer`) refuses a
+/// request without it or with a wrong one, also one that looks like the dashboard's own (its
+/// Origin and Referer); with it, none is refused as unauthorised.
+#[test]
+fn every_write_route_needs_the_token() {
+    let s = start(&["--sim-benches", "1"], &[("HEXBENCH_TOKEN", "s3cret")]);
+    let doc = s.get_json("/api/openapi.json");
+    let mut writes = Vec::new();
+    for (path, ops) in doc["paths"].as_object().unwrap() {
+        for method in ops.as_object().unwrap().keys() {
+            if ["post", "put", "patch", "delete"].contains(&method.as_str()) {
+                let concrete: String =
+                    path.split('/').map(|seg| if seg.starts_with('{') { "1" } else { seg }).collect::<Vec<_>>().join("/");
+                writes.push((method.to_uppercase(), concrete));
+            }
+        }
+    }
+    for want in ["POST /api/jobs", "POST /api/estop", "POST /api/regressions", "DELETE /api/signatures/1", "POST /api/specimens"] {
+        assert!(writes.iter().any(|(m, p)| format!("{m} {p}") == want), "{want} not in {writes:?}");
+    }
+    let send = |method: &str, path: &str, auth: Option<&str>, dashboard: bool| {
+        let mut r = client().request(method.parse().unwrap(), s.url(path)).json(&json!({}));
+        if let Some(t) = auth {
+            r = r.bearer_auth(t);
+        }
+        if dashboard {
+            r = r.header("Origin", s.base.clone()).header("Referer", s.url("/#/jobs"));
+        }
+        r.send().unwrap().status().as_u16()
+    };
+    for (m, p) in &writes {
+        assert_eq!(send(m, p, None, false), 401, "{m} {p} without a token");
+        assert_eq!(send(m, p, None, true), 401, "{m} {p} from the dashboard's page without a token");
+        assert_eq!(send(m, p, Some("s3cre"), true), 401, "{m} {p} with a wrong token");
+        assert_ne!(send(m, p, Some("s3cret"), true), 401, "{m} {p} with the token");
+    }
+    // The dashboard's own paths take no writes at all.
+    for p in ["/", "/web/js/app.js"] {
+        let st = send("POST", p, Some("s3cret"), true);
+        assert!(st == 401 || st == 405, "POST {p}: {st}");
+    }
 }
 
 #[test]
