@@ -2,17 +2,30 @@
 // a spectrogram, time signals (min/max overview, full resolution on zoom), a top view, downloads.
 import { api } from './api.js';
 import { h, fmt, badge, empty, errorBox } from './dom.js';
-import { lineChart, heatmap, topView, chartBox, COLORS } from './plot.js';
+import { lineChart, heatmap, topView, topViewLegend, chartBox, bandDrawer, readout, COLORS } from './plot.js';
 
 const POSE = ['x', 'y', 'z', 'roll', 'pitch', 'yaw'];
 
+/** The chart a time signal goes in: pose DOFs each on their own, legs, pressures, commands. */
 function group(name) {
-  if (name.startsWith('cmd_')) return 'Commands';
+  if (name.startsWith('cmd_')) return ['roll', 'pitch', 'yaw'].includes(name.slice(4)) ? 'Commands: rotation' : 'Commands: translation';
   if (name.startsWith('leg_')) return 'Leg lengths';
   if (/^(p_|pressure)/.test(name)) return 'Pressures';
-  if (['x', 'y', 'z'].includes(name)) return 'Pose: translation';
-  if (['roll', 'pitch', 'yaw'].includes(name)) return 'Pose: rotation';
+  if (POSE.includes(name)) return `Pose ${name}`;
   return 'Other';
+}
+
+/**
+ * How a signal is shown: SI lengths in mm, angles in degrees, pressures in kPa; a signal that
+ * moves little about a large mean (a pose z of 0.4 m, a leg of 1 m) relative to that mean.
+ */
+function display(c, mean) {
+  const scale = c.unit === 'm' ? 1e3 : c.unit === 'rad' ? 180 / Math.PI : c.unit === 'Pa' ? 1e-3 : 1;
+  const unit = c.unit === 'm' ? 'mm' : c.unit === 'rad' ? 'deg' : c.unit === 'Pa' ? 'kPa' : c.unit;
+  let lo = Infinity, hi = -Infinity;
+  for (let i = 0; i < c.min.length; i++) { if (c.min[i] < lo) lo = c.min[i]; if (c.max[i] > hi) hi = c.max[i]; }
+  const relative = c.unit !== 'Pa' && Math.abs(mean) > 5 * (hi - lo) && Math.abs(mean) > 0;
+  return { scale, unit, offset: relative ? mean : 0 };
 }
 
 /** The spectrogram's top frequency: a little above the sweep's end. */
@@ -21,11 +34,10 @@ function sgMax(run) {
   return Math.max(30, Math.ceil((ex.end_hz || ex.freq_hz || 25) * 1.3));
 }
 
-function knownFault(f) {
-  if (f.signature) return `matches known fault ${f.signature.name} (${Number(f.signature.confidence).toFixed(2)})`;
-  if (f.novel === true) return 'new';
-  if (f.novel === false) return 'known';
-  return '—';
+/** A finding's one kind: a named known fault with its confidence, else new / shifted / vanished. */
+function findingKind(f) {
+  if (f.signature) return `known fault: ${f.signature.name} (${Number(f.signature.confidence).toFixed(2)})`;
+  return f.kind || (f.novel ? 'new' : '—');
 }
 
 export async function runPage(page, id) {
@@ -88,14 +100,14 @@ export async function runPage(page, id) {
     table.append(empty(run.completed ? 'No findings: nothing rattles beyond the baseline.' : 'This run is incomplete (cancelled): it was not analysed.'));
   } else {
     table.append(h('table', { id: 'findings' },
-      h('thead', h('tr', ['#', 'Frequency (Hz)', 'Strength (dB)', 'Damping (%)', 'DOFs', 'Legs', 'Location', 'Onset (s)', 'Mass (kg)', 'Kind', 'Known fault', '']
+      h('thead', h('tr', ['#', 'Frequency (Hz)', 'Strength (dB)', 'Damping (%)', 'DOFs', 'Legs', 'Location', 'Onset (s)', 'Mass (kg)', 'Kind', '']
         .map((c, i) => h('th', { scope: 'col', class: i > 0 && i < 4 ? 'num' : null }, c)))),
       h('tbody', findings.map((f, k) => h('tr', { 'data-freq': f.frequency_hz },
         h('td', String(k + 1)), h('td.num.freq', fmt.num(f.frequency_hz, 2)), h('td.num', fmt.num(f.strength_db, 1)), h('td.num', fmt.num(f.damping_ratio * 100, 2)),
         h('td', (f.dofs || []).join(', ') || '—'), h('td', (f.legs || []).join(', ') || '—'),
-        h('td', `${f.region}${f.region !== 'centre' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
-        h('td', f.onset_s != null ? fmt.num(f.onset_s, 1) : '—'), h('td.mass', f.mass_kg != null ? `${fmt.num(f.mass_kg, 3)}${f.mass_std_err_kg != null ? ` ± ${fmt.num(f.mass_std_err_kg, 3)}` : ''}` : '—'), h('td', f.kind),
-        h('td.known', knownFault(f)),
+        h('td.wrap', `${f.region}${f.region !== 'centre' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
+        h('td', f.onset_s != null ? fmt.num(f.onset_s, 1) : '—'), h('td.mass', f.mass_kg != null ? `${fmt.num(f.mass_kg, 3)}${f.mass_std_err_kg != null ? ` ± ${fmt.num(f.mass_std_err_kg, 3)}` : ''}` : '—'),
+        h('td.kind.wrap', findingKind(f)),
         h('td', h('button.small', { type: 'button', 'aria-label': `Zoom the spectra to ${fmt.num(f.frequency_hz, 1)} Hz`, onclick: () => zoomSpectra(f.frequency_hz * 0.8, f.frequency_hz * 1.2) }, 'Zoom')))))));
   }
 
@@ -103,22 +115,32 @@ export async function runPage(page, id) {
   const geo = (run.bench_params && run.bench_params.geometry) || {};
   const radius = geo.platform_radius_m || geo.top_radius_m || 0.3;
   const az = geo.platform_joint_azimuths_deg || [0, 60, 120, 180, 240, 300].map((a) => a + 30);
-  document.getElementById('topview').append(topView(radius, az, findings));
+  document.getElementById('topview').append(topView(radius, az, findings), topViewLegend(findings));
 
-  // Spectra per DOF and per leg.
+  // Spectra per DOF and per leg: magnitude (run, baseline, ratio) with the FRF's unit, and below it
+  // the phase and the coherence, zoomed and read out together.
   const markers = findings.map((f, k) => ({ x: f.frequency_hz, label: `${k + 1}: ${f.frequency_hz.toFixed(2)} Hz`, color: '#d00000' }));
   const xlog = h('input', { type: 'checkbox', id: 'sp-xlog' }), ylog = h('input', { type: 'checkbox', id: 'sp-ylog', checked: true });
-  const mode = h('select', { id: 'sp-mode' }, h('option', { value: 'both' }, 'run and baseline'), h('option', { value: 'ratio' }, 'ratio run / baseline'));
+  const showPhase = h('input', { type: 'checkbox', id: 'sp-phase', checked: true }), showCoh = h('input', { type: 'checkbox', id: 'sp-coh', checked: true });
+  const mode = h('select', { id: 'sp-mode' }, h('option', { value: 'all' }, 'run, baseline and ratio'), h('option', { value: 'both' }, 'run and baseline'),
+    h('option', { value: 'ratio' }, 'ratio run / baseline'));
   const spGrid = h('div.grid-charts', { id: 'spectra' });
-  const spReset = h('button.small', { type: 'button', onclick: () => drawSpectra() }, 'Reset spectra zoom');
-  root.append(h('section', { 'aria-labelledby': 'spectra-h' }, h('h2', { id: 'spectra-h' }, 'Spectra (FRF magnitude per DOF and per leg)'),
+  const spReset = h('button.small', { type: 'button', id: 'sp-reset', onclick: () => drawSpectra() }, 'Reset spectra zoom');
+  root.append(h('section', { 'aria-labelledby': 'spectra-h' }, h('h2', { id: 'spectra-h' }, 'Spectra (FRF per DOF and per leg: magnitude, phase, coherence)'),
     h('div.toolbar', h('label', { for: 'sp-mode' }, 'Show'), mode, h('label', xlog, 'log frequency'), h('label', ylog, 'log magnitude'),
-      spReset, h('span.muted', 'Drag to zoom, double-click to reset.')), spGrid));
+      h('label', showPhase, 'phase'), h('label', showCoh, 'coherence'), spReset),
+    h('p.legend-note', 'Solid blue: this run; dashed grey: its baseline; orange: run / baseline (right axis). Red dashed lines: findings. ',
+      'Drag across any panel to zoom every spectrum, double-click to reset; the legend under each chart reads out the values at the cursor.'), spGrid));
   const spCharts = [];
+  // The charts, for the browser test (zoom linking, axis labels).
+  window.hexbenchCharts = { spectra: spCharts };
+  const spGroup = { charts: [] };
   // Keyboard-reachable zoom (the charts also zoom by dragging).
-  function zoomSpectra(a, b) { for (const u of spCharts) u.setScale('x', { min: a, max: b }); }
+  function zoomSpectra(a, b) { spGroup.busy = true; try { for (const u of spCharts) u.setScale('x', { min: a, max: b }); } finally { spGroup.busy = false; } }
+  const deg = (r) => (r === null || r === undefined ? null : (r * 180) / Math.PI);
   function drawSpectra() {
     spCharts.splice(0).forEach((u) => { u.hexbenchStop(); u.destroy(); });
+    spGroup.charts = [];
     spGrid.replaceChildren();
     if (!spectra.length) { spGrid.append(empty('No spectra: the run was not analysed.')); return; }
     const first = new Set([...Object.entries(ex.dofs || {}).filter(([, w]) => w).map(([d]) => d), ...findings.flatMap((f) => f.dofs || [])]);
@@ -127,19 +149,47 @@ export async function runPage(page, id) {
       const pts = xlog.checked ? ch.points.filter((p) => p.freq_hz > 0) : ch.points;
       const pos = (v) => (ylog.checked && !(v > 0) ? null : v);
       const x = pts.map((p) => p.freq_hz);
-      const series = mode.value === 'ratio'
-        ? [{ label: 'run / baseline', stroke: COLORS[0], width: 1.5 }]
-        : [{ label: 'run', stroke: COLORS[0], width: 1.5 }, { label: 'baseline', stroke: '#8a93a0', width: 1.5, dash: [4, 3] }];
-      const data = mode.value === 'ratio' ? [x, pts.map((p) => pos(p.ratio_magnitude))] : [x, pts.map((p) => pos(p.run_magnitude)), pts.map((p) => pos(p.baseline_magnitude))];
-      const box = chartBox(ch.channel, `sp-${ch.channel}`);
+      const unit = ch.frf_unit && ch.frf_unit !== '/' ? ch.frf_unit : '';
+      const val = (u2) => (u, v) => readout(v, u2);
+      const run_ = { label: 'run', stroke: COLORS[0], width: 1.5, value: val(unit) };
+      const base = { label: 'baseline', stroke: '#8a93a0', width: 1.5, dash: [5, 3], value: val(unit) };
+      const ratio = { label: 'ratio run / baseline', stroke: COLORS[3], width: 1.2, value: val('') };
+      let series, data, y2;
+      if (mode.value === 'ratio') {
+        series = [ratio]; data = [x, pts.map((p) => pos(p.ratio_magnitude))];
+      } else if (mode.value === 'both') {
+        series = [run_, base]; data = [x, pts.map((p) => pos(p.run_magnitude)), pts.map((p) => pos(p.baseline_magnitude))];
+      } else {
+        series = [run_, base, { ...ratio, scale: 'y2' }];
+        data = [x, pts.map((p) => pos(p.run_magnitude)), pts.map((p) => pos(p.baseline_magnitude)), pts.map((p) => pos(p.ratio_magnitude))];
+        y2 = { label: 'ratio', log: ylog.checked };
+      }
+      const box = chartBox(`${ch.channel}${ch.reference ? ` over ${ch.reference}` : ''}${unit ? ` (${unit})` : ''}`, `sp-${ch.channel}`);
+      box.classList.add('spectrum');
       box.dataset.channel = ch.channel;
+      box.dataset.unit = unit;
       spGrid.append(box);
+      const ylabel = mode.value === 'ratio' ? '|H run / H baseline|' : `|H| (${unit || 'no unit'})`;
       // Every finding is marked on every channel: a rattle often shows on more than its own DOF.
-      const u = lineChart(box, { series, data, xlog: xlog.checked, ylog: ylog.checked, height: 200, markers, xlabel: 'Hz', ylabel: '|H|', sync: 'spectra' });
-      spCharts.push(u);
+      const mag = h('div.panel.mag'); box.append(mag);
+      spCharts.push(lineChart(mag, { series, data, xlog: xlog.checked, ylog: ylog.checked, height: 200, markers, xlabel: showPhase.checked || showCoh.checked ? '' : 'frequency (Hz)', xunit: 'Hz', ylabel, sync: 'spectra', group: spGroup, y2 }));
+      const hasPhase = pts.some((p) => p.run_phase_rad !== null && p.run_phase_rad !== undefined);
+      if (showPhase.checked && hasPhase) {
+        const ph = h('div.panel.phase'); box.append(ph);
+        spCharts.push(lineChart(ph, { series: [{ ...run_, label: 'run phase', value: val('°') }, { ...base, label: 'baseline phase', value: val('°') }],
+          data: [x, pts.map((p) => deg(p.run_phase_rad)), pts.map((p) => deg(p.baseline_phase_rad))], xlog: xlog.checked, height: 150,
+          markers: markers.map((m) => ({ ...m, label: '' })), xlabel: '', xunit: 'Hz', ylabel: 'phase (°)', yrange: [-200, 200], ysplits: () => [-180, -90, 0, 90, 180], sync: 'spectra', group: spGroup, rightPad: !!y2 }));
+      }
+      const hasCoh = pts.some((p) => p.coherence !== null && p.coherence !== undefined);
+      if (showCoh.checked && hasCoh) {
+        const co = h('div.panel.coherence'); box.append(co);
+        spCharts.push(lineChart(co, { series: [{ label: 'coherence', stroke: COLORS[2], width: 1.2, value: val('') }],
+          data: [x, pts.map((p) => p.coherence)], xlog: xlog.checked, height: 120,
+          markers: markers.map((m) => ({ ...m, label: '' })), xlabel: 'frequency (Hz)', xunit: 'Hz', ylabel: 'coherence', yrange: [0, 1.05], ysplits: () => [0, 0.5, 1], sync: 'spectra', group: spGroup, rightPad: !!y2 }));
+      }
     }
   }
-  for (const c of [xlog, ylog, mode]) c.addEventListener('change', drawSpectra);
+  for (const c of [xlog, ylog, mode, showPhase, showCoh]) c.addEventListener('change', drawSpectra);
   drawSpectra();
   mark('spectraMs');
   page.onLeave(() => spCharts.forEach((u) => { u.hexbenchStop(); u.destroy(); }));
@@ -170,13 +220,15 @@ export async function runPage(page, id) {
   const sgDone = loadSpectrogram(sgFirst).then(() => mark('spectrogramMs'));
 
   // Time signals: min/max envelope overview; a zoom fetches that window (full resolution when short).
-  const sigBox = h('div', { id: 'signals' });
+  const sigBox = h('div.grid-charts', { id: 'signals' });
   const sigStatus = h('span.muted', { id: 'sig-status', role: 'status' });
   const reset = h('button.small', { type: 'button', id: 'sig-reset' }, 'Reset zoom');
   root.append(h('section', { 'aria-labelledby': 'sig-h' }, h('h2', { id: 'sig-h' }, 'Time signals'),
     h('div.toolbar', reset, h('span.muted', 'Drag across a chart to zoom (full resolution once the window is short); double-click or Reset to go back.'), sigStatus), sigBox));
   const sigCharts = new Map();
   page.onLeave(() => sigCharts.forEach((u) => { u.hexbenchStop(); u.destroy(); }));
+  // Each channel's display (unit, scale, offset), fixed by the overview so a zoom keeps it.
+  const shown = new Map();
   function toGroups(env) {
     const groups = new Map();
     for (const c of env.channels) { const g = group(c.name); if (!groups.has(g)) groups.set(g, []); groups.get(g).push(c); }
@@ -184,12 +236,16 @@ export async function runPage(page, id) {
   }
   function groupData(env, chans) {
     const d = [env.time_s];
-    for (const c of chans) { d.push(c.max); d.push(c.min); }
+    for (const c of chans) {
+      const t = shown.get(c.name) || { scale: 1, offset: 0 };
+      const f = (v) => (v - t.offset) * t.scale;
+      d.push(Array.from(c.max, f)); d.push(Array.from(c.min, f));
+    }
     return d;
   }
   function status(env) {
     sigStatus.textContent = env.bucket === 1 ? `${env.t0_s.toFixed(2)}–${env.t1_s.toFixed(2)} s at full resolution (${env.sample_rate_hz} Hz)`
-      : `${env.t0_s.toFixed(1)}–${env.t1_s.toFixed(1)} s, min/max of ${env.bucket} samples per point`;
+      : `${env.t0_s.toFixed(1)}–${env.t1_s.toFixed(1)} s, min/max of ${env.bucket} samples per point (drawn as a band)`;
   }
   let overview = null;
   async function zoom(a, b) {
@@ -204,18 +260,32 @@ export async function runPage(page, id) {
   try {
     overview = await envReq;
     if (!page.current()) return;
+    for (const c of overview.channels) {
+      let sum = 0;
+      for (let i = 0; i < c.min.length; i++) sum += (c.min[i] + c.max[i]) / 2;
+      shown.set(c.name, display(c, c.min.length ? sum / c.min.length : 0));
+    }
     const onsets = findings.filter((f) => f.onset_s != null).map((f) => ({ x: f.onset_s, label: `onset ${f.frequency_hz.toFixed(1)} Hz`, color: '#d00000' }));
     for (const [g, chans] of toGroups(overview)) {
-      const box = chartBox(`${g} (${[...new Set(chans.map((c) => c.unit))].join(', ')})`, `sig-${g.replace(/\W+/g, '-')}`);
+      const units = [...new Set(chans.map((c) => shown.get(c.name).unit))];
+      const offs = chans.map((c) => shown.get(c.name)).filter((t) => t.offset);
+      const rel = !offs.length ? '' : chans.length === 1
+        ? `, relative to ${(offs[0].offset * offs[0].scale).toFixed(1)} ${offs[0].unit}` : ', each relative to its mean';
+      const box = chartBox(`${g} (${units.join(', ')}${rel})`, `sig-${g.replace(/\W+/g, '-')}`);
+      box.classList.add('signal');
+      box.dataset.unit = units.join(',');
       sigBox.append(box);
-      const series = [], bands = [];
+      const series = [], pairs = [];
       chans.forEach((c, k) => {
-        const col = COLORS[k % COLORS.length];
-        series.push({ label: c.name, stroke: col, width: 1 }, { label: `${c.name} min`, stroke: col, width: 1 });
-        bands.push({ series: [series.length - 1, series.length], fill: col + '40' });
+        const col = COLORS[k % COLORS.length], unit = shown.get(c.name).unit;
+        // The max series carries the legend and the readout ("min … max"); the band is drawn by bandDrawer.
+        series.push({ label: c.name, stroke: col, width: 1, paths: () => null, points: { show: false },
+          value: (u, v, si, i) => (i === null || i === undefined || v === null ? '—' : u.data[si + 1][i] === v ? readout(v, unit) : `${readout(u.data[si + 1][i])} … ${readout(v, unit)}`) },
+        { label: `${c.name} min`, stroke: col, width: 0, paths: () => null, points: { show: false } });
+        pairs.push([series.length - 1, series.length, col]);
       });
-      const u = lineChart(box, { series, data: groupData(overview, chans), bands, height: 180, xlabel: 's', ylabel: chans[0].unit, markers: onsets, sync: 'signals',
-        onSelect: (a, b) => zoom(a, b), onReset: () => zoom(null) });
+      const u = lineChart(box, { series, data: groupData(overview, chans), draw: bandDrawer(pairs), height: 180, xlabel: 's',
+        ylabel: units.join(', '), markers: onsets, sync: 'signals', onSelect: (a, b) => zoom(a, b), onReset: () => zoom(null) });
       // Each channel is a band (max and min series): list it once in the legend.
       u.root.querySelectorAll('.u-legend .u-series').forEach((row, i) => { if (i > 0 && i % 2 === 0) row.style.display = 'none'; });
       sigCharts.set(g, u);
