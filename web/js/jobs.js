@@ -1,5 +1,5 @@
 // Jobs: a live list over SSE (`/api/events`): state, progress, ETA, bench, specimen, verdict.
-import { api } from './api.js';
+import { api, optional } from './api.js';
 import { h, fmt, badge, empty, errorBox } from './dom.js';
 
 const FINAL = new Set(['succeeded', 'failed', 'cancelled']);
@@ -24,10 +24,15 @@ export async function jobsPage(page) {
 
   let rows = new Map();
   let loading = null;
+  // Regression jobs link to their regression: job id -> regression id.
+  let regressionOf = new Map();
   async function load() {
     const q = stateSel.value ? `&state=${stateSel.value}` : '';
     try {
       const page_ = await api(`/api/jobs?limit=100${q}`);
+      if (page_.items.some((j) => j.kind === 'regression' && !regressionOf.has(j.id))) {
+        try { const r = await optional('/api/regressions?limit=500'); regressionOf = new Map(((r && r.items) || []).map((x) => [x.job_id, x.id])); } catch { /* the link is optional */ }
+      }
       render(page_.items, page_.total);
     } catch (e) {
       body.replaceChildren(errorBox(e, 'the jobs'));
@@ -54,6 +59,7 @@ export async function jobsPage(page) {
     const kind = j.kind || 'simulation';
     const actions = h('td');
     if (j.run_id) actions.append(h('a.button.small', { href: `#/runs/${j.run_id}` }, 'Open run'), ' ');
+    if (kind === 'regression' && regressionOf.has(j.id)) actions.append(h('a.button.small.regression-link', { href: `#/regressions/${regressionOf.get(j.id)}` }, 'Open regression'), ' ');
     if (j.spec && j.spec.excitation) actions.append(h('a.button.small', { href: `#/new?from=${j.id}`, title: 'A new job with this job\'s settings' }, 'New from this'), ' ');
     if (!FINAL.has(j.state)) {
       actions.append(h('button.small', { type: 'button', onclick: async (ev) => {
@@ -64,7 +70,7 @@ export async function jobsPage(page) {
     }
     const p = h('progress', { max: 1, value: j.progress || 0, 'aria-label': `progress of job ${j.id}` });
     return h('tr', { 'data-job': j.id, 'data-state': j.state },
-      h('td', `#${j.id}`), h('td.opt', kind), h('td', { class: 'state' }, badge(j.state)),
+      h('td.wrap.job-name', `#${j.id}`, j.name ? h('span', ' ', h('strong', j.name)) : null), h('td.opt', kind), h('td', { class: 'state' }, badge(j.state)),
       h('td', p, h('span.muted', ` ${Math.round((j.progress || 0) * 100)} %`)),
       h('td', { class: 'eta' }, j.state === 'running' ? fmt.eta(j.eta_s) : '—'),
       h('td.opt', benches.get(j.bench_id) || (j.bench_id ? `bench ${j.bench_id}` : '—')),

@@ -197,8 +197,13 @@ function colormap(t) {
   return stops[i].map((c, k) => Math.round(c + f * (stops[i + 1][k] - c)));
 }
 
-/** Draws a spectrogram (frames x bins, dB of amplitude) with axes and findings as lines. */
-export function heatmap(canvas, sg, findings) {
+/**
+ * Draws a spectrogram (frames x bins, dB of amplitude) with axes and findings as lines. `scale`:
+ * `contrast` (default: 2nd to 99.8th percentile of the dB values, so the part's weaker response
+ * shows beside the sweep), `full` (the top 80 dB) or `relative` (each frequency in dB above its
+ * median over time: what changes during the run stands out).
+ */
+export function heatmap(canvas, sg, findings, scale = 'contrast') {
   const dpr = devicePixelRatio || 1;
   const cssW = canvas.clientWidth || 600, cssH = canvas.clientHeight || 280;
   canvas.width = Math.round(cssW * dpr);
@@ -212,9 +217,17 @@ export function heatmap(canvas, sg, findings) {
   const frames = sg.magnitude.length, bins = sg.freq_hz.length;
   if (!frames || !bins || w < 10 || hgt < 10) return;
   let lo = Infinity, hi = -Infinity;
-  const db = sg.magnitude.map((row) => row.map((v) => { const d = 20 * Math.log10(Math.max(v, 1e-12)); if (d > hi) hi = d; return d; }));
-  lo = hi - 80;
-  for (const row of db) for (const d of row) if (d > lo && d < lo) lo = d;
+  let db = sg.magnitude.map((row) => row.map((v) => 20 * Math.log10(Math.max(v, 1e-12))));
+  if (scale === 'relative') {
+    const med = [];
+    for (let b = 0; b < bins; b++) { const col = db.map((row) => row[b]).sort((x, y) => x - y); med.push(col[Math.floor(col.length / 2)]); }
+    db = db.map((row) => row.map((d, b) => d - med[b]));
+  }
+  const sorted = db.flat().sort((x, y) => x - y);
+  const q = (p) => sorted[Math.min(sorted.length - 1, Math.max(0, Math.round(p * (sorted.length - 1))))];
+  hi = scale === 'full' ? sorted[sorted.length - 1] : q(0.998);
+  lo = scale === 'full' ? hi - 80 : scale === 'relative' ? Math.max(0, q(0.5)) : q(0.02);
+  if (!(hi > lo)) hi = lo + 1;
   const img = ctx.createImageData(frames, bins);
   for (let f = 0; f < frames; f++) {
     for (let b = 0; b < bins; b++) {
@@ -255,8 +268,10 @@ export function heatmap(canvas, sg, findings) {
   const cbx = L + w + 12;
   for (let i = 0; i < hgt; i++) { const [r, g, b] = colormap(1 - i / hgt); ctx.fillStyle = `rgb(${r},${g},${b})`; ctx.fillRect(cbx, T + i, 12, 1); }
   ctx.fillStyle = '#1b1f24'; ctx.textAlign = 'left';
-  ctx.fillText(`${hi.toFixed(0)} dB`, cbx + 15, T + 10);
-  ctx.fillText(`${lo.toFixed(0)} dB`, cbx + 15, T + hgt);
+  const unit = scale === 'relative' ? 'dB above median' : 'dB';
+  ctx.fillText(`${hi.toFixed(0)}`, cbx + 15, T + 10);
+  ctx.fillText(`${lo.toFixed(0)}`, cbx + 15, T + hgt);
+  ctx.save(); ctx.translate(cbx + 40, T + hgt / 2); ctx.rotate(-Math.PI / 2); ctx.textAlign = 'center'; ctx.fillText(unit, 0, 0); ctx.restore();
 }
 
 /** The platform seen from above: its outline, the six leg joints and each finding's location. */

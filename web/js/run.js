@@ -201,15 +201,17 @@ export async function runPage(page, id) {
   sgSel.value = channels.includes(firstDof) ? firstDof : channels[0] || 'z';
   const canvas = h('canvas.heat', { id: 'spectrogram', role: 'img', 'aria-label': 'Spectrogram heat map: time across, frequency up, amplitude as colour' });
   const sgStatus = h('span.muted', { role: 'status' });
+  const sgScale = h('select', { id: 'sg-scale' }, h('option', { value: 'contrast' }, 'contrast (2nd–99.8th percentile)'),
+    h('option', { value: 'relative' }, 'each frequency above its median'), h('option', { value: 'full' }, 'full (top 80 dB)'));
   root.append(h('section', { 'aria-labelledby': 'sg-h' }, h('h2', { id: 'sg-h' }, 'Spectrogram'),
-    h('div.toolbar', h('label', { for: 'sg-channel' }, 'Channel'), sgSel, sgStatus), h('div.chart', canvas)));
+    h('div.toolbar', h('label', { for: 'sg-channel' }, 'Channel'), sgSel, h('label', { for: 'sg-scale' }, 'Colour scale'), sgScale, sgStatus), h('div.chart', canvas)));
   let sgData = null;
   async function loadSpectrogram(first) {
     sgStatus.textContent = 'loading…';
     try {
       sgData = await (first || api(`/api/runs/${id}/spectrogram?channel=${encodeURIComponent(sgSel.value)}&max_hz=${sgMax(run)}`));
       sgSel.value = sgData.channel;
-      heatmap(canvas, sgData, findings);
+      heatmap(canvas, sgData, findings, sgScale.value);
       sgStatus.textContent = `${sgData.times_s.length} frames of ${sgData.frame_s} s, ${sgData.unit}`;
     } catch (e) {
       sgStatus.textContent = '';
@@ -217,6 +219,7 @@ export async function runPage(page, id) {
     }
   }
   sgSel.addEventListener('change', () => loadSpectrogram());
+  sgScale.addEventListener('change', () => { if (sgData) heatmap(canvas, sgData, findings, sgScale.value); });
   const sgDone = loadSpectrogram(sgFirst).then(() => mark('spectrogramMs'));
 
   // Time signals: min/max envelope overview; a zoom fetches that window (full resolution when short).
@@ -226,6 +229,7 @@ export async function runPage(page, id) {
   root.append(h('section', { 'aria-labelledby': 'sig-h' }, h('h2', { id: 'sig-h' }, 'Time signals'),
     h('div.toolbar', reset, h('span.muted', 'Drag across a chart to zoom (full resolution once the window is short); double-click or Reset to go back.'), sigStatus), sigBox));
   const sigCharts = new Map();
+  window.hexbenchCharts.signals = sigCharts;
   page.onLeave(() => sigCharts.forEach((u) => { u.hexbenchStop(); u.destroy(); }));
   // Each channel's display (unit, scale, offset), fixed by the overview so a zoom keeps it.
   const shown = new Map();
