@@ -6,6 +6,8 @@ import { newJobPage } from './newjob.js';
 import { runPage } from './run.js';
 import { specimensPage, specimenPage } from './specimens.js';
 import { regressionsPage, regressionPage } from './regression.js';
+import { signaturesPage } from './signatures.js';
+import { comparePage } from './compare.js';
 
 const routes = [
   [/^#\/jobs$/, 'jobs', (m, p) => jobsPage(p)],
@@ -15,6 +17,8 @@ const routes = [
   [/^#\/specimens\/(\d+)$/, 'specimens', (m, p) => specimenPage(p, Number(m[1]))],
   [/^#\/regressions$/, 'regressions', (m, p) => regressionsPage(p)],
   [/^#\/regressions\/(\d+)$/, 'regressions', (m, p) => regressionPage(p, Number(m[1]))],
+  [/^#\/signatures$/, 'signatures', (m, p) => signaturesPage(p)],
+  [/^#\/compare(?:\?(.*))?$/, 'compare', (m, p) => comparePage(p, new URLSearchParams(m[1] || ''))],
 ];
 
 let cleanups = [];

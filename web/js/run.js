@@ -1,6 +1,7 @@
 // Run: spectra per DOF and per leg against the baseline, findings on the curves and in a table,
 // a spectrogram, time signals (min/max overview, full resolution on zoom), a top view, downloads.
 import { api } from './api.js';
+import { confirmButton } from './signatures.js';
 import { h, fmt, badge, empty, errorBox } from './dom.js';
 import { lineChart, heatmap, topView, topViewLegend, chartBox, bandDrawer, readout, COLORS } from './plot.js';
 
@@ -82,7 +83,7 @@ export async function runPage(page, id) {
     h('section', { 'aria-labelledby': 'facts-h' }, h('h2', { id: 'facts-h' }, 'Summary'),
       h('dl.kv',
         h('dt', 'Verdict'), h('dd', { id: 'run-verdict' }, badge(run.verdict || (run.completed ? 'none' : 'incomplete')), run.confidence != null ? ` confidence ${fmt.num(run.confidence)}` : ''),
-        h('dt', 'Job'), h('dd', `#${run.job_id}`, ' ', h('a', { href: `#/new?from=${run.job_id}` }, 'new job from this')),
+        h('dt', 'Job'), h('dd', `#${run.job_id}`, ' ', h('a', { href: `#/new?from=${run.job_id}` }, 'new job from this'), ' · ', h('a', { href: `#/compare?a=${id}`, id: 'compare-link' }, 'compare with another run')),
         h('dt', 'Specimen'), h('dd', run.specimen_id ? h('a', { href: `#/specimens/${run.specimen_id}` }, `#${run.specimen_id}`) : '—'),
         h('dt', 'Excitation'), h('dd', ex.type === 'sweep' ? `${ex.law} sweep ${ex.start_hz}–${ex.end_hz} Hz over ${ex.duration_s ?? '?'} s, DOFs ${Object.entries(ex.dofs || {}).filter(([, w]) => w).map(([d]) => d).join(', ')}` : ex.type || '—'),
         h('dt', 'Baseline'), h('dd', run.baseline ? run.baseline.kind + (run.baseline.run_ids ? ` ${run.baseline.run_ids.join(', ')}` : '') : '—'),
@@ -108,7 +109,13 @@ export async function runPage(page, id) {
         h('td.wrap', `${f.region}${f.region !== 'centre' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
         h('td', f.onset_s != null ? fmt.num(f.onset_s, 1) : '—'), h('td.mass', f.mass_kg != null ? `${fmt.num(f.mass_kg, 3)}${f.mass_std_err_kg != null ? ` ± ${fmt.num(f.mass_std_err_kg, 3)}` : ''}` : '—'),
         h('td.kind.wrap', findingKind(f)),
-        h('td', h('button.small', { type: 'button', 'aria-label': `Zoom the spectra to ${fmt.num(f.frequency_hz, 1)} Hz`, onclick: () => zoomSpectra(f.frequency_hz * 0.8, f.frequency_hz * 1.2) }, 'Zoom')))))));
+        h('td.wrap.actions', h('button.small', { type: 'button', 'aria-label': `Zoom the spectra to ${fmt.num(f.frequency_hz, 1)} Hz`, onclick: () => zoomSpectra(f.frequency_hz * 0.8, f.frequency_hz * 1.2) }, 'Zoom'), ' ',
+          f.signature ? null : confirmButton(id, f, k, (e, sg) => {
+            const row = table.querySelectorAll('tbody tr')[k];
+            if (e) { row.querySelector('td.actions').append(h('span.err', { role: 'alert' }, ` ${e.message}`)); return; }
+            row.querySelector('td.kind').replaceChildren(`known fault: ${sg.name} (confirmed here) `, h('a', { href: '#/signatures' }, 'library'));
+            row.querySelector('button.confirm').remove();
+          })))))));
   }
 
   // Top view.
