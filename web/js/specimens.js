@@ -107,6 +107,15 @@ export async function specimenPage(page, id) {
         return h('span', { title: isNew && k > 0 ? 'appeared in this run' : '' }, `${f.frequency_hz.toFixed(2)}${isNew && k > 0 ? ' (new)' : ''} `);
       });
       return h('tr', h('td', h('a', { href: `#/runs/${j.run_id}` }, `#${j.run_id}`)), h('td', fmt.time(j.finished_at_ms)), h('td', badge(j.verdict)),
-        h('td', peaks.length ? peaks : '—'), h('td', baseIds.has(j.run_id) ? 'yes' : ''), h('td', h('a.button.small', { href: `#/new?from=${j.id}` }, 'New from this')));
+        h('td', peaks.length ? peaks : '—'), h('td.is-base', baseIds.has(j.run_id) ? 'yes' : ''),
+        h('td', h('a.button.small', { href: `#/new?from=${j.id}` }, 'New from this'), ' ',
+          baseIds.size && !baseIds.has(j.run_id) ? h('a.button.small', { href: `#/compare?a=${j.run_id}&b=${[...baseIds][0]}` }, 'Compare with baseline') : null, ' ',
+          baseIds.has(j.run_id) ? null : h('button.small.make-base', { type: 'button', onclick: async (ev) => {
+            ev.target.disabled = true;
+            try {
+              const ids = (await api(`/api/specimens/${id}/baselines`, { method: 'POST', body: { run_id: j.run_id } })).run_ids;
+              renderBase(ids); ev.target.closest('tr').querySelector('td.is-base').textContent = 'yes'; ev.target.remove();
+            } catch (e) { ev.target.disabled = false; baseErr.textContent = e.message; }
+          } }, 'Make baseline')));
     })))));
 }
