@@ -274,10 +274,15 @@ fn config0_passes_and_listing_filters_and_paginates() {
     let sp = s.post("/api/specimens", &json!({"name": "P+B rigid", "mass_kg": 20.5, "cog_m": [0, 0, 0.03]}));
     assert_eq!(sp.status(), 201);
     let sp: Value = sp.json().unwrap();
-    let r = s.post("/api/jobs", &json!({"job": case(0)["job"], "specimen_id": sp["id"], "priority": 5}));
+    // A name of 100 characters (not bytes) is kept, trimmed, with the job and in the list.
+    let name = format!("  config 0 {}  ", "é".repeat(91));
+    let r = s.post("/api/jobs", &json!({"job": case(0)["job"], "specimen_id": sp["id"], "priority": 5, "name": name}));
     assert_eq!(r.status(), 201);
     let id = r.json::<Value>().unwrap()["id"].as_i64().unwrap();
     let job = s.wait(id, 120);
+    assert_eq!(job["name"].as_str(), Some(name.trim()));
+    let listed = s.get_json("/api/jobs?limit=10");
+    assert!(listed["items"].as_array().unwrap().iter().any(|j| j["id"] == id && j["name"].as_str() == Some(name.trim())), "{listed}");
     assert_eq!(job["state"], "succeeded");
     assert_eq!(job["verdict"], "pass");
     let run_id = job["run_id"].as_i64().unwrap();
@@ -333,6 +338,10 @@ fn invalid_inputs_get_their_status_and_field() {
         (with(&["sample_rate_hz"], json!(20000.0)), 422, Some("job.excitation")),
         (with(&["version"], json!(2)), 422, Some("job.version")),
         (json!({"job": good, "priority": 1000}), 422, Some("priority")),
+        (json!({"job": good, "name": ""}), 422, Some("name")),
+        (json!({"job": good, "name": "   "}), 422, Some("name")),
+        (json!({"job": good, "name": "é".repeat(101)}), 422, Some("name")),
+        (json!({"job": good, "name": 7}), 400, Some("name")),
         (json!({"job": good, "specimen_id": 999}), 422, Some("specimen_id")),
         (json!({"job": good, "baseline": {"kind": "run", "run_id": 77}}), 422, Some("baseline.run_id")),
         (json!({"job": good, "baseline": {"kind": "magic"}}), 400, Some("baseline.kind")),

@@ -42,7 +42,7 @@ export async function newJobPage(page, params) {
       start = { spec: j.spec, from: `job #${j.id}`, specimen_id: j.specimen_id, bench_id: j.bench_id, baseline: j.baseline_kind === 'run' ? { kind: 'run', run_id: j.baseline_run_id } : { kind: j.baseline_kind } };
     } else if (params.get('case') && catalog) {
       const c = catalog.find((x) => x.name === params.get('case'));
-      if (c) start = { spec: c.job, from: `regression case ${c.name}` };
+      if (c) start = { spec: c.job, from: `regression case ${c.name}`, name: c.name };
     }
   } catch (e) {
     root.append(errorBox(e, 'the job to start from'));
@@ -124,6 +124,7 @@ function buildForm(benches, specimens, start) {
   const submit = h('button.primary', { type: 'submit', id: 'submit-job' }, 'Submit job');
   const form = h('form', { id: 'new-job', novalidate: true, 'aria-describedby': 'form-error' },
     h('fieldset', h('legend', 'Bench and specimen'), h('div.fields',
+      field('Job name (optional)', 'name', h('input', { type: 'text', maxlength: 100, value: start.name || '', placeholder: 'e.g. seed 001 config 1' }), 'shown in the job list'),
       field('Bench', 'bench_id', benchSel), field('Specimen', 'specimen_id', specSel),
       num('priority', 'Priority (-100..100)', start.priority ?? 0))),
     h('fieldset', h('legend', 'Payload (the specimen on the platform)'), h('div.fields',
@@ -185,6 +186,8 @@ function buildForm(benches, specimens, start) {
     job.noise = { ...(job.noise || {}), scale: val('job.noise.scale') };
     job.seed = val('job.seed');
     const out = { job, bench_id: Number(benchSel.value) || undefined, priority: val('priority') ?? 0 };
+    const name = val('name', 'text');
+    if (name) out.name = name;
     if (specSel.value) out.specimen_id = Number(specSel.value);
     out.baseline = baseSel.value === 'run' ? { kind: 'run', run_id: val('baseline.run_id') } : { kind: baseSel.value };
     return out;

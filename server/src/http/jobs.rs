@@ -48,6 +48,27 @@ pub struct CreateJob {
     /// Higher first; FIFO within a priority (default 0, within -100..=100).
     #[serde(default)]
     pub priority: Option<i64>,
+    /// A name for the job, shown in the job list and kept with it (1..=100 characters, not
+    /// blank; default: none).
+    #[serde(default)]
+    pub name: Option<String>,
+}
+
+/// The most characters a job's name may have.
+pub const JOB_NAME_MAX_CHARS: usize = 100;
+
+/// A job's name, trimmed: 1..=[`JOB_NAME_MAX_CHARS`] characters (Unicode scalar values, as
+/// JSON Schema's `maxLength` counts them), not blank.
+fn check_name(name: Option<String>) -> ApiResult<Option<String>> {
+    let Some(n) = name else { return Ok(None) };
+    let n = n.trim();
+    if n.is_empty() || n.chars().count() > JOB_NAME_MAX_CHARS {
+        return Err(ApiError::invalid(
+            "name",
+            format!("must have 1..={JOB_NAME_MAX_CHARS} characters, not all blank (leave it out for no name)"),
+        ));
+    }
+    Ok(Some(n.to_owned()))
 }
 
 fn job_error(e: JobFileError) -> ApiError {
@@ -68,9 +89,10 @@ fn job_error(e: JobFileError) -> ApiError {
 async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) -> ApiResult<Response> {
     let v = json_body(body)?;
     if !v.is_object() {
-        return Err(ApiError::bad("(body)", "expected a JSON object {job, specimen_id, bench_id, baseline, priority}"));
+        return Err(ApiError::bad("(body)", "expected a JSON object {job, specimen_id, bench_id, baseline, priority, name}"));
     }
     let req: CreateJob = from_value(v, "")?;
+    let name = check_name(req.name)?;
     let spec = job_from_value(req.job, "job.").map_err(job_error)?;
     let priority = req.priority.unwrap_or(0);
     if !(-100..=100).contains(&priority) {
@@ -115,8 +137,16 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         .map_err(|e| ApiError::Internal(e.into()))?
         .map_err(|e| job_error(JobFileError::Invalid(e)))?;
     let spec_json = serde_json::to_string(valid.spec()).map_err(|e| ApiError::Internal(e.into()))?;
-    let new =
-        NewJob { kind: JobKind::Simulation, regression_cases: None, spec_json, priority, specimen_id: req.specimen_id, bench_id, baseline };
+    let new = NewJob {
+        kind: JobKind::Simulation,
+        regression_cases: None,
+        spec_json,
+        priority,
+        specimen_id: req.specimen_id,
+        bench_id,
+        baseline,
+        name,
+    };
     match s.sched.submit(new, Some(valid)).await {
         Ok(row) => {
             let loc = format!("/api/jobs/{}", row.id);

@@ -236,6 +236,11 @@ fn patch_schemas(schemas: &mut Map<String, Value>) {
     let patches: Vec<(&str, &str, Value)> = vec![
         ("CreateJob", "job", json!({"$ref": "#/components/schemas/JobSpec"})),
         ("CreateJob", "priority", priority.clone()),
+        (
+            "CreateJob",
+            "name",
+            json!({"type": ["string", "null"], "minLength": 1, "maxLength": super::jobs::JOB_NAME_MAX_CHARS, "pattern": "\\S"}),
+        ),
         ("CreateRegression", "priority", priority),
         ("CreateSpecimen", "name", name.clone()),
         ("CreateSpecimen", "description", description.clone()),

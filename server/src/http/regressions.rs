@@ -117,6 +117,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         specimen_id: None,
         bench_id: s.bench_id,
         baseline: BaselineChoice::RigidTwin,
+        name: None,
     };
     let job = match s.sched.submit(new, None).await {
         Ok(job) => job,

@@ -14,6 +14,8 @@ pub struct JobRow {
     pub id: i64,
     /// `simulation` or `regression`.
     pub kind: JobKind,
+    /// The name it was submitted with (`null`: none).
+    pub name: Option<String>,
     /// `queued`, `running`, `succeeded`, `failed`, `cancelled` or `interrupted`.
     pub state: JobState,
     /// Higher runs first; FIFO within a priority.
@@ -82,6 +84,7 @@ fn job_of(r: &SqliteRow) -> sqlx::Result<JobRow> {
     Ok(JobRow {
         id: r.try_get("id")?,
         kind: from_name("kind", r.try_get("kind")?)?,
+        name: r.try_get("name")?,
         state: from_name("state", r.try_get("state")?)?,
         priority: r.try_get("priority")?,
         spec: from_json("spec_json", r.try_get("spec_json")?)?,
@@ -122,6 +125,8 @@ pub struct NewJob {
     pub bench_id: i64,
     /// What its run is compared against.
     pub baseline: BaselineChoice,
+    /// Its name, shown in the job list (validated by the API: 1..=100 characters).
+    pub name: Option<String>,
 }
 
 /// Inserts a queued job (and, for a regression, its `regressions` row in the same transaction).
@@ -130,8 +135,8 @@ pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
     let mut tx = pool.begin().await?;
     let now = now_ms();
     let row = sqlx::query(
-        "INSERT INTO jobs (kind, state, priority, spec_json, specimen_id, bench_id, baseline_kind, baseline_run_id, created_at_ms) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING *",
+        "INSERT INTO jobs (kind, state, priority, spec_json, specimen_id, bench_id, baseline_kind, baseline_run_id, created_at_ms, name) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING *",
     )
     .bind(name_of(&j.kind)?)
     .bind(name_of(&JobState::Queued)?)
@@ -142,6 +147,7 @@ pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
     .bind(baseline_kind)
     .bind(baseline_run_id)
     .bind(now)
+    .bind(&j.name)
     .fetch_one(&mut *tx)
     .await?;
     let job = job_of(&row)?;
@@ -348,6 +354,7 @@ mod tests {
         let row = JobRow {
             id: 1,
             kind: JobKind::Simulation,
+            name: Some("config 1".into()),
             state: JobState::Succeeded,
             priority: 0,
             spec: serde_json::json!({}),
@@ -372,6 +379,7 @@ mod tests {
         assert_eq!((v["kind"].as_str(), v["state"].as_str()), (Some("simulation"), Some("succeeded")));
         assert_eq!((v["baseline_kind"].as_str(), v["baseline_run_id"].as_i64()), (Some("run"), Some(5)));
         assert!(v.get("baseline").is_none());
+        assert_eq!(v["name"], "config 1");
         assert_eq!((v["end_reason"].as_str(), v["end_run_time_s"].as_f64()), (Some("completed"), Some(90.0)));
         let twin = serde_json::to_value(JobRow { baseline: BaselineChoice::RigidTwin, ..row }).unwrap();
         assert_eq!(twin["baseline_kind"], "rigid_twin");
