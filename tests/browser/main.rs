@@ -101,7 +101,11 @@ fn fill_config1(s: &Session, job: &Value) {
     set(s, "job.noise.scale", &job["noise"]["scale"]);
     select(s, "baseline.kind", "rigid_twin");
     set(s, "job.seed", &job["seed"]);
+    set(s, "name", JOB_NAME);
 }
+
+/// The name the browser gives its job (issue 20: jobs of one spec told apart in the list).
+const JOB_NAME: &str = "seed 001 config 1 (browser)";
 
 #[test]
 fn dashboard_runs_config1_end_to_end_in_chromium() {
@@ -134,6 +138,7 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     assert_eq!(s.exec("return window.__noReload || null", json!([])), "still here", "the page was reloaded");
     let verdict = s.text(&s.find("#jobs-table tr[data-job] .verdict"));
     assert_eq!(verdict, "loose_part");
+    assert!(s.text(&s.find("#jobs-table tr[data-job] .job-name")).contains(JOB_NAME), "the job's name is in the list");
     s.screenshot(&out.join("jobs.png"));
 
     // 4. Open the run.
@@ -181,7 +186,9 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
         json!([]),
     );
     assert!(heat.as_u64().unwrap() > 20, "spectrogram colours: {heat}");
+    check_run_page(&s, &server.base, &out);
     s.screenshot(&out.join("run.png"));
+    check_library_and_compare(&s, &server.base, &out);
 
     // 5c. An invalid field shows the API's message next to it.
     s.goto(&format!("{}/#/new", server.base));
@@ -206,6 +213,8 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     assert_eq!(shown, api["message"].as_str().unwrap(), "the message next to the field is the API's");
     let invalid = s.exec("return document.querySelector('[name=\"job.payload.mass_kg\"]').getAttribute('aria-invalid')", json!([]));
     assert_eq!(invalid, "true");
+
+    check_regression_pages(&s, &server.base, &out);
 
     // No console errors. Allowed network entries: the deliberate invalid submission (422) and
     // endpoints of features not on this server yet (404 of /api/catalog, answered by hiding it).
@@ -234,6 +243,209 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     drop(server);
     s.wait("the server-down banner", 20, || (s.exec("return !document.getElementById('down').hidden", json!([])) == true).then_some(()));
     eprintln!("screenshots in {}", out.display());
+}
+
+/// The run page as a vibration engineer reads it (issue 20): units, phase and coherence linked to
+/// the magnitude, a legend, fitted axes, bands, clean ticks, the pose about its mean, the top
+/// view's legend, one kind per finding, no sideways scroll at 1400 px.
+fn check_run_page(s: &Session, base: &str, out: &Path) {
+    let run_id = s.exec("return window.hexbenchPerf.runId", json!([])).as_i64().unwrap();
+    let (_, api) = get(base, &format!("/api/runs/{run_id}/spectra"));
+    let api = api.as_array().unwrap().clone();
+    // Every channel: magnitude with the API's FRF unit on its axis, then phase and coherence.
+    let panels = s.exec(
+        "return [...document.querySelectorAll('#spectra .chart.spectrum')].map(b => ({channel: b.dataset.channel, unit: b.dataset.unit, \
+           title: b.querySelector('h3').textContent, mag: !!b.querySelector('.panel.mag .uplot'), phase: !!b.querySelector('.panel.phase .uplot'), \
+           coherence: !!b.querySelector('.panel.coherence .uplot'), \
+           legend: [...b.querySelectorAll('.panel.mag .u-legend .u-series th')].map(t => t.textContent.trim())}))",
+        json!([]),
+    );
+    let panels = panels.as_array().unwrap();
+    assert_eq!(panels.len(), api.len(), "one spectrum box per channel");
+    for c in &api {
+        let name = c["channel"].as_str().unwrap();
+        let p = panels.iter().find(|p| p["channel"] == name).unwrap_or_else(|| panic!("no box for {name}"));
+        assert_eq!(p["unit"], c["frf_unit"], "{name}: the box's unit is the API's");
+        assert!(
+            !c["frf_unit"].as_str().unwrap().is_empty() && p["title"].as_str().unwrap().contains(c["frf_unit"].as_str().unwrap()),
+            "{p}"
+        );
+        assert!(p["mag"] == true && p["phase"] == true && p["coherence"] == true, "{name}: magnitude, phase and coherence panels: {p}");
+        let legend: Vec<&str> = p["legend"].as_array().unwrap().iter().filter_map(Value::as_str).collect();
+        for want in ["run", "baseline", "ratio run / baseline"] {
+            assert!(legend.contains(&want), "{name}: legend {legend:?} lacks {want}");
+        }
+    }
+    let wz = s.exec(
+        "const cs = window.hexbenchCharts.spectra; const u = cs.find(u => u.root.closest('.spectrum').dataset.channel === 'wrench_z'); \
+         return {label: u.axes[1].label, ymin: u.scales.y.min, ymax: u.scales.y.max, \
+           dmin: Math.min(...u.data[1].filter(v => v > 0), ...u.data[2].filter(v => v > 0)), dmax: Math.max(...u.data[1], ...u.data[2])}",
+        json!([]),
+    );
+    assert_eq!(wz["label"], "|H| (N/m)", "{wz}");
+    // The axis fits the data (no whole decades of empty plot).
+    let (ymin, ymax, dmin, dmax) =
+        (wz["ymin"].as_f64().unwrap(), wz["ymax"].as_f64().unwrap(), wz["dmin"].as_f64().unwrap(), wz["dmax"].as_f64().unwrap());
+    assert!(ymin <= dmin && ymax >= dmax && dmin / ymin < 1.6 && ymax / dmax < 1.6, "wrench_z axis {ymin}..{ymax} for data {dmin}..{dmax}");
+    // Zooming one panel zooms every spectrum panel (magnitude, phase, coherence); the cursor reads out every trace.
+    // (uPlot applies a scale change in a microtask: read it back after a moment.)
+    let zoom = s.exec(
+        "const cs = window.hexbenchCharts.spectra; cs[1].setScale('x', {min: 9, max: 13}); await new Promise(r => setTimeout(r, 200)); \
+         return cs.map(u => [u.scales.x.min, u.scales.x.max])",
+        json!([]),
+    );
+    assert!(zoom.as_array().unwrap().len() >= 3 * api.len());
+    for (i, r) in zoom.as_array().unwrap().iter().enumerate() {
+        assert!(
+            (r[0].as_f64().unwrap() - 9.0).abs() < 1e-9 && (r[1].as_f64().unwrap() - 13.0).abs() < 1e-9,
+            "chart {i} not zoomed with the others: {r}"
+        );
+    }
+    // The mouse over the magnitude moves the phase's and the coherence's cursors too.
+    let readout = s.exec(
+        "const u = window.hexbenchCharts.spectra[0]; const r = u.over.getBoundingClientRect(); \
+         u.over.dispatchEvent(new MouseEvent('mousemove', {clientX: r.left + r.width / 2, clientY: r.top + 20, bubbles: true})); \
+         await new Promise(r => setTimeout(r, 200)); \
+         return [...u.root.closest('.spectrum').querySelectorAll('.u-legend .u-series .u-value')].map(v => v.textContent)",
+        json!([]),
+    );
+    let vals: Vec<&str> = readout.as_array().unwrap().iter().filter_map(Value::as_str).collect();
+    assert!(vals.len() == 9 && vals.iter().all(|v| *v != "—" && !v.is_empty()), "cursor readout of frequency and every trace: {vals:?}");
+    assert!(vals[0].ends_with(" Hz") && vals[1].ends_with(" m/m") && vals[5].ends_with(" °"), "{vals:?}");
+    assert_eq!((vals[0], vals[4], vals[7]), (vals[0], vals[0], vals[0]), "the panels read out one frequency");
+    s.click(&s.find("#sp-reset"));
+    // Every chart's tick labels are distinct (no "3e+5" twice).
+    let dup = s.exec(
+        "const all = [...window.hexbenchCharts.spectra, ...window.hexbenchCharts.signals.values()]; const bad = []; \
+         for (const u of all) for (const a of u.axes) { const v = (a._values || []).filter(x => x !== ''); if (new Set(v).size !== v.length) bad.push([u.root.closest('.chart').id, v]); } \
+         return bad",
+        json!([]),
+    );
+    assert_eq!(dup, json!([]), "duplicate tick labels");
+    // Time signals: pressures in kPa, the pose z about its mean (the 1 mm motion fills its axis).
+    let sig = s.exec(
+        "const m = window.hexbenchCharts.signals; const p = m.get('Pressures'), z = m.get('Pose z'); \
+         return {p_label: p.axes[1].label, z_title: document.querySelector('#sig-Pose-z h3').textContent, z_span: z.scales.y.max - z.scales.y.min, \
+           z_label: z.axes[1].label, groups: [...m.keys()]}",
+        json!([]),
+    );
+    assert_eq!(sig["p_label"], "kPa", "{sig}");
+    assert_eq!(sig["z_label"], "mm", "{sig}");
+    assert!(sig["z_title"].as_str().unwrap().contains("relative to 400"), "{sig}");
+    let span = sig["z_span"].as_f64().unwrap();
+    assert!(span > 1.5 && span < 4.0, "the z axis spans {span} mm for a 1 mm sweep");
+    for g in ["Pose x", "Pose y", "Pose z", "Pose roll", "Pose pitch", "Pose yaw", "Leg lengths", "Pressures", "Commands: translation"] {
+        assert!(sig["groups"].as_array().unwrap().iter().any(|v| v == g), "no {g} chart: {sig}");
+    }
+    // The envelope is a filled band: down a column through the 1 mm command at 32 s, every pixel
+    // between its max and its min is painted (two lines would leave a gap).
+    let holes = s.exec(
+        "const u = window.hexbenchCharts.signals.get('Commands: translation'); const i = u.valToIdx(32); const si = 1 + u.series.slice(1).findIndex(x => x.label === 'cmd_z'); \
+         const x = Math.round(u.valToPos(u.data[0][i], 'x', true)); const y0 = Math.round(u.valToPos(u.data[si][i], 'y', true)) + 3, y1 = Math.round(u.valToPos(u.data[si + 1][i], 'y', true)) - 3; \
+         const d = u.ctx.getImageData(x, y0, 1, y1 - y0).data; let white = 0; for (let k = 0; k < d.length; k += 4) if (d[k] > 245 && d[k + 1] > 245 && d[k + 2] > 245) white++; \
+         return {white, px: y1 - y0}",
+        json!([]),
+    );
+    assert!(holes["px"].as_i64().unwrap() > 20 && holes["white"] == 0, "the band has holes: {holes}");
+    // Top view: every finding's label inside the picture; the markers explained.
+    let top = s.exec(
+        "const svg = document.querySelector('#topview svg'); const vb = svg.viewBox.baseVal; \
+         return {inside: [...svg.querySelectorAll('.finding-label')].map(t => { const b = t.getBBox(); return b.x >= vb.x && b.y >= vb.y && b.x + b.width <= vb.x + vb.width && b.y + b.height <= vb.y + vb.height; }), \
+           legend: [...document.querySelectorAll('#topview-legend li')].map(l => l.textContent)}",
+        json!([]),
+    );
+    assert!(!top["inside"].as_array().unwrap().is_empty() && top["inside"].as_array().unwrap().iter().all(|v| v == true), "{top}");
+    let legend = top["legend"].to_string();
+    assert!(legend.contains("leg nearest a finding") && legend.contains("other leg") && legend.contains("location of a finding"), "{top}");
+    // One kind per finding; no "Known fault" column beside it.
+    let kinds: Vec<String> = s.find_all("#findings td.kind").iter().map(|e| s.text(e)).collect();
+    assert!(
+        !kinds.is_empty() && kinds.iter().all(|k| ["new", "shifted", "vanished"].contains(&k.as_str()) || k.starts_with("known fault: ")),
+        "{kinds:?}"
+    );
+    let heads = s.exec("return [...document.querySelectorAll('#findings th')].map(t => t.textContent)", json!([]));
+    assert!(!heads.to_string().contains("Known fault"), "{heads}");
+    // At 1400 px: neither the page nor the findings table scrolls sideways.
+    s.set_window(1400, 900);
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let wide = s.exec(
+        "const w = document.querySelector('#findings').parentElement; return [document.documentElement.scrollWidth - document.documentElement.clientWidth, w.scrollWidth - w.clientWidth]",
+        json!([]),
+    );
+    assert_eq!(wide, json!([0, 0]), "sideways scroll at 1400 px (page, findings table)");
+    s.screenshot(&out.join("run-1400.png"));
+    s.set_window(1280, 800);
+}
+
+/// The fault library and the compare page (issue 20): a finding confirmed from the run page is
+/// listed with its band; a run compared with itself pairs every finding and finds no difference.
+fn check_library_and_compare(s: &Session, base: &str, out: &Path) {
+    const FAULT: &str = "loose part 11 Hz (browser)";
+    let run_id = s.exec("return window.hexbenchPerf.runId", json!([])).as_i64().unwrap();
+    s.exec(&format!("window.prompt = () => '{FAULT}'; return null"), json!([]));
+    s.click(&s.find("#findings button.confirm"));
+    let kind = s.wait("the finding confirmed", 20, || {
+        let t = s.text(&s.find("#findings td.kind"));
+        t.contains(FAULT).then_some(t)
+    });
+    assert!(kind.starts_with("known fault: "), "{kind}");
+    s.goto(&format!("{base}/#/signatures"));
+    s.wait("the fault library", 20, || s.try_find("#signatures tbody tr"));
+    let row = s.text(&s.find("#signatures tbody tr"));
+    assert!(row.contains(FAULT) && row.contains(&format!("run #{run_id}")) && row.contains("10.67–11.33"), "{row}");
+    assert_eq!(s.find_all("#signatures tbody tr button").len(), 2, "edit and delete");
+    s.screenshot(&out.join("signatures.png"));
+    // A run against itself: every finding in both, no difference.
+    s.goto(&format!("{base}/#/compare?a={run_id}&b={run_id}"));
+    s.wait("the comparison", 60, || s.try_find("#compare-verdict"));
+    let pairs: Vec<String> = s.find_all("#compare-findings tbody tr").iter().map(|e| s.text(e)).collect();
+    assert!(!pairs.is_empty() && pairs.iter().all(|p| p.starts_with("in both")), "{pairs:?}");
+    let verdict = s.text(&s.find("#compare-verdict"));
+    assert!(verdict.starts_with("pass") && verdict.contains("no finding"), "{verdict}");
+    let (_, api) = get(base, &format!("/api/runs/{run_id}/spectra"));
+    let charts = s.exec("return window.hexbenchCharts.compare.map(u => [u.series.length, u.axes[1].label])", json!([]));
+    assert_eq!(charts.as_array().unwrap().len(), api.as_array().unwrap().len(), "{charts}");
+    assert!(charts.as_array().unwrap().iter().all(|c| c[0] == 3 && c[1].as_str().unwrap().starts_with("|H| (")), "{charts}");
+    s.screenshot(&out.join("compare.png"));
+}
+
+/// A regression while it runs (issue 20): state and progress, cases filling in without a reload,
+/// the job's row linking to it.
+fn check_regression_pages(s: &Session, base: &str, out: &Path) {
+    // The list is open when the regression is submitted: its row appears without a reload.
+    s.goto(&format!("{base}/#/regressions"));
+    s.wait("the regression page", 20, || s.try_find("#regressions-box"));
+    s.exec("window.__noReload = 'regressions'; return null", json!([]));
+    let cases = ["rigid-none", "seed001-config2", "freq-09hz", "rigid-light", "seed001-config0", "onset-20s"];
+    let r = reqwest::blocking::Client::new().post(format!("{base}/api/regressions")).json(&json!({"cases": cases})).send().unwrap();
+    assert_eq!(r.status(), 201);
+    let reg: Value = r.json().unwrap();
+    let (id, job_id) = (reg["id"].as_i64().unwrap(), reg["job_id"].as_i64().unwrap());
+    s.wait("the new regression in the list, live", 30, || s.try_find(&format!("#regressions tr[data-regression=\"{id}\"]")));
+    assert_eq!(s.exec("return window.__noReload || null", json!([])), "regressions", "the list was reloaded");
+    s.goto(&format!("{base}/#/regressions/{id}"));
+    s.wait("the regression's state", 20, || s.try_find("#regression-state progress"));
+    s.exec("window.__noReload = 'regression'; return null", json!([]));
+    let first = s.text(&s.find("#regression-state"));
+    eprintln!("the regression page on opening: {first}");
+    assert!(first.contains("of 6 cases done"), "{first}");
+    assert!(["queued", "running", "succeeded"].iter().any(|st| first.contains(st)), "no state shown: {first}");
+    let t = Instant::now();
+    s.wait("every case in the table, live", 400, || {
+        (s.find_all("#cases tbody tr").len() == 6 && s.text(&s.find("#regression-state")).contains("succeeded")).then_some(())
+    });
+    eprintln!("regression of 6 cases finished on the page after {:.1} s", t.elapsed().as_secs_f64());
+    assert_eq!(s.exec("return window.__noReload || null", json!([])), "regression", "the page was reloaded");
+    let done = s.text(&s.find("#regression-state"));
+    assert!(done.contains("6 of 6 cases done"), "{done}");
+    s.screenshot(&out.join("regression.png"));
+    // The job list links the regression job to its regression.
+    s.goto(&format!("{base}/#/jobs"));
+    let href = s.wait("the regression job's link", 20, || {
+        let v = s.exec(&format!("const a = document.querySelector('#jobs-table tr[data-job=\"{job_id}\"] a.regression-link'); return a ? a.getAttribute('href') : null"), json!([]));
+        v.as_str().map(str::to_owned)
+    });
+    assert_eq!(href, format!("#/regressions/{id}"));
 }
 
 /// Config 1 with a short sweep (for the endpoint checks, not the verdict).
