@@ -63,7 +63,7 @@ pub use stft::{Spectrogram, stft};
 pub use tracking::{reference_phasor, track_at, track_harmonic, track_with_phasor};
 pub use welch::{CrossSpectra, WelchConfig, welch_cross, welch_psd};
 pub use window::{HFT95, Window, WindowKind};
-pub use wrench::{BenchModel, apparent_mass_difference, remove_axial_inertia, wrench_series};
+pub use wrench::{BenchModel, PlatformReaction, apparent_mass_difference, remove_axial_inertia, wrench_series};
 pub mod detect;
 pub use detect::{
     Analysis, ChannelCurves, ChannelPhase, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, PreparedBaseline,

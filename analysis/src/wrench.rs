@@ -30,6 +30,42 @@ pub trait BenchModel {
     fn axial_inertia_kg(&self) -> [f64; 6] {
         [0.0; 6]
     }
+    /// Radius of the platform's top, in m: no part is placed beyond it (default: the core
+    /// geometry's platform joint radius).
+    fn platform_radius_m(&self) -> f64 {
+        hexbench_core::Geometry::default().platform_radius_m
+    }
+    /// What acts on the platform besides the measured actuator wrench, if the bench knows it
+    /// (default: nothing known).
+    fn platform_reaction(&self) -> Option<PlatformReaction> {
+        None
+    }
+}
+
+/// What acts on the platform besides the measured actuator wrench, at its mean pose, in pose
+/// coordinates: the platform's and its rigid payload's inertia, and the bench's unmeasured
+/// dampers and springs. With it, the wrench the platform receives from what else rides on it
+/// (a loose part) is `W_part = (-w^2 M + i w C + K) q - W_act`; as an apparent mass per unit
+/// driven motion `q_d`, `A_part = A_act - Z(w) q / q_d` with [`PlatformReaction::apparent_mass`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlatformReaction {
+    /// Generalized mass matrix (kg, kg m, kg m^2).
+    pub mass: nalgebra::Matrix6<f64>,
+    /// Viscous damping (N s/m, N m s/rad) that the actuator readings do not include.
+    pub damping: nalgebra::Matrix6<f64>,
+    /// Stiffness (N/m, N m/rad) that the actuator readings do not include.
+    pub stiffness: nalgebra::Matrix6<f64>,
+}
+
+impl PlatformReaction {
+    /// `Z(w) = M - K / w^2 - i C / w` at `w = 2 pi freq_hz`: the apparent mass of the platform's
+    /// own reaction, so that its wrench is `-w^2 Z q`.
+    pub fn apparent_mass(&self, freq_hz: f64) -> nalgebra::Matrix6<rustfft::num_complex::Complex64> {
+        let w = 2.0 * PI * freq_hz;
+        nalgebra::Matrix6::from_fn(|r, c| {
+            rustfft::num_complex::Complex64::new(self.mass[(r, c)] - self.stiffness[(r, c)] / (w * w), -self.damping[(r, c)] / w)
+        })
+    }
 }
 
 /// Removes the actuators' own axial inertia from wrench spectra, in place.
@@ -141,6 +177,17 @@ mod tests {
             1.0 / (2.0 * PI),
         );
         assert_eq!(dm.re, 100.0);
+    }
+
+    #[test]
+    fn the_platform_reaction_is_a_mass_a_spring_and_a_damper() {
+        let z = nalgebra::Matrix6::<f64>::identity();
+        let r = PlatformReaction { mass: z * 20.0, damping: z * 100.0, stiffness: z * 30000.0 };
+        // At 1/(2 pi) Hz (w = 1): 20 - 30000, -i 100; at w = 10: 20 - 300, -i 10.
+        let a = r.apparent_mass(1.0 / (2.0 * PI));
+        assert!((a[(2, 2)].re + 29980.0).abs() < 1e-9 && (a[(2, 2)].im + 100.0).abs() < 1e-9, "{a}");
+        let a = r.apparent_mass(10.0 / (2.0 * PI));
+        assert!((a[(0, 0)].re + 280.0).abs() < 1e-9 && (a[(0, 0)].im + 10.0).abs() < 1e-9 && a[(0, 1)].norm() == 0.0);
     }
 
     #[test]

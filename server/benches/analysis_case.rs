@@ -14,7 +14,7 @@ fn bench(c: &mut Criterion) {
     let (_doc, job) = jobfile::parse_and_validate(&text).expect("a valid job");
     let out =
         pipeline::run(&pipeline::InProcess, &job, pipeline::Baseline::RigidTwin, &DetectConfig::default(), &mut |_| true).expect("the run");
-    let model = bridge::model_of(job.bench());
+    let model = bridge::model_of(job.bench(), Some(&job.spec().payload));
     let m: Option<&dyn BenchModel> = Some(model.as_ref());
     let mut det = Detector::new(DetectConfig::default());
     c.bench_function("seed001_config1_pneumatic_model", |b| b.iter(|| black_box(det.analyze(&out.recording, &out.baselines, m).unwrap())));

@@ -15,7 +15,7 @@ fn main() {
     let (_doc, job) = jobfile::parse_and_validate(&text).expect("a valid job");
     let out =
         pipeline::run(&pipeline::InProcess, &job, pipeline::Baseline::RigidTwin, &DetectConfig::default(), &mut |_| true).expect("the run");
-    let model = bridge::model_of(job.bench());
+    let model = bridge::model_of(job.bench(), Some(&job.spec().payload));
     let m = Some(model.as_ref() as &dyn hexbench_analysis::BenchModel);
     let mut det = Detector::new(DetectConfig::default());
     let prepared = [det.prepare_baseline(out.baselines[0].clone(), m).expect("prepared baseline")];

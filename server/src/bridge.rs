@@ -3,11 +3,11 @@
 //! Only the bench's own sensors cross over: leg lengths, actuator readings, the measured pose
 //! and the commanded excitation. Simulator truth never does.
 
-use hexbench_analysis::{BenchModel, Channel, Recording};
+use hexbench_analysis::{BenchModel, Channel, PlatformReaction, Recording};
 use hexbench_core::layout::ChannelKind;
 use hexbench_sim::electric::ElectricBench;
 use hexbench_sim::pneumatic::PneumaticBench;
-use hexbench_sim::{Bench, Pose, RunOutput};
+use hexbench_sim::{Bench, Payload, Pose, RunOutput};
 
 /// A simulated run as a recording (measured channels and commands only).
 pub fn recording_of(run: &RunOutput) -> Recording {
@@ -25,10 +25,15 @@ fn force_channels(layout: &hexbench_core::BenchLayout) -> Vec<String> {
     layout.of(layout.forces()).iter().map(|c| c.name.to_owned()).collect()
 }
 
-/// The analysis model of a job's bench.
-pub fn model_of(bench: &Bench) -> Box<dyn BenchModel + Send + Sync> {
+/// The analysis model of a job's bench, carrying `payload` (the job's declared rigid payload:
+/// the pneumatic model then knows the platform's own reaction; see
+/// [`PneumaticModel::with_payload`]).
+pub fn model_of(bench: &Bench, payload: Option<&Payload>) -> Box<dyn BenchModel + Send + Sync> {
     match bench {
-        Bench::Pneumatic(b) => Box::new(PneumaticModel::new((**b).clone())),
+        Bench::Pneumatic(b) => Box::new(match payload {
+            Some(p) => PneumaticModel::with_payload((**b).clone(), p),
+            None => PneumaticModel::new((**b).clone()),
+        }),
         Bench::Electric(b) => Box::new(ElectricModel::new((**b).clone())),
     }
 }
@@ -68,18 +73,33 @@ impl BenchModel for ElectricModel {
     fn axial_inertia_kg(&self) -> [f64; 6] {
         [self.bench.params().drive.reflected_inertia_kg(); 6]
     }
+
+    fn platform_radius_m(&self) -> f64 {
+        self.bench.hexapod().geometry().platform_radius_m
+    }
 }
 
-/// What analysis knows of the pneumatic bench: eq. 15 and the kinematic Jacobian.
+/// What analysis knows of the pneumatic bench: eq. 15 and the kinematic Jacobian, the
+/// platform's radius and, with the payload the job declares, the platform's own reaction (the
+/// plate's and the rigid payload's inertia, the muscles' viscous damping and the centre spring,
+/// none of which the pressures measure).
 #[derive(Debug, Clone)]
 pub struct PneumaticModel {
     bench: PneumaticBench,
+    reaction: Option<PlatformReaction>,
 }
 
 impl PneumaticModel {
-    /// The model of a bench.
+    /// The model of a bench, without a payload (its reaction unknown).
     pub fn new(bench: PneumaticBench) -> Self {
-        Self { bench }
+        Self { bench, reaction: None }
+    }
+
+    /// The model of a bench carrying the rigid body of `payload` (its declared mass, centre of
+    /// gravity and inertia; the loose parts are not in it).
+    pub fn with_payload(bench: PneumaticBench, payload: &Payload) -> Self {
+        let [mass, damping, stiffness] = bench.passive_reaction(payload);
+        Self { bench, reaction: Some(PlatformReaction { mass, damping, stiffness }) }
     }
 }
 
@@ -97,6 +117,14 @@ impl BenchModel for PneumaticModel {
 
     fn jacobian(&self, pose: &[f64; 6]) -> nalgebra::Matrix6<f64> {
         self.bench.hexapod().jacobian(&Pose::from_row_slice(pose))
+    }
+
+    fn platform_radius_m(&self) -> f64 {
+        self.bench.hexapod().geometry().platform_radius_m
+    }
+
+    fn platform_reaction(&self) -> Option<PlatformReaction> {
+        self.reaction
     }
 }
 

@@ -141,7 +141,7 @@ pub fn analyze(
     baselines: &[Recording],
     detect: &DetectConfig,
 ) -> Result<Analysis, hexbench_analysis::AnalysisError> {
-    let model = crate::bridge::model_of(job.bench());
+    let model = crate::bridge::model_of(job.bench(), Some(&job.spec().payload));
     Detector::new(*detect).analyze(run, baselines, Some(model.as_ref()))
 }
 

@@ -55,14 +55,21 @@ pub(crate) struct PayloadModels {
     pub onset_s: [Option<f64>; MAX_LOOSE_PARTS],
 }
 
-/// The payload models of a payload on a plate whose tool centre point is `tcp` (in the
-/// platform frame): parts with an onset, and rigid parts, start locked to the carrier.
-pub(crate) fn payload_models(plate: MassProperties, tcp: Vector3<f64>, payload: &Payload) -> PayloadModels {
-    let g = Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2);
+/// The carrier (plate and the payload's rigid body P, without its loose parts) of a payload
+/// on a plate whose tool centre point is `tcp` (in the platform frame), about the tcp.
+pub(crate) fn rigid_carrier(plate: MassProperties, tcp: Vector3<f64>, payload: &Payload) -> MassProperties {
     let p_inertia = payload.inertia_kg_m2.unwrap_or_else(|| crate::payload::steel_cube_inertia(payload.mass_kg));
     let body_p = MassProperties::new(payload.mass_kg, Vector3::from(payload.cog_m), p_inertia);
     let mut carrier = plate.merge(&body_p);
     carrier.cog_m -= tcp;
+    carrier
+}
+
+/// The payload models of a payload on a plate whose tool centre point is `tcp` (in the
+/// platform frame): parts with an onset, and rigid parts, start locked to the carrier.
+pub(crate) fn payload_models(plate: MassProperties, tcp: Vector3<f64>, payload: &Payload) -> PayloadModels {
+    let g = Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2);
+    let carrier = rigid_carrier(plate, tcp, payload);
     let parts: Vec<PartModel> = payload
         .loose_parts
         .iter()

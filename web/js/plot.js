@@ -156,6 +156,7 @@ export function topView(platformRadiusM, jointAzimuthsDeg, findings) {
     svg.append(s('text', { x, y: y + 4, 'font-size': 10, 'text-anchor': 'middle', fill: '#14213d' }, String(i + 1)));
   });
   findings.forEach((f, k) => {
+    if (f.region === 'unknown') return; // not placed: no mark
     const a = ((f.azimuth_deg || 0) * Math.PI) / 180;
     const r = f.region === 'centre' && !f.offset_m ? 0 : Math.min(f.offset_m ?? platformRadiusM * 0.6, platformRadiusM * 1.05) * scale;
     const x = c + r * Math.cos(a), y = c - r * Math.sin(a);

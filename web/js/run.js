@@ -93,7 +93,7 @@ export async function runPage(page, id) {
       h('tbody', findings.map((f, k) => h('tr', { 'data-freq': f.frequency_hz },
         h('td', String(k + 1)), h('td.num.freq', fmt.num(f.frequency_hz, 2)), h('td.num', fmt.num(f.strength_db, 1)), h('td.num', fmt.num(f.damping_ratio * 100, 2)),
         h('td', (f.dofs || []).join(', ') || '—'), h('td', (f.legs || []).join(', ') || '—'),
-        h('td', `${f.region}${f.region !== 'centre' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
+        h('td', `${f.region}${f.region === 'offset' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
         h('td', f.onset_s != null ? fmt.num(f.onset_s, 1) : '—'), h('td.mass', f.mass_kg != null ? `${fmt.num(f.mass_kg, 3)}${f.mass_std_err_kg != null ? ` ± ${fmt.num(f.mass_std_err_kg, 3)}` : ''}` : '—'), h('td', f.kind),
         h('td.known', knownFault(f)),
         h('td', h('button.small', { type: 'button', 'aria-label': `Zoom the spectra to ${fmt.num(f.frequency_hz, 1)} Hz`, onclick: () => zoomSpectra(f.frequency_hz * 0.8, f.frequency_hz * 1.2) }, 'Zoom')))))));

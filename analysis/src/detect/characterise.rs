@@ -6,6 +6,7 @@ use super::comparison::Comparison;
 use super::config::DetectConfig;
 use super::deviation::{Deviation, Deviations, TINY};
 use super::harmonics::harmonic_ratio;
+use super::locate::{Component, LocateLimits, ResonantWrench, locate};
 use super::report::{Finding, FindingKind, Location, Region, RejectedCandidate, Rejection};
 use super::scan::ScanSet;
 use super::verdict::logistic;
@@ -15,6 +16,8 @@ use crate::hilbert::Instantaneous;
 use crate::onset::PartSignature;
 use crate::peaks::half_power_band;
 use crate::resonance::{FitChannel, ResonanceFit, fit_at, shape_coefficient};
+use crate::wrench::{BenchModel, PlatformReaction};
+use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
 use std::ops::Range;
 
@@ -42,10 +45,10 @@ pub(super) fn characterise(
     set: &ScanSet,
     cmp: &Comparison<'_>,
     driven_pose: &str,
-    with_model: bool,
+    model: Option<&dyn BenchModel>,
     cfg: &DetectConfig,
 ) -> Result<Characterisation> {
-    let ctx = Context::new(devs, set, cmp, driven_pose, with_model, cfg);
+    let ctx = Context::new(devs, set, cmp, driven_pose, model, cfg);
     let mut out = Characterisation { found: Vec::new(), rejected: Vec::new() };
     for fit in fits {
         match ctx.characterise(fit)? {
@@ -66,8 +69,20 @@ struct Context<'c, 'b> {
     /// The driven wrench's coefficient is the part's mass: a translational sweep with a bench
     /// model (a rotational one gives an apparent inertia, kg m^2, not reported as a mass).
     driven_mass: Option<usize>,
-    with_model: bool,
+    /// Index in `devs` of the driven pose channel.
+    driven_pose_index: Option<usize>,
+    /// What the bench model says of the platform (none without a model).
+    platform: Option<Platform>,
     cfg: &'c DetectConfig,
+}
+
+/// What location needs of the bench's platform.
+#[derive(Clone, Copy)]
+struct Platform {
+    /// Radius of its top, in m.
+    radius_m: f64,
+    /// Its own reaction, when the bench model knows it.
+    reaction: Option<PlatformReaction>,
 }
 
 impl<'c, 'b> Context<'c, 'b> {
@@ -76,12 +91,14 @@ impl<'c, 'b> Context<'c, 'b> {
         set: &'c ScanSet,
         cmp: &'c Comparison<'b>,
         driven_pose: &str,
-        with_model: bool,
+        model: Option<&dyn BenchModel>,
         cfg: &'c DetectConfig,
     ) -> Self {
         let driven_wrench = devs.index(&wrench_channel(driven_pose));
         let driven_mass = driven_wrench.filter(|_| is_translation(driven_pose));
-        Self { devs, set, cmp, driven_wrench, driven_mass, with_model, cfg }
+        let platform = model.map(|m| Platform { radius_m: m.platform_radius_m(), reaction: m.platform_reaction() });
+        let driven_pose_index = devs.index(driven_pose);
+        Self { devs, set, cmp, driven_wrench, driven_mass, driven_pose_index, platform, cfg }
     }
 
     /// One fit: every channel refitted at its `(fn, zeta)`, the plausibility rules, then the
@@ -166,35 +183,100 @@ impl<'c, 'b> Context<'c, 'b> {
             .collect()
     }
 
-    /// The part's place from the raw deviations of z, roll and pitch (the wrench's with a
-    /// bench model, in m; else the pose's, a direction only): `x = -M_pitch / F_z`,
-    /// `y = M_roll / F_z`.
+    /// The part's place. With a bench model: from the moments of its resonant wrench
+    /// ([`locate`]), the six wrench DOFs' raw apparent-mass differences fitted at `(fn, zeta)`,
+    /// with their standard errors from the noise model. Without one, from the pose's z, roll and
+    /// pitch ([`Context::pose_direction`]: a direction only, no offset).
     fn location(&self, fn_hz: f64, zeta: f64, window: Range<usize>) -> Result<Location> {
-        let names = if self.with_model { &WRENCH_CHANNELS } else { &POSE_CHANNELS };
-        let [z, r, p] = [DOF_Z, DOF_ROLL, DOF_PITCH].map(|k| self.devs.index(names[k]));
+        let Some(platform) = self.platform else {
+            return self.pose_direction(fn_hz, zeta, window);
+        };
+        let idx: Option<Vec<usize>> = WRENCH_CHANNELS.iter().map(|n| self.devs.index(n)).collect();
+        let Some(idx) = idx else {
+            return Ok(Location::unknown("the wrench of every DOF is needed to place the part".into()));
+        };
+        let list = &self.devs.list;
+        let corrected = platform.reaction.and_then(|r| self.part_wrench(&idx, &r));
+        let ch: Vec<FitChannel> = match &corrected {
+            Some(c) => c.iter().map(|(y, w)| FitChannel { y, weight: w }).collect(),
+            None => idx.iter().map(|&i| FitChannel { y: &list[i].raw, weight: &list[i].weight }).collect(),
+        };
+        let Some(lf) = fit_at(&self.devs.freq, &ch, fn_hz, zeta, window)? else {
+            return Ok(Location::unknown("the wrench cannot be fitted at the part's frequency".into()));
+        };
+        let comp = |k: usize| Component { c: lf.channels[k].c0, std_err: lf.channels[k].c0_std_err };
+        let rw = ResonantWrench { force: [comp(0), comp(1), comp(2)], moment: [comp(3), comp(4), comp(5)] };
+        Ok(locate(&rw, &LocateLimits { platform_radius_m: platform.radius_m, min_force_sigma: self.cfg.coefficient_sigma }))
+    }
+
+    /// The part's own wrench as apparent-mass differences per DOF, with fit weights: the
+    /// actuators' `Delta A_act` (wrench channels `idx`) less the platform's own reaction to its
+    /// changed motion, `Z(w) Delta(q / q_d)` (`q` the pose channels, `q_d` the driven one; see
+    /// [`PlatformReaction`]). The noise of the pose ratios adds `|Z|^2 var(q) / |q_d|^2` to each
+    /// channel's variance. `None` without every pose channel.
+    fn part_wrench(&self, idx: &[usize], reaction: &PlatformReaction) -> Option<Vec<(Vec<Complex64>, Vec<f64>)>> {
+        let list = &self.devs.list;
+        let d = self.driven_pose_index?;
+        let pose: Option<Vec<usize>> = POSE_CHANNELS.iter().map(|n| self.devs.index(n)).collect();
+        let pose = pose?;
+        let n = self.devs.freq.len();
+        let mut out: Vec<(Vec<Complex64>, Vec<f64>)> =
+            idx.iter().map(|&i| (list[i].raw.clone(), list[i].weight.iter().map(|w| 1.0 / w.max(TINY)).collect())).collect();
+        for j in 0..n {
+            let z = reaction.apparent_mass(self.devs.freq[j]);
+            let (rd, bd) = (list[d].h_run[j], list[d].h_base[j]);
+            if rd.norm() <= TINY || bd.norm() <= TINY {
+                continue;
+            }
+            for (c, &p) in pose.iter().enumerate() {
+                if p == d {
+                    continue;
+                }
+                let dg = list[p].h_run[j] / rd - list[p].h_base[j] / bd;
+                // The pose channel's noise in its own deviation's unit (an inverse-FRF difference
+                // for a coupled channel: back to an FRF difference by |H_base|^2).
+                let sigma = list[p].curves.noise_sigma[j] * if list[p].coupled { list[p].h_base[j].norm_sqr() } else { 1.0 };
+                let var_g = (sigma / bd.norm()).powi(2);
+                for (k, (y, var)) in out.iter_mut().enumerate() {
+                    y[j] -= z[(k, c)] * dg;
+                    var[j] += z[(k, c)].norm_sqr() * var_g;
+                }
+            }
+        }
+        for (_, var) in out.iter_mut() {
+            for v in var.iter_mut() {
+                *v = 1.0 / v.max(TINY);
+            }
+        }
+        Some(out)
+    }
+
+    /// Without a bench model: the direction from the raw pose deviations of z, roll and pitch
+    /// (`x ~ -pitch / z`, `y ~ roll / z`, not in m), offset when roll or pitch is significant.
+    fn pose_direction(&self, fn_hz: f64, zeta: f64, window: Range<usize>) -> Result<Location> {
+        let [z, r, p] = [DOF_Z, DOF_ROLL, DOF_PITCH].map(|k| self.devs.index(POSE_CHANNELS[k]));
         let raw_fit = match (z, r, p) {
             (Some(z), Some(r), Some(p)) => {
                 let list = &self.devs.list;
                 let ch: Vec<FitChannel> = [z, r, p].iter().map(|&i| FitChannel { y: &list[i].raw, weight: &list[i].weight }).collect();
-                // Raw differences share one scale; weights only need to be positive.
                 fit_at(&self.devs.freq, &ch, fn_hz, zeta, window)?
             }
             _ => None,
         };
         let Some(lf) = raw_fit else {
-            return Ok(Location { region: Region::Centre, azimuth_deg: 0.0, offset_m: None });
+            return Ok(Location::unknown("no pose z, roll and pitch to place the part".into()));
         };
         let (cz, cr, cp) = (lf.channels[0], lf.channels[1], lf.channels[2]);
         let x = -(cp.c0 / cz.c0).re;
         let y = (cr.c0 / cz.c0).re;
-        let significant = cr.significance().max(cp.significance()) > self.cfg.coefficient_sigma;
-        let off = x.hypot(y);
-        let scale = self.with_model;
-        let offset = significant && (!scale || off >= self.cfg.centre_radius_m);
+        let offset = cr.significance().max(cp.significance()) > self.cfg.coefficient_sigma;
         Ok(Location {
             region: if offset { Region::Offset } else { Region::Centre },
             azimuth_deg: if offset { y.atan2(x).to_degrees() } else { 0.0 },
-            offset_m: scale.then_some(if offset { off } else { 0.0 }),
+            azimuth_std_err_deg: None,
+            offset_m: None,
+            offset_std_err_m: None,
+            reason: None,
         })
     }
 

@@ -92,8 +92,6 @@ pub struct DetectConfig {
     pub band_k_sigma: f64,
     /// Significance `|c|/std_err` for a DOF, leg or location coefficient (default 3).
     pub coefficient_sigma: f64,
-    /// Location offsets below this radius are reported as centre, in m (default 0.03).
-    pub centre_radius_m: f64,
     /// Relative RMS command difference above which excitations differ (default 1e-6).
     pub excitation_tolerance: f64,
     /// Harmonic ratio (harmonics 2+3 over fundamental, run minus baseline) above which a
@@ -181,7 +179,6 @@ impl Default for DetectConfig {
             band_k_sigma: 3.0,
             repeatability_floor_rel: 0.01,
             coefficient_sigma: 3.0,
-            centre_radius_m: 0.03,
             excitation_tolerance: 1e-6,
             nonlinear_threshold: 0.05,
             onset_power_ratio: 30.0,

@@ -35,6 +35,7 @@ mod config;
 mod deviation;
 mod harmonics;
 mod inputs;
+mod locate;
 mod onsets;
 mod pairing;
 mod prepare;
@@ -129,7 +130,7 @@ impl Detector {
         let driven_pose = inputs.reference.driven_pose.as_str();
         let set = ScanSet::new(&devs, model.is_some(), driven_pose);
         let scanned = scan(&devs, &set, &cfg)?;
-        let mut judged = characterise(&scanned.accepted, &devs, &set, &cmp, driven_pose, model.is_some(), &cfg)?;
+        let mut judged = characterise(&scanned.accepted, &devs, &set, &cmp, driven_pose, model, &cfg)?;
         estimate_onsets(an, &mut judged.found, &cmp, &cfg)?;
         let findings = pair_shifts(judged.found.into_iter().map(|c| c.finding).collect(), cfg.shift_tolerance_rel);
         let band_hz = [cmp.band.lo, cmp.band.hi];

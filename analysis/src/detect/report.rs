@@ -32,21 +32,49 @@ pub enum FindingKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Region {
-    /// Near the platform centre (offset below `centre_radius_m` or not significant).
+    /// At the platform centre: the offset's 95 % interval includes zero.
     Centre,
-    /// Off centre.
+    /// Off centre: the offset's 95 % interval excludes zero.
     Offset,
+    /// Not located: the sweep axis cannot place the part, or its force is in the noise
+    /// ([`Location::reason`] says which).
+    Unknown,
 }
 
-/// Where on the platform the part sits.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Where on the platform the part sits: a measurement from the moments of its resonant wrench,
+/// with its standard errors from the noise model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Location {
-    /// Centre or offset.
+    /// Centre, offset, or unknown (with [`Location::reason`]).
     pub region: Region,
-    /// Direction in degrees (0 = +x, 90 = +y), in (-180, 180].
+    /// Direction in degrees (0 = +x, 90 = +y), in (-180, 180] (0 when unknown).
     pub azimuth_deg: f64,
-    /// Distance from the centre in m (None without a bench model: only the direction is known).
+    /// Standard error of `azimuth_deg`, in degrees (None when unknown or without a bench model).
+    #[serde(default)]
+    pub azimuth_std_err_deg: Option<f64>,
+    /// Distance from the centre in m, never beyond the platform's radius (None when unknown, and
+    /// without a bench model: only the direction is known).
     pub offset_m: Option<f64>,
+    /// Standard error of `offset_m`, in m.
+    #[serde(default)]
+    pub offset_std_err_m: Option<f64>,
+    /// Why the place is unknown (None when it is known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+impl Location {
+    /// A place that cannot be given, and why.
+    pub fn unknown(reason: String) -> Self {
+        Self {
+            region: Region::Unknown,
+            azimuth_deg: 0.0,
+            azimuth_std_err_deg: None,
+            offset_m: None,
+            offset_std_err_m: None,
+            reason: Some(reason),
+        }
+    }
 }
 
 /// One detected loose part.

@@ -320,7 +320,11 @@ fn bench_model(run: &RunRow, field: &str) -> ApiResult<Box<dyn hexbench_analysis
             ))
         }
     };
-    Ok(crate::bridge::model_of(&bench))
+    let payload: Option<hexbench_sim::Payload> = match run.spec.get("payload") {
+        Some(p) => Some(serde_json::from_value(p.clone()).map_err(|e| unusable(format!("payload: {e}")))?),
+        None => None,
+    };
+    Ok(crate::bridge::model_of(&bench, payload.as_ref()))
 }
 
 /// Why a run has no spectra (a 409 naming it): its job ended before the analysis, or it is a

@@ -236,6 +236,24 @@ impl PneumaticBench {
         Ok(Self { params, lut: ValveLut::calibrate(&params.valve), hex, leg, q_free: params.spring.free_pose(&neutral) })
     }
 
+    /// What acts on the platform besides the muscles' pressure-derived pull, at the neutral
+    /// pose, for a payload whose rigid body (its declared mass, centre of gravity and inertia;
+    /// not its loose parts) rides on the plate: the generalized mass matrix `M(q0)` of plate
+    /// and payload (seed 001 eq. 13), the muscles' viscous damping `c J^T J` (N s/m per leg
+    /// through the Jacobian `J(q0)`), and the centre spring's linear stiffness `diag(K)`
+    /// (seed 001 eq. 9), each 6x6 in pose coordinates (x, y, z, roll, pitch, yaw).
+    pub fn passive_reaction(&self, payload: &Payload) -> [nalgebra::Matrix6<f64>; 3] {
+        let q0 = self.hex.neutral_pose();
+        let tcp = Vector3::from(self.hex.geometry().tcp_offset_m);
+        let carrier = run::rigid_carrier(self.plate(), tcp, payload);
+        let g = Vector3::new(0.0, 0.0, -crate::mechanics::STANDARD_GRAVITY_M_S2);
+        let (mass, _) = Mechanics::new(carrier, &[], g).rigid_mass_and_inverse_dynamics(&q0, &Vector6::zeros(), &Vector6::zeros());
+        let j = self.hex.jacobian(&q0);
+        let damping = j.transpose() * j * self.params.muscle_damping_n_s_per_m;
+        let stiffness = nalgebra::Matrix6::from_diagonal(&Vector6::from(self.params.spring.stiffness));
+        [mass, damping, stiffness]
+    }
+
     /// The parameters.
     pub fn params(&self) -> &PneumaticParams {
         &self.params
@@ -489,6 +507,25 @@ impl Plant for PneumaticBench {
 mod tests {
     use super::*;
     use crate::trajectory::Hold;
+
+    #[test]
+    fn the_passive_reaction_is_the_rigid_mass_the_muscle_damping_and_the_spring() {
+        let mut params = PneumaticParams { platform_cog_m: [0.0; 3], ..PneumaticParams::default() };
+        params.muscle_damping_n_s_per_m = 100.0;
+        let bench = PneumaticBench::new(params).unwrap();
+        // A 14 kg point payload at the platform centre: 6 + 14 = 20 kg in each translation,
+        // no translation-rotation coupling, the plate's inertia in rotation.
+        let payload = Payload { mass_kg: 14.0, cog_m: [0.0; 3], inertia_kg_m2: Some([0.0; 3]), loose_parts: Vec::new() };
+        let [m, c, k] = bench.passive_reaction(&payload);
+        for i in 0..3 {
+            assert!((m[(i, i)] - 20.0).abs() < 1e-9, "{m}");
+            assert!(m[(i, 4)].abs() < 1e-9 && m[(i, 3)].abs() < 1e-9, "{m}");
+            assert!((m[(i + 3, i + 3)] - params.platform_inertia_kg_m2[i]).abs() < 1e-9, "{m}");
+        }
+        let j = bench.hexapod().jacobian(&bench.hexapod().neutral_pose());
+        assert!((c - j.transpose() * j * 100.0).norm() < 1e-9);
+        assert_eq!(k, nalgebra::Matrix6::from_diagonal(&Vector6::from(params.spring.stiffness)));
+    }
 
     fn payload() -> Payload {
         serde_json::from_str(
