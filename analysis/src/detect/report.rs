@@ -50,13 +50,13 @@ pub struct Location {
     /// Direction in degrees (0 = +x, 90 = +y), in (-180, 180] (0 when unknown).
     pub azimuth_deg: f64,
     /// Standard error of `azimuth_deg`, in degrees (None when unknown or without a bench model).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub azimuth_std_err_deg: Option<f64>,
     /// Distance from the centre in m, never beyond the platform's radius (None when unknown, and
     /// without a bench model: only the direction is known).
     pub offset_m: Option<f64>,
     /// Standard error of `offset_m`, in m.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub offset_std_err_m: Option<f64>,
     /// Why the place is unknown (None when it is known).
     #[serde(default, skip_serializing_if = "Option::is_none")]
