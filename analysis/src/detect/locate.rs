@@ -72,7 +72,7 @@ fn solve_xy(v: &[f64; 12], w: &[f64; 3]) -> Option<Vector2<f64>> {
     let sv = &svd.singular_values;
     let (hi, lo) = (sv.max(), sv.min());
     // Rank 2 within the double precision of the data.
-    if !(hi > 0.0) || lo <= hi * 1e-9 {
+    if hi.is_nan() || hi <= 0.0 || lo <= hi * 1e-9 {
         return None;
     }
     let x = svd.solve(&b, 0.0).ok()?;
