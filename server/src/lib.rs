@@ -17,6 +17,7 @@ pub mod regress;
 pub mod scheduler;
 pub mod signatures;
 pub mod store;
+pub mod study;
 pub mod summary;
 pub mod uff;
 

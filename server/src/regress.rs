@@ -177,15 +177,18 @@ pub fn run_case_texts(
     parallel(cases.len(), threads, opts.cancel, &|i| run_case_text(&cases[i], opts), done)
 }
 
-fn parallel(
+/// Runs `run(i)` for `i` in `0..n` on up to `threads` threads, keeping the order; `done(i, r)`
+/// is called as each finishes (from the worker thread). With `cancel` set, no new item starts;
+/// the items not run are left out. The runner of `regress` and of `study`.
+pub(crate) fn parallel<T: Send>(
     n: usize,
     threads: usize,
     cancel: Option<&AtomicBool>,
-    run: &(dyn Fn(usize) -> CaseResult + Sync),
-    done: &(dyn Fn(usize, &CaseResult) + Sync),
-) -> Vec<CaseResult> {
+    run: &(dyn Fn(usize) -> T + Sync),
+    done: &(dyn Fn(usize, &T) + Sync),
+) -> Vec<T> {
     let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<CaseResult>>> = Mutex::new(vec![None; n]);
+    let out: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|s| {
         for _ in 0..threads.max(1).min(n.max(1)) {
             s.spawn(|| {

@@ -6,6 +6,7 @@ pub mod controller;
 pub mod regress;
 pub mod run;
 pub mod serve;
+pub mod study;
 
 use std::path::PathBuf;
 
@@ -85,6 +86,10 @@ pub enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// A randomized detection study: draw cases from documented distributions (`--print-spec`),
+    /// run them in parallel, and report the false-alarm and detection rates with their 95 %
+    /// intervals, per stratum, and the POD curves (MIL-HDBK-1823A hit/miss).
+    Study(study::StudyArgs),
     /// The fault catalog built into the binary (`tests/faults` of its build): list its cases,
     /// or print one's job, so examples need no checkout.
     Catalog {
@@ -150,6 +155,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
         Command::Regress { dir, junit, jobs } => regress::regress(dir.as_deref(), junit.as_deref(), jobs),
         Command::Serve(args) => serve::serve(args),
         Command::Catalog { what } => catalog::catalog(what),
+        Command::Study(args) => study::study(args),
         Command::Controller(args) => controller::controller(args),
     }
 }
