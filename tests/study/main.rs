@@ -70,7 +70,17 @@ fn a_small_study_keeps_its_rates() {
     for dim in ["sweep_dof", "freq_band", "noise", "baseline", "bench"] {
         assert!(v["strata"][dim].as_object().is_some_and(|m| !m.is_empty()), "stratum {dim} missing");
     }
-    // BOUNDS
+    // Measured on seed 1 (issue 18's detector before its point 3 and 4 work): 3 false alarms
+    // in 23 rigid runs, 28 of 46 parts found, 0.07 extra findings per run, frequency error
+    // median 0.07 %, p95 0.9 %, location right 9 of 28. The bounds leave room for noise in the figures, not for a broken detector.
+    let rate = |key: &str| num(&v[key], "rate");
+    assert!(num(&v, "fpr") <= 0.3, "false-alarm rate {}\n{table}", num(&v, "fpr"));
+    assert!(num(&v, "tpr") >= 0.45, "detection rate {}\n{table}", num(&v, "tpr"));
+    assert!(num(&v, "extra_findings_per_run") <= 0.3, "{table}");
+    assert!(num(&v, "median_freq_err_rel") <= 0.01, "{table}");
+    assert!(num(&v, "p95_freq_err_rel") <= 0.03, "{table}");
+    assert!(rate("location_right") >= 0.15, "{table}");
+    assert!(rate("mass_within_20pct") >= 0.3, "{table}");
     let svg_text = std::fs::read_to_string(&svg).unwrap();
     assert!(svg_text.starts_with("<svg") && svg_text.contains("POD, pneumatic bench"), "{}", &svg_text[..svg_text.len().min(200)]);
     // Deterministic for a seed, whatever the number of threads: the same draws on one thread.

@@ -295,7 +295,11 @@ fn draw_once(spec: &StudySpec, rng: &mut ChaCha8Rng) -> (JobSpec, Option<(JobSpe
     let cog_az = rng.random_range(0.0..std::f64::consts::TAU);
     let cog_m = [cog_r * cog_az.cos(), cog_r * cog_az.sin(), uniform(rng, d.cog_height_m)];
     let base_inertia = [0.15, 0.15, 0.3];
-    let inertia_kg_m2 = [0, 1, 2].map(|i| base_inertia[i] * mass_kg / 20.0 * uniform(rng, d.inertia_scale));
+    // One scale for the body, and a flatter or taller shape about z (its moment between half
+    // and all of the reference's): the principal moments keep the triangle inequality.
+    let scale = uniform(rng, d.inertia_scale) * mass_kg / 20.0;
+    let z_shape = rng.random_range(0.5..=1.0);
+    let inertia_kg_m2 = [base_inertia[0] * scale, base_inertia[1] * scale, base_inertia[2] * scale * z_shape];
     let rigid = chance(rng, spec.rigid_fraction);
     let n_parts = if rigid {
         0

@@ -97,7 +97,8 @@ pub struct BenchDist {
     pub cog_radius_m: Range,
     /// Height of its centre of gravity, in m.
     pub cog_height_m: Range,
-    /// Factor on the reference inertia `[0.15, 0.15, 0.3] kg m^2 * mass / 20 kg`, per axis.
+    /// Factor on the reference inertia `[0.15, 0.15, 0.3] kg m^2 * mass / 20 kg` (the z moment
+    /// then times a shape factor drawn in 0.5-1, so the moments stay a real body's).
     pub inertia_scale: Range,
     /// Mass of a loose part, in kg (log-uniform).
     pub part_mass_kg: Range,

@@ -251,12 +251,14 @@ pub fn pod(points: &[(f64, bool)]) -> Pod {
         points: points.to_vec(),
         fit: None,
     };
+    let max_mass = points.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
     match fit_logistic(&logs, POD_MIN_POINTS) {
         Err(e) => out.reason = Some(e.to_string()),
         Ok(fit) => {
             out.beta = Some([fit.beta[0], fit.beta[1]]);
             out.fit = Some(fit);
-            out.a90_kg = fit.x_at(0.9).map(f64::exp);
+            // a90 beyond the heaviest part drawn is an extrapolation: not reported.
+            out.a90_kg = fit.x_at(0.9).map(f64::exp).filter(|a| *a <= max_mass);
             match fit.x_lower_at(0.9, Z_ONE_SIDED_95).map(f64::exp) {
                 None => {
                     out.reason = Some(if fit.beta[1] <= 0.0 {
@@ -264,6 +266,11 @@ pub fn pod(points: &[(f64, bool)]) -> Pod {
                     } else {
                         "not estimable: the 95 % lower bound never reaches 0.9 (too few points)".into()
                     })
+                }
+                Some(a) if a > max_mass => {
+                    out.reason = Some(format!(
+                        "not estimable: the 95 % lower bound reaches 0.9 only at {a:.3e} kg, above the heaviest part drawn ({max_mass:.3e} kg)"
+                    ))
                 }
                 Some(a) => {
                     out.estimable = true;
