@@ -651,7 +651,14 @@ pub(crate) mod tests {
     /// non-linear flag each fail a finding that differs, naming what differs.
     #[test]
     fn every_output_is_checked() {
-        let loc = |region, azimuth_deg, offset_m| Location { region, azimuth_deg, offset_m };
+        let loc = |region, azimuth_deg, offset_m| Location {
+            region,
+            azimuth_deg,
+            azimuth_std_err_deg: None,
+            offset_m,
+            offset_std_err_m: None,
+            reason: None,
+        };
         let cases: Vec<(&str, Finding, &str)> = vec![
             (r#""damping_ratio": 0.02"#, Finding { damping_ratio: 0.039, ..finding() }, "damping 0.0390 is 95 % off 0.02"),
             (r#""damping_ratio": 0.02, "damping_tolerance_rel": 0.5"#, Finding { damping_ratio: 0.029, ..finding() }, ""),
@@ -736,7 +743,17 @@ pub(crate) mod tests {
     fn known_failing_fields_are_reported_not_failed() {
         let e = expect(r#""offset_m": 0.15, "known_failing": {"offset_m": "offsets 20 % short (issue 22)"}"#);
         assert_eq!(e.invalid_field(""), None);
-        let at = |o| Finding { location: Location { region: Region::Offset, azimuth_deg: 0.0, offset_m: Some(o) }, ..finding() };
+        let at = |o| Finding {
+            location: Location {
+                region: Region::Offset,
+                azimuth_deg: 0.0,
+                azimuth_std_err_deg: None,
+                offset_m: Some(o),
+                offset_std_err_m: None,
+                reason: None,
+            },
+            ..finding()
+        };
         let short = verdict(at(0.119));
         assert!(e.check(&short).is_ok());
         assert_eq!(

@@ -89,10 +89,15 @@ pub struct PartTruth {
     pub band: Option<usize>,
 }
 
+/// A drawn part this close to the platform's centre counts as a centre part, in m.
+pub const TRUE_CENTRE_RADIUS_M: f64 = 0.03;
+
 impl PartTruth {
-    /// Region the detector should report (`centre` within the detector's centre radius).
+    /// Region the detector should report: `centre` within [`TRUE_CENTRE_RADIUS_M`] of it. (The
+    /// detector decides centre against offset by its offset's 95 % interval, not a radius; the
+    /// study scores a part this close to the centre as a centre part.)
     pub fn region(&self) -> Region {
-        if self.position_m[0].hypot(self.position_m[1]) < DetectConfig::default().centre_radius_m { Region::Centre } else { Region::Offset }
+        if self.position_m[0].hypot(self.position_m[1]) < TRUE_CENTRE_RADIUS_M { Region::Centre } else { Region::Offset }
     }
 
     /// Azimuth of the offset, in degrees (0 = +x).
@@ -864,7 +869,7 @@ pub fn run_study(
 ) -> StudyReport {
     let t0 = Instant::now();
     enum Item {
-        Ran(DrawResult, Vec<String>),
+        Ran(Box<DrawResult>, Vec<String>),
         Infeasible(Vec<String>),
     }
     let items = crate::regress::parallel(
@@ -874,7 +879,7 @@ pub fn run_study(
         &|i| match draw(spec, seed, i) {
             Ok(d) => {
                 let r = run_draw(spec, &d, detect, None);
-                Item::Ran(r, d.refused)
+                Item::Ran(Box::new(r), d.refused)
             }
             Err(refused) => Item::Infeasible(refused),
         },
@@ -890,7 +895,7 @@ pub fn run_study(
     for item in items {
         match item {
             Item::Ran(r, why) => {
-                results.push(r);
+                results.push(*r);
                 refused.extend(why);
             }
             Item::Infeasible(why) => {
@@ -1048,7 +1053,14 @@ mod tests {
         let f = |hz: f64, region, az, mass| Finding {
             frequency_hz: hz,
             mass_kg: Some(mass),
-            location: hexbench_analysis::Location { region, azimuth_deg: az, offset_m: Some(0.1) },
+            location: hexbench_analysis::Location {
+                region,
+                azimuth_deg: az,
+                azimuth_std_err_deg: None,
+                offset_m: Some(0.1),
+                offset_std_err_m: None,
+                reason: None,
+            },
             ..base.clone()
         };
         let parts = [truth(11.0, [0.1, 0.0, 0.05]), truth(6.0, [0.0, 0.0, 0.05])];
