@@ -117,6 +117,7 @@ fn help_lists_every_environment_variable() {
         "HEXBENCH_QUEUE_CAPACITY",
         "HEXBENCH_CONFIG",
         "HEXBENCH_CATALOG_DIR",
+        "HEXBENCH_SHUTDOWN_GRACE_S",
     ];
     // Every variable the sources read is in the list.
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../server/src");

@@ -41,7 +41,7 @@ fn a_small_study_keeps_its_rates() {
     assert!(o.status.success(), "{}", stderr(&o));
     let table = String::from_utf8_lossy(&o.stdout);
     println!("{table}\nwall time {wall:.0} s");
-    assert_eq!(stderr(&o).lines().filter(|l| l.starts_with("study [")).count(), 60, "one progress line per draw on stderr");
+    assert!(!stderr(&o).contains("study ["), "progress lines only on a terminal (stderr is a pipe here): {}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     for key in [
         "draws",

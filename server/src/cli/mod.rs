@@ -15,15 +15,15 @@ use clap::{Parser, Subcommand};
 /// The environment variables hexbench reads, as `--help` lists them.
 pub const ENVIRONMENT_HELP: &str = "\
 Environment:
-  HEXBENCH_TOKEN           serve: bearer token that writes need (unset: no token, loopback only)
-  HEXBENCH_LOG             serve, controller: log filter (tracing EnvFilter, e.g. debug or hexbench_server=debug) [default: info]
-  HEXBENCH_ADDR            serve: --addr
-  HEXBENCH_DB              serve: --db
-  HEXBENCH_SIM_BENCHES     serve: --sim-benches
-  HEXBENCH_QUEUE_CAPACITY  serve: --queue-capacity
-  HEXBENCH_CONFIG          serve: --config
-  HEXBENCH_CATALOG_DIR     serve: --catalog-dir
-  HEXBENCH_SHUTDOWN_GRACE_S serve: --shutdown-grace-s
+  HEXBENCH_TOKEN             serve: bearer token that writes need (unset: no token, loopback only)
+  HEXBENCH_LOG               serve, controller: log filter (tracing EnvFilter, e.g. debug or hexbench_server=debug) [default: info]
+  HEXBENCH_ADDR              serve: --addr
+  HEXBENCH_DB                serve: --db
+  HEXBENCH_SIM_BENCHES       serve: --sim-benches
+  HEXBENCH_QUEUE_CAPACITY    serve: --queue-capacity
+  HEXBENCH_CONFIG            serve: --config
+  HEXBENCH_CATALOG_DIR       serve: --catalog-dir
+  HEXBENCH_SHUTDOWN_GRACE_S  serve: --shutdown-grace-s
 Logs carry ANSI colour only when stderr is a terminal.";
 
 /// hexbench: loose-part detection on a hexapod vibration test bench.

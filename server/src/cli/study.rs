@@ -58,8 +58,13 @@ pub fn study(args: StudyArgs) -> Result<(), CliError> {
     let t0 = Instant::now();
     let finished = AtomicUsize::new(0);
     let n = args.draws;
+    // One line per finished draw on a terminal; nothing but errors when stderr is not one.
+    let on_terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let progress = |r: &study::DrawResult| {
         let k = finished.fetch_add(1, Ordering::Relaxed) + 1;
+        if !on_terminal {
+            return;
+        }
         let found = r.parts.iter().filter(|p| p.found).count();
         let verdict = match (&r.verdict, &r.error) {
             (Some(v), _) => format!("{v:?}"),
