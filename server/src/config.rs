@@ -238,6 +238,18 @@ mod tests {
     }
 
     #[test]
+    fn the_shutdown_grace_has_a_range() {
+        let grace = |g: f64| Config::resolve(Overrides { shutdown_grace_s: Some(g), ..Default::default() });
+        assert_eq!(Config::resolve(Overrides::default()).unwrap().shutdown_grace, std::time::Duration::from_secs(30));
+        assert_eq!(grace(0.0).unwrap().shutdown_grace, std::time::Duration::ZERO);
+        assert_eq!(grace(2.5).unwrap().shutdown_grace, std::time::Duration::from_millis(2500));
+        for bad in [-1.0, 3600.5, f64::NAN, f64::INFINITY] {
+            let e = grace(bad).unwrap_err().to_string();
+            assert!(e.contains("shutdown_grace_s"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
     fn non_loopback_needs_a_token() {
         let o = Overrides { addr: Some("0.0.0.0:8080".into()), ..Default::default() };
         assert!(Config::resolve(o.clone()).is_err());
