@@ -80,8 +80,9 @@ enum BenchSpecIn {
     },
 }
 
-/// Lays `over` on `base`: objects merge key by key, any other value replaces.
-fn overlay(base: &mut serde_json::Value, over: serde_json::Value) {
+/// Lays `over` on `base`: objects merge key by key, any other value replaces (how a bench's
+/// partial `params` override its preset; the study's `--spec` uses it the same way).
+pub fn overlay(base: &mut serde_json::Value, over: serde_json::Value) {
     match (base, over) {
         (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
             for (k, v) in o {

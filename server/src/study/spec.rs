@@ -279,23 +279,6 @@ impl Default for StudySpec {
     }
 }
 
-/// Lays `over` on `base`: objects merge key by key, any other value replaces.
-fn overlay(base: &mut serde_json::Value, over: serde_json::Value) {
-    match (base, over) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
-            for (k, v) in o {
-                match b.get_mut(&k) {
-                    Some(slot) => overlay(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (slot, v) => *slot = v,
-    }
-}
-
 impl StudySpec {
     /// The default spec with `text` (a JSON document, possibly partial) laid over it, then
     /// checked.
@@ -309,7 +292,7 @@ impl StudySpec {
             return Err("spec: must be a JSON object".into());
         }
         let mut base = serde_json::to_value(Self::default()).map_err(|e| format!("spec: {e}"))?;
-        overlay(&mut base, over);
+        hexbench_sim::overlay(&mut base, over);
         let spec: Self = serde_path_to_error::deserialize(base).map_err(|e| format!("spec.{}: {}", e.path(), e.inner()))?;
         spec.validate().map_err(|(field, why)| format!("spec.{field}: {why}"))?;
         Ok(spec)
