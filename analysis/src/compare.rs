@@ -105,6 +105,56 @@ pub fn robust_level_variance(y: &[Complex64], lag: usize, half_window: usize) ->
         .collect()
 }
 
+/// Corrects, in place, the bottom end of a running noise estimate `var` (per grid point at
+/// `freq`, in Hz) whose window of `2 half_window + 1` points is clipped at the ends of the grid
+/// (as in [`robust_noise_variance`] and [`robust_level_variance`]).
+///
+/// A clipped window at point `j` near the bottom spans `[0, j + half_window]`: its median is
+/// the noise near the window's centre, not at `j`. Where the noise has a trend along frequency
+/// that is biased: the apparent mass `Delta S / w^2` of a displacement sweep has a noise
+/// variance falling about as `f^-4`, so at the bottom of the band the estimate was half the
+/// noise, and a one-bin excursion there reached the detection threshold (the false alarms at
+/// 1.75 Hz of a 1.7-17 Hz band). The trend is measured as a power law `var ~ f^s` by least
+/// squares of `ln var` against `ln f` over the first `half_window + 1` points whose window is
+/// whole, and each clipped point is moved from its window's centre to itself along it:
+/// `var[j] *= (f[j] / f_centre)^s`. Points with a whole window are not touched; nothing is done
+/// without `2 half_window + 1` whole-window points to measure the trend on, or where the trend
+/// is not finite.
+///
+/// The top end is left as it is: there the clipped estimate errs high (conservative), and the
+/// power law of the last whole window does not hold into the band's top (where the sweep
+/// fades out): extrapolated, it put the noise below the data (`|y|^2 / var` up to 1.45 on a
+/// rigid run) and made false alarms at 16.6 Hz of a 1.7-16.7 Hz band.
+pub fn correct_clipped_bottom(var: &mut [f64], freq: &[f64], half_window: usize) {
+    let n = var.len();
+    let hw = half_window;
+    if hw == 0 || freq.len() != n || n < 4 * hw + 1 {
+        return;
+    }
+    let pts: Vec<(f64, f64)> =
+        (hw..=2 * hw).filter(|&j| var[j] > 0.0 && var[j].is_finite() && freq[j] > 0.0).map(|j| (freq[j].ln(), var[j].ln())).collect();
+    if pts.len() < 3 {
+        return;
+    }
+    let m = pts.len() as f64;
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / m, pts.iter().map(|p| p.1).sum::<f64>() / m);
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let s = sxy / sxx;
+    if !s.is_finite() {
+        return;
+    }
+    for j in 0..hw {
+        // The window's centre, a fractional grid position (linear between points).
+        let pos = (j + hw) as f64 / 2.0;
+        let i = (pos.floor() as usize).min(n - 2);
+        let centre = freq[i] + (pos - i as f64) * (freq[i + 1] - freq[i]);
+        if centre > 0.0 && freq[j] > 0.0 {
+            var[j] *= (freq[j] / centre).powf(s);
+        }
+    }
+}
+
 /// Band of baseline magnitudes per grid point: `mean +- k sigma` over several baselines.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Band {
@@ -155,6 +205,39 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
+
+    #[test]
+    fn the_clipped_bottom_follows_the_noise_trend() {
+        // Complex Gaussian noise whose variance falls as f^-4 over 1.7-17 Hz on a log grid:
+        // the plain running estimate is low at the bottom (its clipped windows measure their
+        // centres); corrected, the bottom is within 25 % of the truth.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let freq: Vec<f64> = (0..600).map(|k| 1.7 * 1.004f64.powi(k)).collect();
+        let truth: Vec<f64> = freq.iter().map(|f| f.powi(-4)).collect();
+        let y: Vec<Complex64> =
+            truth.iter().map(|v| Complex64::new(normal.sample(&mut rng), normal.sample(&mut rng)) * (v / 2.0).sqrt()).collect();
+        let hw = 60;
+        let plain = robust_noise_variance(&y, hw);
+        let mut fixed = plain.clone();
+        correct_clipped_bottom(&mut fixed, &freq, hw);
+        let mean_ratio = |v: &[f64], r: std::ops::Range<usize>| r.clone().map(|j| v[j] / truth[j]).sum::<f64>() / r.len() as f64;
+        assert!(mean_ratio(&plain, 0..10) < 0.75, "{}", mean_ratio(&plain, 0..10));
+        for r in [0..10, 0..60] {
+            let m = mean_ratio(&fixed, r.clone());
+            assert!((m - 1.0).abs() < 0.25, "{r:?}: {m}");
+        }
+        // The whole-window points and the top are untouched; a flat noise gets no correction
+        // to speak of.
+        assert_eq!(&fixed[hw..], &plain[hw..]);
+        let mut flat = vec![2.0; 600];
+        correct_clipped_bottom(&mut flat, &freq, hw);
+        assert!(flat.iter().all(|v| (v - 2.0).abs() < 1e-12), "{:?}", &flat[..3]);
+        // Too short to measure a trend on: nothing done.
+        let mut short = vec![1.0, 2.0, 3.0];
+        correct_clipped_bottom(&mut short, &freq[..3], 1);
+        assert_eq!(short, [1.0, 2.0, 3.0]);
+    }
 
     #[test]
     fn grid_and_noise() {

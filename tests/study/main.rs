@@ -58,6 +58,8 @@ fn a_small_study_keeps_its_rates() {
         "median_freq_err_rel",
         "p95_freq_err_rel",
         "location_right",
+        "location_wrong",
+        "location_unknown",
         "mass_within_20pct",
         "onset_right",
         "strata",
@@ -72,18 +74,24 @@ fn a_small_study_keeps_its_rates() {
     }
     // Measured on seed 1 (issue 18's detector before its point 3 and 4 work): 3 false alarms
     // in 23 rigid runs, 28 of 46 parts found, 0.07 extra findings per run, frequency error
-    // median 0.07 %, p95 0.9 %, location right 9 of 28 with the old fixed-radius location, 4 of
-    // 28 since location is measured from the wrench's moments: the study still scores a
-    // `unknown` location (a horizontal or weak resonant force) as wrong, until it scores
-    // against the reported intervals (issue 22). The bounds leave room for noise in the
-    // figures, not for a broken detector.
+    // median 0.07 %, p95 0.9 %. Since the noise estimate's ends follow the noise's trend along
+    // frequency (the false alarms just above the band's bottom), 2 false alarms in 23, the rest
+    // unchanged. Location, scored against the reported 95 % intervals with `unknown` counted
+    // apart (issue 22): right 5, wrong 1, unknown 22 of 28 found parts (with the old scoring,
+    // region and 45 deg with unknown counted as wrong, 4 of 28 were right). The bounds leave
+    // room for noise in the figures, not for a broken detector: a detector that places parts
+    // outside its own intervals fails `location_wrong`, one that stops placing them fails
+    // `location_right`.
     let rate = |key: &str| num(&v[key], "rate");
-    assert!(num(&v, "fpr") <= 0.3, "false-alarm rate {}\n{table}", num(&v, "fpr"));
+    assert!(num(&v, "fpr") <= 0.2, "false-alarm rate {}\n{table}", num(&v, "fpr"));
     assert!(num(&v, "tpr") >= 0.45, "detection rate {}\n{table}", num(&v, "tpr"));
     assert!(num(&v, "extra_findings_per_run") <= 0.3, "{table}");
     assert!(num(&v, "median_freq_err_rel") <= 0.01, "{table}");
     assert!(num(&v, "p95_freq_err_rel") <= 0.03, "{table}");
-    assert!(rate("location_right") >= 0.07, "{table}");
+    assert!(rate("location_right") >= 0.1, "{table}");
+    assert!(rate("location_wrong") <= 0.15, "{table}");
+    let placed = num(&v["location_right"], "k") + num(&v["location_wrong"], "k") + num(&v["location_unknown"], "k");
+    assert_eq!(placed, num(&v, "found"), "every found part is scored right, wrong or unknown");
     assert!(rate("mass_within_20pct") >= 0.3, "{table}");
     let svg_text = std::fs::read_to_string(&svg).unwrap();
     assert!(svg_text.starts_with("<svg") && svg_text.contains("POD, pneumatic bench"), "{}", &svg_text[..svg_text.len().min(200)]);

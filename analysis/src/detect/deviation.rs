@@ -11,7 +11,7 @@ use super::comparison::Comparison;
 use super::config::DetectConfig;
 use super::report::{ChannelCurves, ChannelPhase, DeltaMassCurve};
 use crate::channels::WRENCH_CHANNELS;
-use crate::compare::{complex_mean_variance, magnitude_band, robust_level_variance, robust_noise_variance};
+use crate::compare::{complex_mean_variance, correct_clipped_bottom, magnitude_band, robust_level_variance, robust_noise_variance};
 use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
 
@@ -125,7 +125,7 @@ impl Deviation {
         let (h_base, spread) = complex_mean_variance(&hb);
         let raw = difference(&h_run, &h_base, freq, wrench);
         // Only the pose and leg channels can be coupled (the wrench needs no raw noise).
-        let raw_noise = (!wrench).then(|| robust_noise_variance(&raw, cfg.noise_half_window));
+        let raw_noise = (!wrench).then(|| noise_variance(&raw, freq, cfg));
         // |H_base| and |H_run| once: the tests below and the curves all read them.
         let base_mag: Vec<f64> = h_base.iter().map(|h| h.norm()).collect();
         let run_mag: Vec<f64> = h_run.iter().map(|h| h.norm()).collect();
@@ -139,10 +139,10 @@ impl Deviation {
         // An uncoupled channel's deviation is `raw` itself: its noise is already known.
         let mut var = match raw_noise {
             Some(v) if !coupled => v,
-            _ => robust_noise_variance(&y_new, cfg.noise_half_window),
+            _ => noise_variance(&y_new, freq, cfg),
         };
         let kind = Kind { wrench, coupled };
-        raise_to_local_level(&mut var, &y_new, cfg);
+        raise_to_local_level(&mut var, &y_new, freq, cfg);
         if hb.len() > 1 {
             raise_to_spread(&mut var, &spread, &h_base, freq, nb, kind);
         }
@@ -179,11 +179,22 @@ fn difference(h_run: &[Complex64], h_base: &[Complex64], freq: &[f64], wrench: b
     }
 }
 
+/// The running noise estimate of a deviation curve `y` on the grid `freq`, its bottom end corrected
+/// for the noise's trend along frequency ([`correct_clipped_bottom`]).
+fn noise_variance(y: &[Complex64], freq: &[f64], cfg: &DetectConfig) -> Vec<f64> {
+    let mut var = robust_noise_variance(y, cfg.noise_half_window);
+    correct_clipped_bottom(&mut var, freq, cfg.noise_half_window);
+    var
+}
+
 /// Sweep errors are correlated along frequency: the local level of the deviation (robust to a
-/// narrow resonance) bounds the noise from below (`level_half_window` 0: off).
-fn raise_to_local_level(var: &mut [f64], y: &[Complex64], cfg: &DetectConfig) {
+/// narrow resonance, its bottom end corrected like the noise's) bounds the noise from below
+/// (`level_half_window` 0: off).
+fn raise_to_local_level(var: &mut [f64], y: &[Complex64], freq: &[f64], cfg: &DetectConfig) {
     if cfg.level_half_window > 0 {
-        for (v, l) in var.iter_mut().zip(robust_level_variance(y, cfg.level_lag, cfg.level_half_window)) {
+        let mut level = robust_level_variance(y, cfg.level_lag, cfg.level_half_window);
+        correct_clipped_bottom(&mut level, freq, cfg.level_half_window);
+        for (v, l) in var.iter_mut().zip(level) {
             *v = v.max(l);
         }
     }

@@ -89,15 +89,14 @@ pub struct PartTruth {
     pub band: Option<usize>,
 }
 
-/// A drawn part this close to the platform's centre counts as a centre part, in m.
-pub const TRUE_CENTRE_RADIUS_M: f64 = 0.03;
+/// Two-sided 95 % quantile of the normal distribution (the detector's location intervals are
+/// `value +- Z95 std_err`).
+pub const Z95: f64 = 1.959_963_984_540_054;
 
 impl PartTruth {
-    /// Region the detector should report: `centre` within [`TRUE_CENTRE_RADIUS_M`] of it. (The
-    /// detector decides centre against offset by its offset's 95 % interval, not a radius; the
-    /// study scores a part this close to the centre as a centre part.)
-    pub fn region(&self) -> Region {
-        if self.position_m[0].hypot(self.position_m[1]) < TRUE_CENTRE_RADIUS_M { Region::Centre } else { Region::Offset }
+    /// Distance of the part from the platform's axis, in m.
+    pub fn offset_m(&self) -> f64 {
+        self.position_m[0].hypot(self.position_m[1])
     }
 
     /// Azimuth of the offset, in degrees (0 = +x).
@@ -435,8 +434,12 @@ pub struct PartResult {
     pub found: bool,
     /// Relative frequency error of the matching finding.
     pub freq_err_rel: Option<f64>,
-    /// Region (and, offset, azimuth within 45 deg) right, for a found part.
-    pub location_right: Option<bool>,
+    /// How the reported location scores against the truth, for a found part
+    /// ([`score_location`]).
+    pub location: Option<LocationScore>,
+    /// Why the detector gave no place (a location scored `unknown`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub location_reason: Option<String>,
     /// Mass estimate within 20 %, for a found linear part (no clearance).
     pub mass_within_20pct: Option<bool>,
     /// Onset within the tolerance, for a found part whose onset is observable.
@@ -491,6 +494,45 @@ fn angle_diff_deg(a: f64, b: f64) -> f64 {
     d.min(360.0 - d)
 }
 
+/// How a reported location scores against the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LocationScore {
+    /// The true place lies inside the reported 95 % intervals.
+    Right,
+    /// A place was reported, and the truth lies outside its 95 % intervals.
+    Wrong,
+    /// The detector said it cannot place the part (`region: "unknown"`, with its reason): not
+    /// a wrong place, and counted apart.
+    Unknown,
+}
+
+/// Scores the location `loc` a finding reports for the part `t` against the reported 95 %
+/// intervals (issue 22, point 2), not against a fixed radius:
+/// - `unknown` when the detector reports `region: "unknown"`;
+/// - the true offset `|(x, y)|` must lie in `[max(0, offset - Z95 se), offset + Z95 se]` (so
+///   a `centre` report, whose interval includes zero, is right for a part at the centre and for
+///   one within its interval's upper end);
+/// - an `offset` report (its interval excludes zero) must also have the true azimuth within
+///   `azimuth +- Z95 azimuth_se` (at least +-1 deg of rounding; a report without a standard
+///   error keeps the issue's 45 deg);
+/// - a report without an offset (no bench model) is judged by its azimuth alone.
+pub fn score_location(loc: &hexbench_analysis::Location, t: &PartTruth) -> LocationScore {
+    if loc.region == Region::Unknown {
+        return LocationScore::Unknown;
+    }
+    let d = t.offset_m();
+    let offset_ok = loc.offset_m.is_none_or(|o| {
+        let half = Z95 * loc.offset_std_err_m.unwrap_or(0.0);
+        (o - half).max(0.0) <= d && d <= o + half
+    });
+    let azimuth_ok = loc.region == Region::Centre || {
+        let half = loc.azimuth_std_err_deg.map_or(45.0, |se| (Z95 * se).max(1.0));
+        angle_diff_deg(loc.azimuth_deg, t.azimuth_deg()) <= half
+    };
+    if offset_ok && azimuth_ok { LocationScore::Right } else { LocationScore::Wrong }
+}
+
 /// Matches parts to findings: each part the nearest unused finding within its tolerance.
 fn judge(spec: &StudySpec, parts: &[PartTruth], findings: &[Finding]) -> (Vec<PartResult>, usize) {
     let mut used = vec![false; findings.len()];
@@ -508,7 +550,8 @@ fn judge(spec: &StudySpec, parts: &[PartTruth], findings: &[Finding]) -> (Vec<Pa
             truth: t.clone(),
             found: false,
             freq_err_rel: None,
-            location_right: None,
+            location: None,
+            location_reason: None,
             mass_within_20pct: None,
             onset_right: None,
             found_mass_kg: None,
@@ -518,10 +561,8 @@ fn judge(spec: &StudySpec, parts: &[PartTruth], findings: &[Finding]) -> (Vec<Pa
             let f = &findings[i];
             r.found = true;
             r.freq_err_rel = Some(err);
-            r.location_right = Some(
-                f.location.region == t.region()
-                    && (t.region() == Region::Centre || angle_diff_deg(f.location.azimuth_deg, t.azimuth_deg()) <= 45.0),
-            );
+            r.location = Some(score_location(&f.location, t));
+            r.location_reason = f.location.reason.clone();
             r.found_mass_kg = f.mass_kg;
             if t.gap_m.is_none() {
                 r.mass_within_20pct = Some(f.mass_kg.is_some_and(|m| (m - t.mass_kg).abs() <= 0.2 * t.mass_kg));
@@ -588,7 +629,8 @@ pub fn run_draw(spec: &StudySpec, d: &Draw, detect: &DetectConfig, cancel: Optio
                 truth: t.clone(),
                 found: false,
                 freq_err_rel: None,
-                location_right: None,
+                location: None,
+                location_reason: None,
                 mass_within_20pct: None,
                 onset_right: None,
                 found_mass_kg: None,
@@ -622,8 +664,14 @@ pub struct Rates {
     pub median_freq_err_rel: Option<f64>,
     /// 95th percentile of the same.
     pub p95_freq_err_rel: Option<f64>,
-    /// Found parts located right.
+    /// Found parts whose true place lies inside the reported 95 % intervals.
     pub location_right: Proportion,
+    /// Found parts placed, with the truth outside the reported intervals.
+    pub location_wrong: Proportion,
+    /// Found parts the detector could not place (`region: "unknown"`).
+    pub location_unknown: Proportion,
+    /// Of the found parts the detector placed, those placed right.
+    pub location_right_of_placed: Proportion,
     /// Found linear parts with the mass within 20 %.
     pub mass_within_20pct: Proportion,
     /// Found parts with an observable onset, reported within the tolerance.
@@ -653,7 +701,10 @@ fn rates(draws: &[&DrawResult], part_ok: &dyn Fn(&PartResult) -> bool) -> Rates 
         extra_findings_per_run: (!ran.is_empty()).then(|| extra as f64 / ran.len() as f64),
         median_freq_err_rel: quantile(&errs, 0.5),
         p95_freq_err_rel: quantile(&errs, 0.95),
-        location_right: count(&|p| p.location_right),
+        location_right: count(&|p| p.location.map(|l| l == LocationScore::Right)),
+        location_wrong: count(&|p| p.location.map(|l| l == LocationScore::Wrong)),
+        location_unknown: count(&|p| p.location.map(|l| l == LocationScore::Unknown)),
+        location_right_of_placed: count(&|p| p.location.filter(|l| *l != LocationScore::Unknown).map(|l| l == LocationScore::Right)),
         mass_within_20pct: count(&|p| p.mass_within_20pct),
         onset_right: count(&|p| p.onset_right),
     }
@@ -705,8 +756,12 @@ pub struct StudyReport {
     pub median_freq_err_rel: Option<f64>,
     /// Its 95th percentile.
     pub p95_freq_err_rel: Option<f64>,
-    /// Found parts located right.
+    /// Found parts whose true place lies inside the reported 95 % intervals.
     pub location_right: Proportion,
+    /// Found parts placed wrong (the truth outside the reported intervals).
+    pub location_wrong: Proportion,
+    /// Found parts the detector could not place (`unknown`, with its reason).
+    pub location_unknown: Proportion,
     /// Found linear parts with the mass within 20 %.
     pub mass_within_20pct: Proportion,
     /// The same at 1x noise.
@@ -841,6 +896,8 @@ pub fn report(
         median_freq_err_rel: overall.median_freq_err_rel,
         p95_freq_err_rel: overall.p95_freq_err_rel,
         location_right: overall.location_right,
+        location_wrong: overall.location_wrong,
+        location_unknown: overall.location_unknown,
         mass_within_20pct: overall.mass_within_20pct,
         mass_within_20pct_1x_noise: rates(&one_x, &any).mass_within_20pct,
         onset_right: overall.onset_right,
@@ -921,7 +978,7 @@ fn prop(p: &Proportion) -> String {
 /// One line of the strata table.
 fn rates_line(label: &str, r: &Rates) -> String {
     format!(
-        "| {label} | {} | {} | {} | {} | {} / {} | {} | {} | {} |\n",
+        "| {label} | {} | {} | {} | {} | {} / {} | {} | {} | {} | {} |\n",
         r.draws,
         prop(&r.fpr),
         prop(&r.tpr),
@@ -929,6 +986,7 @@ fn rates_line(label: &str, r: &Rates) -> String {
         r.median_freq_err_rel.map_or("n/a".into(), |x| format!("{:.2} %", x * 100.0)),
         r.p95_freq_err_rel.map_or("n/a".into(), |x| format!("{:.2} %", x * 100.0)),
         prop(&r.location_right),
+        prop(&r.location_unknown),
         prop(&r.mass_within_20pct),
         prop(&r.onset_right),
     )
@@ -951,14 +1009,17 @@ pub fn table(r: &StudyReport) -> String {
         r.p95_freq_err_rel.map_or("n/a".into(), |x| format!("{:.2} %", x * 100.0)),
     ));
     s.push_str(&format!(
-        "location right {}\nmass within 20 % {} (1x noise {})\nonset right {}\n\n",
+        "location (found parts, against the reported 95 % intervals) right {}, wrong {}, unknown {}; right of those placed {}\nmass within 20 % {} (1x noise {})\nonset right {}\n\n",
         prop(&r.location_right),
+        prop(&r.location_wrong),
+        prop(&r.location_unknown),
+        prop(&r.overall.location_right_of_placed),
         prop(&r.mass_within_20pct),
         prop(&r.mass_within_20pct_1x_noise),
         prop(&r.onset_right)
     ));
-    s.push_str("| stratum | draws | false alarms [95 %] | detected [95 %] | extra/run | freq err median / p95 | location right | mass within 20 % | onset right |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| stratum | draws | false alarms [95 %] | detected [95 %] | extra/run | freq err median / p95 | location right | location unknown | mass within 20 % | onset right |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     s.push_str(&rates_line("all", &r.overall));
     for (dim, groups) in &r.strata {
         for (k, v) in groups {
@@ -1056,22 +1117,63 @@ mod tests {
             location: hexbench_analysis::Location {
                 region,
                 azimuth_deg: az,
-                azimuth_std_err_deg: None,
+                azimuth_std_err_deg: Some(10.0),
                 offset_m: Some(0.1),
-                offset_std_err_m: None,
+                offset_std_err_m: Some(0.01),
                 reason: None,
             },
             ..base.clone()
         };
         let parts = [truth(11.0, [0.1, 0.0, 0.05]), truth(6.0, [0.0, 0.0, 0.05])];
-        let findings = [f(11.1, Region::Offset, 30.0, 0.55), f(4.0, Region::Centre, 0.0, 0.5), f(10.8, Region::Offset, 0.0, 0.5)];
+        let findings = [f(11.1, Region::Offset, 15.0, 0.55), f(4.0, Region::Centre, 0.0, 0.5), f(10.8, Region::Offset, 0.0, 0.5)];
         let (r, extra) = judge(&spec, &parts, &findings);
         assert!(r[0].found && (r[0].freq_err_rel.unwrap() - 0.1 / 11.0).abs() < 1e-12);
-        assert_eq!((r[0].location_right, r[0].mass_within_20pct), (Some(true), Some(true)));
+        assert_eq!((r[0].location, r[0].mass_within_20pct), (Some(LocationScore::Right), Some(true)));
         assert!(!r[1].found);
         assert_eq!(extra, 2);
         let far = [f(11.0, Region::Offset, 90.0, 1.0)];
         let (r, _) = judge(&spec, &parts[..1], &far);
-        assert_eq!((r[0].location_right, r[0].mass_within_20pct), (Some(false), Some(false)));
+        assert_eq!((r[0].location, r[0].mass_within_20pct), (Some(LocationScore::Wrong), Some(false)));
+        // An unknown place is unknown, with the detector's reason, not wrong.
+        let unknown =
+            [Finding { location: hexbench_analysis::Location::unknown("horizontal".into()), ..f(11.0, Region::Offset, 0.0, 0.5) }];
+        let (r, _) = judge(&spec, &parts[..1], &unknown);
+        assert_eq!((r[0].location, r[0].location_reason.as_deref()), (Some(LocationScore::Unknown), Some("horizontal")));
+    }
+
+    fn located(region: Region, offset_m: f64, se_m: f64, az_deg: f64, az_se_deg: f64) -> hexbench_analysis::Location {
+        hexbench_analysis::Location {
+            region,
+            azimuth_deg: az_deg,
+            azimuth_std_err_deg: Some(az_se_deg),
+            offset_m: Some(offset_m),
+            offset_std_err_m: Some(se_m),
+            reason: None,
+        }
+    }
+
+    #[test]
+    fn location_is_scored_against_the_reported_intervals() {
+        let at = |x: f64, y: f64| truth(11.0, [x, y, 0.05]);
+        // Offset 0.10 +- 1.96 x 0.01 m: a part at 0.085 m is inside, one at 0.075 m outside.
+        let loc = located(Region::Offset, 0.10, 0.01, 0.0, 5.0);
+        assert_eq!(score_location(&loc, &at(0.085, 0.0)), LocationScore::Right);
+        assert_eq!(score_location(&loc, &at(0.075, 0.0)), LocationScore::Wrong);
+        // Azimuth 0 +- 1.96 x 5 deg: 9 deg off is right, 11 deg off is wrong.
+        let r = 0.1;
+        assert_eq!(score_location(&loc, &at(r * 9f64.to_radians().cos(), r * 9f64.to_radians().sin())), LocationScore::Right);
+        assert_eq!(score_location(&loc, &at(r * 11f64.to_radians().cos(), r * 11f64.to_radians().sin())), LocationScore::Wrong);
+        // A centre report (its interval [0, 0.004 + 0.0196] includes zero): right for a centre
+        // part and one 2 cm off in any direction, wrong for one 3 cm off; no azimuth is judged.
+        let centre = located(Region::Centre, 0.004, 0.01, 120.0, 180.0);
+        assert_eq!(score_location(&centre, &at(0.0, 0.0)), LocationScore::Right);
+        assert_eq!(score_location(&centre, &at(-0.02, 0.0)), LocationScore::Right);
+        assert_eq!(score_location(&centre, &at(0.0, 0.03)), LocationScore::Wrong);
+        // No fixed radius: an offset report of 1.5 cm +- 0.4 cm is right for a part 1.5 cm off,
+        // wrong for a part at the centre.
+        let near = located(Region::Offset, 0.015, 0.002, 90.0, 8.0);
+        assert_eq!(score_location(&near, &at(0.0, 0.015)), LocationScore::Right);
+        assert_eq!(score_location(&near, &at(0.0, 0.0)), LocationScore::Wrong);
+        assert_eq!(score_location(&hexbench_analysis::Location::unknown("weak".into()), &at(0.0, 0.0)), LocationScore::Unknown);
     }
 }
