@@ -55,6 +55,30 @@ pub struct JobDocument {
     /// The `seeds` of a regression case file: the noise seeds it must pass on (`None`: the
     /// job's own seed).
     pub seeds: Option<Vec<u64>>,
+    /// The `baseline` of a regression case file: fields laid over the rigid twin (with
+    /// [`hexbench_sim::overlay`]) to make the baseline differ from the run by a nuisance, as
+    /// another day on the bench would (`None`: the rigid twin itself).
+    pub baseline: Option<Value>,
+}
+
+impl JobDocument {
+    /// The baseline job of a case file run on `seed`: the rigid twin of the job on that seed
+    /// (with [`crate::pipeline::twin_seed`]), with the case's `baseline` fields laid over it.
+    /// `None` when the case has no `baseline` (the pipeline's own rigid twin is used).
+    ///
+    /// # Errors
+    /// When the overlaid spec is not a job, or does not validate, naming the `baseline.` field.
+    pub fn baseline_job(&self, seed: u64) -> Result<Option<ValidJob>, JobFileError> {
+        let Some(over) = &self.baseline else { return Ok(None) };
+        let twin = JobSpec { seed, ..self.job.clone() }.rigid_twin(crate::pipeline::twin_seed(seed));
+        let mut v = serde_json::to_value(&twin).map_err(|e| JobFileError::Field { field: "baseline".into(), reason: e.to_string() })?;
+        hexbench_sim::overlay(&mut v, over.clone());
+        let spec = job_from_value(v, "baseline.")?;
+        spec.validate().map(Some).map_err(|e| match e {
+            SimError::Invalid { field, reason } => JobFileError::Invalid(SimError::Invalid { field: format!("baseline.{field}"), reason }),
+            other => JobFileError::Invalid(other),
+        })
+    }
 }
 
 /// Deserializes a job from a JSON value, naming the offending field on error.
@@ -84,15 +108,25 @@ pub fn parse_document(text: &str) -> Result<JobDocument, JobFileError> {
                     }
                 },
             };
+            let baseline = match map.remove("baseline") {
+                None => None,
+                Some(v @ Value::Object(_)) => Some(v),
+                Some(_) => {
+                    return Err(JobFileError::Field {
+                        field: "baseline".into(),
+                        reason: "an object of job fields laid over the rigid twin".into(),
+                    });
+                }
+            };
             if let Some(k) = map.keys().find(|k| *k != "description") {
                 return Err(JobFileError::Field {
                     field: k.clone(),
-                    reason: "unknown field of a case file (expected `job`, `expect`, `seeds`, `description`)".into(),
+                    reason: "unknown field of a case file (expected `job`, `expect`, `seeds`, `baseline`, `description`)".into(),
                 });
             }
-            Ok(JobDocument { job: job_from_value(job, "job.")?, expect, prefix: "job.", seeds })
+            Ok(JobDocument { job: job_from_value(job, "job.")?, expect, prefix: "job.", seeds, baseline })
         }
-        other => Ok(JobDocument { job: job_from_value(other, "")?, expect: None, prefix: "", seeds: None }),
+        other => Ok(JobDocument { job: job_from_value(other, "")?, expect: None, prefix: "", seeds: None, baseline: None }),
     }
 }
 
@@ -112,6 +146,35 @@ mod tests {
 
     const JOB: &str = r#"{"bench": {"model": "pneumatic"}, "payload": {"mass_kg": 20},
         "excitation": {"type": "dwell", "dofs": {"z": 1}, "freq_hz": 5, "duration_s": 1, "amplitude": {"displacement": 0.0005}}}"#;
+
+    /// A case's `baseline`: its fields laid over the rigid twin of the job on each seed.
+    #[test]
+    fn a_case_baseline_is_the_rigid_twin_with_its_fields() {
+        let part = r#"{"mass_kg": 0.5, "position_m": [0, 0, 0.07], "damping_ratio": 0.02,
+            "freq_hz": {"x": 60, "y": 60, "z": 11, "roll": 60, "pitch": 60, "yaw": 60}}"#;
+        let job = JOB
+            .replace("\"duration_s\": 1,", "\"duration_s\": 4,")
+            .replace("\"mass_kg\": 20}", &format!("\"mass_kg\": 20, \"loose_parts\": [{part}]}}"));
+        let case = |baseline: &str| format!(r#"{{"job": {job}, "expect": {{"verdict": "pass"}}, "baseline": {baseline}}}"#);
+        let doc = parse_document(&case(r#"{"payload": {"mass_kg": 20.4}, "noise": {"scale": 0.5}}"#)).unwrap();
+        let b = doc.baseline_job(7).unwrap().unwrap();
+        let b = b.spec();
+        assert_eq!(b.payload.mass_kg, 20.4);
+        assert_eq!(b.noise.scale, 0.5);
+        assert_eq!(b.seed, crate::pipeline::twin_seed(7), "the twin's noise seed of the run's seed");
+        assert!(b.payload.loose_parts.iter().all(|p| p.rigid), "the twin's parts are rigid");
+        assert_eq!(b.payload.loose_parts[0].mass_kg, 0.5, "fields not given are the twin's");
+        // Without `baseline`: the pipeline's own twin.
+        let plain = format!(r#"{{"job": {job}, "expect": {{"verdict": "pass"}}}}"#);
+        assert!(parse_document(&plain).unwrap().baseline_job(7).unwrap().is_none());
+        // A bad field names itself under `baseline.`; a baseline that is no object is refused.
+        let e = parse_document(&case(r#"{"payload": {"mass_kg": -1}}"#)).unwrap().baseline_job(7).unwrap_err();
+        assert_eq!(e.to_string().split(':').next(), Some("baseline.payload.mass_kg"), "{e}");
+        let e = parse_document(&case(r#"{"payload": {"colour": 1}}"#)).unwrap().baseline_job(7).unwrap_err();
+        assert!(e.to_string().starts_with("baseline.payload") && e.to_string().contains("colour"), "{e}");
+        let e = parse_document(&case("[1]")).unwrap_err();
+        assert_eq!(e.field().as_deref(), Some("baseline"), "{e}");
+    }
 
     #[test]
     fn errors_name_the_field() {

@@ -163,7 +163,17 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
                 Err(e) => return fail(description, Some(expected), format!("seed {seed}: {e}")),
             }
         };
-        let (found, why, note) = match run_seed(&job, &expected, opts, &cancelled) {
+        let baseline = match doc.baseline_job(seed) {
+            Ok(b) => b,
+            Err(e) => {
+                return fail(
+                    description,
+                    Some(expected),
+                    if seeds.len() > 1 { format!("seed {seed}: invalid case: {e}") } else { format!("invalid case: {e}") },
+                );
+            }
+        };
+        let (found, why, note) = match run_seed(&job, baseline.as_ref(), &expected, opts, &cancelled) {
             Ok(x) => x,
             Err(e) => return fail(description, Some(expected), if seeds.len() > 1 { format!("seed {seed}: {e}") } else { e }),
         };
@@ -198,20 +208,40 @@ pub fn run_case_text(case: &CaseText, opts: RunOptions<'_>) -> CaseResult {
 }
 
 /// One seed of a case: the verdict, why it fails the expectation, and the known-failing notes.
+///
+/// `baseline`: the case's own baseline job (its rigid twin with a nuisance), simulated before
+/// the run; `None`: the rigid twin, simulated beside it.
 fn run_seed(
     job: &hexbench_sim::ValidJob,
+    baseline: Option<&hexbench_sim::ValidJob>,
     expected: &Expectation,
     opts: RunOptions<'_>,
     cancelled: &dyn Fn() -> bool,
 ) -> Result<(Verdict, Vec<String>, Vec<String>), String> {
-    let o = pipeline::run(&InProcess, job, Baseline::RigidTwin, opts.detect, &mut |_| !cancelled())
-        .map_err(|e| format!("{:#}", anyhow::Error::from(e)))?;
+    let err = |e: pipeline::PipelineError| format!("{:#}", anyhow::Error::from(e));
+    let baseline = match baseline {
+        None => Baseline::RigidTwin,
+        Some(b) => {
+            let out = b.run(&mut |_| !cancelled()).map_err(|e| format!("baseline: {e}"))?;
+            if !out.completed {
+                return Err("cancelled".into());
+            }
+            Baseline::Recordings(vec![crate::bridge::recording_of(&out)])
+        }
+    };
+    let o = pipeline::run(&InProcess, job, baseline, opts.detect, &mut |_| !cancelled()).map_err(err)?;
     match (o.analysis, o.positioning, &expected.positioning) {
         (Some(analysis), _, _) => {
             let verdict = analysis.verdict;
             let mut reasons = expected.check(&verdict).err().unwrap_or_default();
-            reasons.extend(spurious_onsets(job, &verdict));
-            let notes = expected.notes(&verdict);
+            let mut notes = expected.notes(&verdict);
+            // A case naming `onset_s` under `known_failing` knows of a false onset: a note.
+            let onsets = spurious_onsets(job, &verdict);
+            if expected.findings.iter().any(|f| f.known_failing.contains_key("onset_s")) {
+                notes.extend(onsets.into_iter().map(|w| format!("known: {w}")));
+            } else {
+                reasons.extend(onsets);
+            }
             Ok((verdict, reasons, notes))
         }
         (None, Some(p), Some(want)) => {
@@ -491,6 +521,20 @@ mod tests {
         ]
     }
 
+    /// The breakages that make the detector see what is not there.
+    fn over_sensitive(what: &str) -> bool {
+        // None yet (session 11, measured on one seed): `min_snr` 8 -> 1 with no mass threshold
+        // leaves rigid-none passing, and `repeatability_floor_rel = 0` leaves
+        // nuisance-rigid-payload-plus2pct passing; the tail, shadow and driven-DOF rules hold.
+        let _ = what;
+        false
+    }
+
+    /// A reason that is a false alarm (a finding where the case expects none).
+    fn false_alarm(reason: &str) -> bool {
+        reason.contains("verdict LoosePart, expected Pass") || reason.contains("unexpected finding")
+    }
+
     /// Catalog cases by name; a name the catalog lacks is read from `tests/faults-pending`
     /// (`two-parts-6-7-damped`: at the edge on other seeds, but on its own seed the one case
     /// a too-strict tail rule fails).
@@ -537,6 +581,9 @@ mod tests {
             assert!(bad.iter().all(|r| !r.pass), "{what} should fail {must_fail}:\n{}", table(&bad));
             let reasons = bad[0].reasons.join("; ");
             assert!(reasons.contains(why), "{what} should fail {must_fail} with {why:?}, not: {reasons}");
+            if over_sensitive(what) {
+                assert!(bad[0].reasons.iter().all(|w| false_alarm(w)), "{what}: {must_fail} fails for other than false alarms: {reasons}");
+            }
         }
     }
 
@@ -549,12 +596,78 @@ mod tests {
         let catalog = Catalog::embedded().unwrap();
         let cases: Vec<CaseText> = catalog.cases.iter().map(Catalog::text_of).collect();
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let readme = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md")).unwrap();
+        let quoted = readme_broken_table(&readme);
+        let mut measured = Vec::new();
+        let mut wrong = Vec::new();
         for (what, detect, must_fail, _) in broken_detectors() {
             let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None, seeds: 1 }, &|_, _| {});
             let failed: Vec<&str> = results.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
             println!("== broken detector: {what}: {} of {} cases fail: {failed:?}\n{}", failed.len(), results.len(), table(&results));
             assert!(failed.contains(&must_fail), "{what}");
+            // The rigid and nuisance controls (cases expecting a pass) that fail, and for
+            // an over-sensitive breakage each of them for a false alarm.
+            let controls: Vec<&CaseResult> =
+                results.iter().filter(|r| !r.pass && r.expected.as_ref().is_some_and(|e| e.verdict == VerdictKind::Pass)).collect();
+            if over_sensitive(what) {
+                assert!(!controls.is_empty(), "{what}: no rigid control fails");
+                for r in &controls {
+                    assert!(
+                        r.reasons.iter().any(|w| false_alarm(w)),
+                        "{what}: {} fails, but not for a false alarm: {:?}",
+                        r.name,
+                        r.reasons
+                    );
+                }
+            }
+            measured.push(format!("| {what} | {} | {} |", failed.len(), controls.len()));
+            if quoted.get(what) != Some(&Some((failed.len(), controls.len()))) {
+                wrong.push(format!("{what}: README says {:?}, measured ({}, {})", quoted.get(what), failed.len(), controls.len()));
+            }
         }
+        assert_eq!(quoted.len(), broken_detectors().len(), "README's table lists other breakages than the test:\n{}", measured.join("\n"));
+        assert!(
+            wrong.is_empty(),
+            "README's broken-detector table is not what the catalog gives ({} cases):\n{}\nmeasured:\n{}",
+            cases.len(),
+            wrong.join("\n"),
+            measured.join("\n")
+        );
+    }
+
+    /// README's whole-catalog broken-detector table: breakage -> (cases failed, rigid and
+    /// nuisance controls among them). Its rows follow the line `<!-- broken-detector table -->`.
+    /// A row whose counts do not read as numbers (`not measured`) reads as `None`.
+    fn readme_broken_table(readme: &str) -> std::collections::BTreeMap<String, Option<(usize, usize)>> {
+        let start = readme.find("<!-- broken-detector table -->").expect("README has the broken-detector table marker");
+        readme[start..]
+            .lines()
+            .skip(1)
+            .skip_while(|l| !l.starts_with('|'))
+            .take_while(|l| l.starts_with('|'))
+            .skip(2)
+            .map(|l| {
+                let cells: Vec<&str> = l.trim_matches('|').split('|').map(|c| c.trim().trim_matches('`')).collect();
+                let n = |i: usize| cells.get(i).and_then(|c| c.parse::<usize>().ok());
+                (cells[0].to_owned(), n(1).zip(n(2)))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn readme_broken_table_reads_its_rows() {
+        let t = readme_broken_table(
+            "x\n<!-- broken-detector table -->\n\n| breakage | failed | controls |\n|---|---|---|\n| `a = 1` | 35 | 0 |\n| b | 2 | 1 |\n| c | not measured | not measured |\n\n| other | 1 | 1 |",
+        );
+        assert_eq!(t.len(), 3);
+        assert_eq!(t["a = 1"], Some((35, 0)));
+        assert_eq!(t["b"], Some((2, 1)));
+        assert_eq!(t["c"], None);
+        // The README's own table lists every breakage of the test.
+        let readme = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md")).unwrap();
+        let quoted = readme_broken_table(&readme);
+        let names: std::collections::BTreeSet<&str> = broken_detectors().iter().map(|b| b.0).collect();
+        assert_eq!(quoted.keys().map(String::as_str).collect::<std::collections::BTreeSet<_>>(), names);
     }
 
     /// Issue 24: every catalog case checks every output its physics determines, or says why

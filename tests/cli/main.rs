@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod run_io;
+
 /// The `hexbench` binary built next to this test (the README's test command builds it
 /// first); a missing binary fails the test loudly, it never skips.
 fn hexbench() -> PathBuf {
@@ -118,6 +120,9 @@ fn help_lists_every_environment_variable() {
         "HEXBENCH_CONFIG",
         "HEXBENCH_CATALOG_DIR",
         "HEXBENCH_SHUTDOWN_GRACE_S",
+        "HEXBENCH_ROLE",
+        "HEXBENCH_WORKER_ID",
+        "HEXBENCH_LEASE_S",
     ];
     // Every variable the sources read is in the list.
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../server/src");
