@@ -19,6 +19,17 @@ pub fn recording_of(run: &RunOutput) -> Recording {
     }
 }
 
+/// [`recording_of`] without copying: the samples move out of `run`, whose signals keep their
+/// names and units with no samples (what is left of it: whether it completed, its stats).
+pub fn take_recording(run: &mut RunOutput) -> Recording {
+    let conv = |s: &mut hexbench_sim::Signal| Channel::new(s.name.clone(), s.unit.clone(), std::mem::take(&mut s.samples));
+    Recording {
+        sample_rate_hz: run.sample_rate_hz,
+        channels: run.channels.iter_mut().map(conv).collect(),
+        commands: run.commands.iter_mut().map(conv).collect(),
+    }
+}
+
 /// The channels a bench's leg forces are computed from, leg by leg (its layout's force kind:
 /// the pressures, or the drive's `I_q` telemetry).
 fn force_channels(layout: &hexbench_core::BenchLayout) -> Vec<String> {

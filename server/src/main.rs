@@ -4,6 +4,12 @@
 use clap::Parser;
 use hexbench_server::cli::{Cli, dispatch};
 
+/// jemalloc, with its background threads purging freed pages (after its default 10 s decay):
+/// the service's memory goes back down after a burst of jobs. glibc's malloc kept the freed
+/// run buffers of every worker thread's arena: about 300 MB idle after 20 jobs (issue 21).
+#[global_allocator]
+static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
+
 fn main() {
     let cli = match Cli::try_parse() {
         Ok(c) => c,

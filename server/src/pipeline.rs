@@ -2,6 +2,7 @@
 //! entry point: `hexbench run`, the regression runner and the service's scheduler all call
 //! it, so each gives the same verdict for the same job.
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
@@ -9,9 +10,10 @@ use hexbench_analysis::{Analysis, DetectConfig, Detector, Recording};
 use hexbench_sim::{RunOutput, SimError, ValidJob};
 use serde::Serialize;
 
-use crate::bridge::recording_of;
+use crate::bridge::take_recording;
 use crate::job::JobState;
 use crate::offline::PositioningSummary;
+use crate::twin_cache;
 
 /// What the run is compared against.
 #[derive(Debug, Clone)]
@@ -64,8 +66,12 @@ impl BenchDriver for InProcess {
 pub struct Timing {
     /// Running the job on its bench.
     pub simulate_s: f64,
-    /// Simulating the rigid twin, in parallel with the job (0 for stored baselines).
+    /// Getting the rigid twin, in parallel with the job: simulating it, or waiting for
+    /// another job's simulation of it (0 for stored baselines; about 0 for a reused twin).
     pub baseline_s: f64,
+    /// Whether the rigid twin was one already simulated for an earlier job with the same twin
+    /// (`crate::twin_cache`), rather than simulated for this one.
+    pub twin_reused: bool,
     /// The analysis.
     pub analyze_s: f64,
 }
@@ -73,7 +79,9 @@ pub struct Timing {
 /// The result of a test.
 #[derive(Debug)]
 pub struct Outcome {
-    /// What the bench recorded (`completed == false` when cancelled or failed part-way).
+    /// Whether the run completed (`false` when cancelled or failed part-way) and its stats.
+    /// Its samples have moved into `recording` (its signals keep their names and units), so
+    /// that a job holds its samples once.
     pub output: RunOutput,
     /// The same as a recording.
     pub recording: Recording,
@@ -172,14 +180,17 @@ pub fn run(
         Baseline::RigidTwin => {
             let seed = twin_seed(job.spec().seed);
             let twin = job.spec().rigid_twin(seed).validate()?;
-            let (run, twin_out, twin_s) = run_beside_twin(driver, job, &twin, progress);
+            let (run, twin_rec, twin_s) = run_beside_twin(driver, job, &twin, progress);
             let run = run?;
             timing.simulate_s = t0.elapsed().as_secs_f64();
             timing.baseline_s = twin_s;
             // A failed or cancelled run stops the twin too: it is no baseline then.
             let twin_rec = if run.failure.is_none() && run.output.completed {
-                let twin_out = twin_out?;
-                twin_out.completed.then(|| vec![recording_of(&twin_out)])
+                twin_rec?.map(|(rec, source)| {
+                    timing.twin_reused = source == twin_cache::Source::Reused;
+                    // A copy of a kept twin; the twin itself when it was not kept.
+                    vec![Arc::try_unwrap(rec).unwrap_or_else(|kept| Recording::clone(&kept))]
+                })
             } else {
                 None
             };
@@ -191,7 +202,8 @@ pub fn run(
             (run, Some(r), None)
         }
     };
-    let recording = recording_of(&output);
+    let mut output = output;
+    let recording = take_recording(&mut output);
     let stopped = |output, recording, timing, failure: Option<String>| Outcome {
         output,
         recording,
@@ -229,9 +241,8 @@ pub fn run(
 /// pose once it ran to its end.
 fn run_positioning(driver: &dyn BenchDriver, job: &ValidJob, progress: &mut dyn FnMut(f64) -> bool) -> Result<Outcome, PipelineError> {
     let t0 = Instant::now();
-    let DriverRun { output, failure } = driver.run(job, progress)?;
+    let DriverRun { mut output, failure } = driver.run(job, progress)?;
     let timing = Timing { simulate_s: t0.elapsed().as_secs_f64(), ..Timing::default() };
-    let recording = recording_of(&output);
     let cancelled = failure.is_none() && !output.completed;
     let positioning = if failure.is_none() && output.completed {
         // The one call of the positioning report (it moves into analysis, issue 17 item 4).
@@ -239,27 +250,34 @@ fn run_positioning(driver: &dyn BenchDriver, job: &ValidJob, progress: &mut dyn 
     } else {
         None
     };
+    let recording = take_recording(&mut output);
     Ok(Outcome { output, recording, baselines: Vec::new(), analysis: None, positioning, twin_seed: None, cancelled, failure, timing })
 }
 
-/// Runs the job on `driver` and its rigid twin in-process on a second thread; progress is the
+/// Runs the job on `driver` and, on a second thread, gets its rigid twin from the process'
+/// [`twin_cache::global`] (simulated in-process when it has not been already); progress is the
 /// mean of the two, up to 0.95. A run that fails or is cancelled stops the twin. Returns the
-/// run, the twin's output and the twin's wall time in s.
+/// run, the twin's recording (`None`: cancelled) and how it was had, and the twin's wall time
+/// in s.
+#[allow(clippy::type_complexity)]
 fn run_beside_twin(
     driver: &dyn BenchDriver,
     job: &ValidJob,
     twin: &ValidJob,
     progress: &mut dyn FnMut(f64) -> bool,
-) -> (Result<DriverRun, PipelineError>, Result<RunOutput, SimError>, f64) {
+) -> (Result<DriverRun, PipelineError>, Result<Option<(Arc<Recording>, twin_cache::Source)>, SimError>, f64) {
     let cancel = AtomicBool::new(false);
     let twin_f = AtomicU64::new(0f64.to_bits());
     std::thread::scope(|sc| {
         let handle = sc.spawn(|| {
             let t = Instant::now();
-            let out = twin.run(&mut |f| {
+            let out = twin_cache::global().get_or_run(twin, &mut |f| {
                 twin_f.store(f.to_bits(), Ordering::Relaxed);
                 !cancel.load(Ordering::Relaxed)
             });
+            if out.as_ref().is_ok_and(Option::is_some) {
+                twin_f.store(1f64.to_bits(), Ordering::Relaxed);
+            }
             (out, t.elapsed().as_secs_f64())
         });
         let mut report = |f: f64| {

@@ -121,7 +121,7 @@ impl RunSummary {
                 excitation: excitation_name(job),
                 duration_s: job.profile().duration_s(),
                 sample_rate_hz: Some(job.spec().sample_rate_hz),
-                samples: o.output.len(),
+                samples: o.recording.len(),
                 seed: job.spec().seed,
                 noise_scale: Some(job.spec().noise.scale),
             },
