@@ -27,6 +27,11 @@ if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
     sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
     $sudo apt-get update && $sudo apt-get install -y chromium chromium-driver
 fi
+# pdftotext and pdfinfo (poppler-utils): the browser test reads the printed run report with them.
+if ! command -v pdftotext >/dev/null || ! command -v pdfinfo >/dev/null; then
+    sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
+    $sudo apt-get update && $sudo apt-get install -y poppler-utils
+fi
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
@@ -41,9 +46,27 @@ fi
 if rustup target list --installed 2>/dev/null | grep -qx thumbv7m-none-eabi; then
     cargo build -p hexbench-core --no-default-features --target thumbv7m-none-eabi
 fi
+# PostgreSQL (issue 21): a throw-away cluster in a temp folder, as an unprivileged user, on a
+# free port (scripts/pg-cluster.sh installs Debian's `postgresql` where it is missing), stopped at
+# exit. Its URL is HEXBENCH_TEST_PG; the tests that need it fail without it, never skip.
+pg_dir=$(mktemp -d /tmp/hexbench-pg.XXXXXX)
+chmod 755 "$pg_dir" # the cluster's user reaches its folder inside
+trap 'scripts/pg-cluster.sh stop "$pg_dir"; rm -rf "$pg_dir"' EXIT
+HEXBENCH_TEST_PG=$(scripts/pg-cluster.sh start "$pg_dir/cluster")
+export HEXBENCH_TEST_PG
+PATH="$(ls -d /usr/lib/postgresql/*/bin | sort -V | tail -1):$PATH"
+export PATH
 # The end-to-end tests run the real binary: build it first.
 cargo build --bin hexbench
 cargo test --workspace
+# The e2e suite again on PostgreSQL, each test on its own fresh database (CREATE DATABASE). The
+# full-disk test is about the SQLite file on a full file system, so it runs on SQLite only;
+# schemathesis runs fewer examples here (the API is the same, only the store differs); the
+# three-worker and store-copy tests are on PostgreSQL in the first pass already.
+pg_t0=$(date +%s)
+HEXBENCH_TEST_STORE=postgres HEXBENCH_SCHEMATHESIS_EXAMPLES=${HEXBENCH_PG_SCHEMATHESIS_EXAMPLES:-3} \
+    cargo test -p hexbench-tests --test e2e -- --skip a_full_disk_fails_the_job --skip three_workers_share --skip store_copy_moves
+echo "e2e on PostgreSQL: $(( $(date +%s) - pg_t0 )) s"
 # The catalog of known faults (issue 8): every case must pass on 3 seeds (its own and two
 # derived from it, issue 24); JUnit XML for CI systems.
 ./target/debug/hexbench regress tests/faults --seeds 3 --junit target/regress-junit.xml

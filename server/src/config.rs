@@ -12,8 +12,9 @@ use serde::Deserialize;
 pub struct FileConfig {
     /// Listen address (default: `127.0.0.1:8080`).
     pub addr: Option<String>,
-    /// SQLite file (default: `hexbench.db` in the working directory).
-    pub db: Option<PathBuf>,
+    /// The store: a SQLite file (a path or `sqlite://PATH`; default: `hexbench.db` in the
+    /// working directory) or a PostgreSQL URL (`postgres://USER@HOST/DB`).
+    pub db: Option<String>,
     /// Bearer token every write needs (default: none; then only loopback addresses).
     pub token: Option<String>,
     /// Simulated bench slots run in parallel (default: one per core).
@@ -55,7 +56,7 @@ pub struct Overrides {
     /// `--addr` / `HEXBENCH_ADDR`.
     pub addr: Option<String>,
     /// `--db` / `HEXBENCH_DB`.
-    pub db: Option<PathBuf>,
+    pub db: Option<String>,
     /// `HEXBENCH_TOKEN`.
     pub token: Option<String>,
     /// `--sim-benches` / `HEXBENCH_SIM_BENCHES`.
@@ -77,8 +78,8 @@ pub struct Overrides {
 pub struct Config {
     /// Listen address.
     pub addr: SocketAddr,
-    /// SQLite file.
-    pub db: PathBuf,
+    /// The store.
+    pub db: crate::store::Db,
     /// Bearer token for writes.
     pub token: Option<String>,
     /// Simulated bench slots.
@@ -164,9 +165,12 @@ impl Config {
         if token.is_none() && !addr.ip().is_loopback() {
             anyhow::bail!("refusing to listen on {addr} without HEXBENCH_TOKEN: set a token or use a loopback address");
         }
+        let db_source = if o.db.is_some() { "--db / HEXBENCH_DB" } else { "the config file's `db`" };
+        let db_text = o.db.or(file.db).unwrap_or_else(|| "hexbench.db".into());
+        let db = crate::store::Db::parse(&db_text).map_err(|e| anyhow::anyhow!("{db_source}: {e}"))?;
         Ok(Config {
             addr,
-            db: o.db.or(file.db).unwrap_or_else(|| PathBuf::from("hexbench.db")),
+            db,
             token,
             sim_benches,
             queue_capacity,
@@ -212,11 +216,33 @@ pub fn check_bench(
 mod tests {
     use super::*;
 
+    /// `--db`: a path or `sqlite:` URL is a SQLite file, `postgres://` PostgreSQL; anything
+    /// else is refused naming the option (exit code 2 at the CLI).
+    #[test]
+    fn the_store_is_a_sqlite_file_or_a_postgres_url() {
+        use crate::store::Db;
+        let db = |t: &str| Config::resolve(Overrides { db: Some(t.into()), ..Default::default() }).map(|c| c.db);
+        assert_eq!(db("x/h.db").unwrap(), Db::Sqlite(PathBuf::from("x/h.db")));
+        assert_eq!(db("sqlite:///tmp/h.db").unwrap(), Db::Sqlite(PathBuf::from("/tmp/h.db")));
+        assert_eq!(db("sqlite://h.db?mode=rwc").unwrap(), Db::Sqlite(PathBuf::from("h.db")));
+        assert_eq!(db("sqlite:h.db").unwrap(), Db::Sqlite(PathBuf::from("h.db")));
+        let pg = "postgres://hexbench:secret@db.lab:5432/hexbench";
+        assert_eq!(db(pg).unwrap(), Db::Postgres(pg.into()));
+        assert_eq!(Db::Postgres(pg.into()).display(), "postgres://hexbench:***@db.lab:5432/hexbench");
+        assert!(db("postgresql://u@h/d").unwrap().is_postgres());
+        for bad in ["mysql://u@h/d", "postgres://u@h:notaport/d", "sqlite://", ""] {
+            let e = db(bad).unwrap_err().to_string();
+            assert!(e.starts_with("--db / HEXBENCH_DB: "), "{bad}: {e}");
+        }
+        let e = db("postgres://u:pw@h:x/d").unwrap_err().to_string();
+        assert!(!e.contains("pw"), "the password is not shown: {e}");
+    }
+
     #[test]
     fn defaults_and_precedence() {
         let c = Config::resolve(Overrides::default()).unwrap();
         assert_eq!(c.addr.to_string(), DEFAULT_ADDR);
-        assert_eq!(c.db, PathBuf::from("hexbench.db"));
+        assert_eq!(c.db, crate::store::Db::Sqlite(PathBuf::from("hexbench.db")));
         assert_eq!(c.queue_capacity, DEFAULT_QUEUE_CAPACITY);
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("h.toml");

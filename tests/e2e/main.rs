@@ -17,6 +17,8 @@ mod common;
 mod contract;
 mod library;
 mod lifecycle;
+mod report;
+mod workers;
 use common::{bin, wait_listening};
 
 struct Server {
@@ -34,6 +36,15 @@ impl Drop for Server {
 }
 
 fn spawn(db: &Path, args: &[&str], env: &[(&str, &str)]) -> (Child, String) {
+    spawn_env(&common::store_arg(db), args, env)
+}
+
+/// `serve` on exactly this `--db` (a path or a URL).
+fn spawn_on(db: &std::ffi::OsStr, args: &[&str]) -> (Child, String) {
+    spawn_env(db, args, &[])
+}
+
+fn spawn_env(db: &std::ffi::OsStr, args: &[&str], env: &[(&str, &str)]) -> (Child, String) {
     let mut cmd = Command::new(bin());
     cmd.arg("serve").arg("--addr").arg("127.0.0.1:0").arg("--db").arg(db).args(args);
     cmd.env_remove("HEXBENCH_TOKEN").env_remove("HEXBENCH_CONFIG").env_remove("HEXBENCH_ADDR");

@@ -24,6 +24,9 @@ Environment:
   HEXBENCH_CONFIG            serve: --config
   HEXBENCH_CATALOG_DIR       serve: --catalog-dir
   HEXBENCH_SHUTDOWN_GRACE_S  serve: --shutdown-grace-s
+  HEXBENCH_ROLE              serve: --role (all, api or worker; api and worker need PostgreSQL)
+  HEXBENCH_WORKER_ID         serve: --worker-id (PostgreSQL job claiming) [default: the host name]
+  HEXBENCH_LEASE_S           serve: --lease-s (PostgreSQL job leases)
 Logs carry ANSI colour only when stderr is a terminal.";
 
 /// hexbench: loose-part detection on a hexapod vibration test bench.
@@ -55,8 +58,15 @@ pub enum Command {
         #[arg(long)]
         report: Option<PathBuf>,
     },
-    /// Serve the REST API: job scheduler, SQLite store, SSE progress (see docs/SERVICE.md).
+    /// Serve the REST API: job scheduler, SQLite or PostgreSQL store, SSE progress (see docs/SERVICE.md).
     Serve(serve::ServeArgs),
+    /// The service's store: copy every run, job, specimen and signature from one store into
+    /// another, empty one (`hexbench store copy --from sqlite://hexbench.db --to postgres://...`).
+    Store {
+        /// What to do.
+        #[command(subcommand)]
+        what: StoreCommand,
+    },
     /// The virtual real-time controller: the simulated bench paced in real time behind the
     /// bench-link protocol (docs/PROTOCOL.md), a stand-in for the bench's own board.
     Controller(controller::ControllerArgs),
@@ -101,6 +111,21 @@ pub enum Command {
         /// What to do.
         #[command(subcommand)]
         what: CatalogCommand,
+    },
+}
+
+/// `hexbench store ...`.
+#[derive(Debug, Subcommand)]
+pub enum StoreCommand {
+    /// Copy every row of one store into another that holds no runs yet (created and migrated
+    /// if need be); prints the rows copied per table.
+    Copy {
+        /// The source: a SQLite file (path or sqlite://PATH) or postgres://...
+        #[arg(long)]
+        from: String,
+        /// The target: a SQLite file or postgres://... (a PostgreSQL database must exist).
+        #[arg(long)]
+        to: String,
     },
 }
 
@@ -159,6 +184,7 @@ pub fn dispatch(cli: Cli) -> Result<(), CliError> {
         Command::Analyze { recording, baseline, pneumatic_model } => analyze::analyze(&recording, &baseline, pneumatic_model),
         Command::Regress { dir, junit, jobs, seeds } => regress::regress(dir.as_deref(), junit.as_deref(), jobs, seeds),
         Command::Serve(args) => serve::serve(args),
+        Command::Store { what: StoreCommand::Copy { from, to } } => store_copy(&from, &to),
         Command::Catalog { what } => catalog::catalog(what),
         Command::Study(args) => study::study(args),
         Command::Controller(args) => controller::controller(args),
@@ -175,4 +201,30 @@ fn init_logging() {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
+}
+
+fn store_copy(from: &str, to: &str) -> Result<(), CliError> {
+    let from_db = crate::store::Db::parse(from).map_err(|e| CliError::Input(format!("--from: {e}")))?;
+    let to_db = crate::store::Db::parse(to).map_err(|e| CliError::Input(format!("--to: {e}")))?;
+    if from_db == to_db {
+        return Err(CliError::Input("--from and --to are the same store".into()));
+    }
+    if let crate::store::Db::Sqlite(p) = &from_db
+        && !p.exists()
+    {
+        return Err(CliError::Input(format!("--from: {} does not exist", p.display())));
+    }
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| CliError::Other(e.into()))?;
+    rt.block_on(async {
+        let src = crate::store::open(&from_db).await?;
+        let dst = crate::store::open(&to_db).await?;
+        let copied = crate::store::copy::copy(&src, &dst).await?;
+        let mut out = std::io::stdout().lock();
+        for (table, n) in copied {
+            use std::io::Write as _;
+            writeln!(out, "{table}\t{n}")?;
+        }
+        anyhow::Ok(())
+    })
+    .map_err(CliError::Other)
 }

@@ -13,9 +13,11 @@ pub struct ServeArgs {
     /// Listen address, `IP:PORT` (port 0: any free port) [default: 127.0.0.1:8080].
     #[arg(long, env = "HEXBENCH_ADDR")]
     pub addr: Option<String>,
-    /// SQLite database file, created and migrated on first start [default: hexbench.db].
+    /// The store: a SQLite file (a path or sqlite://PATH), created and migrated on first start,
+    /// or a PostgreSQL database (postgres://USER:PASSWORD@HOST:PORT/DB), migrated on first start
+    /// [default: hexbench.db].
     #[arg(long, env = "HEXBENCH_DB")]
-    pub db: Option<PathBuf>,
+    pub db: Option<String>,
     /// Simulated bench slots run in parallel [default: one per core].
     #[arg(long, env = "HEXBENCH_SIM_BENCHES")]
     pub sim_benches: Option<usize>,
@@ -37,6 +39,55 @@ pub struct ServeArgs {
     /// (they resume after the restart); no job is taken meanwhile [default: 30].
     #[arg(long, env = "HEXBENCH_SHUTDOWN_GRACE_S")]
     pub shutdown_grace_s: Option<f64>,
+    /// What this instance does: `all` (serve the API and dashboard, and run jobs), `api` (serve
+    /// only; other instances run the jobs) or `worker` (run jobs only, no listener). `api` and
+    /// `worker` need a PostgreSQL --db [default: all].
+    #[arg(long, env = "HEXBENCH_ROLE", value_parser = ["all", "api", "worker"])]
+    pub role: Option<String>,
+    /// With a PostgreSQL --db: this instance's worker id, unique among the instances sharing the
+    /// database (its running jobs are recovered when an instance of this id starts)
+    /// [default: the host name].
+    #[arg(long, env = "HEXBENCH_WORKER_ID")]
+    pub worker_id: Option<String>,
+    /// With a PostgreSQL --db: seconds a job's claim holds without renewal (renewed every third
+    /// of it); a dead worker's jobs resume elsewhere after it [default: 30].
+    #[arg(long, env = "HEXBENCH_LEASE_S")]
+    pub lease_s: Option<f64>,
+}
+
+/// How an instance takes part: what `--role` gave, with its worker id and lease.
+#[derive(Debug, Clone)]
+struct Role {
+    serve: bool,
+    run_jobs: bool,
+    worker_id: String,
+    lease: std::time::Duration,
+}
+
+fn role_of((role, worker_id, lease_s): (Option<String>, Option<String>, Option<f64>), postgres: bool) -> Result<Role, CliError> {
+    let role = role.as_deref().unwrap_or("all");
+    if role != "all" && !postgres {
+        return Err(CliError::Input(format!(
+            "--role {role}: needs a PostgreSQL --db (a SQLite file serves one instance, which does both)"
+        )));
+    }
+    let lease_s = lease_s.unwrap_or(30.0);
+    if !(lease_s.is_finite() && (1.0..=3600.0).contains(&lease_s)) {
+        return Err(CliError::Input(format!("--lease-s must be within 1..=3600 s, got {lease_s}")));
+    }
+    let worker_id = match &worker_id {
+        Some(w) if w.trim().is_empty() || w.len() > 100 => {
+            return Err(CliError::Input("--worker-id must be 1..=100 characters".into()));
+        }
+        Some(w) => w.clone(),
+        None => std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .map(|h| h.trim().to_owned())
+            .filter(|h| !h.is_empty())
+            .unwrap_or_else(|| "hexbench".into()),
+    };
+    Ok(Role { serve: role != "worker", run_jobs: role != "api", worker_id, lease: std::time::Duration::from_secs_f64(lease_s) })
 }
 
 /// Runs the service until Ctrl-C / SIGTERM.
@@ -45,6 +96,7 @@ pub struct ServeArgs {
 /// Bad configuration (exit code 2), or a failure to open the database or bind.
 pub fn serve(args: ServeArgs) -> Result<(), CliError> {
     super::init_logging();
+    let role_args = (args.role.clone(), args.worker_id.clone(), args.lease_s);
     let token = std::env::var("HEXBENCH_TOKEN").ok();
     let config = Config::resolve(Overrides {
         addr: args.addr,
@@ -58,6 +110,7 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
         shutdown_grace_s: args.shutdown_grace_s,
     })
     .map_err(|e| CliError::Input(e.to_string()))?;
+    let role = role_of(role_args, config.db.is_postgres())?;
     let catalog = match &config.catalog_dir {
         Some(dir) => crate::catalog::Catalog::from_dir(dir),
         None => crate::catalog::Catalog::embedded(),
@@ -71,22 +124,47 @@ pub fn serve(args: ServeArgs) -> Result<(), CliError> {
         .max_blocking_threads(config.sim_benches + 8)
         .build()
         .map_err(|e| CliError::Other(e.into()))?;
-    let result = rt.block_on(run(config, catalog));
+    let result = rt.block_on(run(config, catalog, role));
     // Simulations still running were interrupted and are stored as such: do not wait for them.
     rt.shutdown_timeout(std::time::Duration::from_secs(1));
     result.map_err(CliError::Other)
 }
 
-async fn run(config: Config, catalog: crate::catalog::Catalog) -> anyhow::Result<()> {
+async fn run(config: Config, catalog: crate::catalog::Catalog, role: Role) -> anyhow::Result<()> {
     let pool = crate::store::open(&config.db).await?;
     let bench_id = crate::store::ensure_sim_bench(&pool).await?;
+    let mut owned_benches = Vec::new();
     for b in &config.benches {
         let model = b.model.as_deref().unwrap_or("pneumatic");
         let id = crate::store::upsert_network_bench(&pool, &b.name, model, &b.addr, &b.abort.unwrap_or_default()).await?;
         tracing::info!(bench = %b.name, id, addr = %b.addr, "networked bench");
+        owned_benches.push(id);
     }
-    let sched = crate::scheduler::Scheduler::start(pool.clone(), config.sim_benches, config.queue_capacity).await?;
+    let claiming =
+        config.db.is_postgres().then(|| crate::scheduler::Claiming { worker_id: role.worker_id.clone(), lease: role.lease, owned_benches });
+    let sched =
+        crate::scheduler::Scheduler::start_with(pool.clone(), config.sim_benches, config.queue_capacity, claiming, role.run_jobs).await?;
+    // Rigid twins kept for the next job of the same specimen go once unused for a while, so an
+    // idle service gives their memory back.
+    tokio::spawn(async {
+        let twins = crate::twin_cache::global();
+        loop {
+            tokio::time::sleep(twins.max_idle() / 4).await;
+            twins.expire();
+        }
+    });
     let config_grace = config.shutdown_grace;
+    if !role.serve {
+        tracing::info!(worker = %role.worker_id, db = %config.db.display(), sim_benches = config.sim_benches, "hexbench worker");
+        {
+            let mut out = std::io::stdout().lock();
+            writeln!(out, "worker {} running jobs", role.worker_id)?;
+            out.flush()?;
+        }
+        signal().await;
+        drain(&sched, config_grace).await;
+        return stop(&sched, &pool).await;
+    }
     let listener = tokio::net::TcpListener::bind(config.addr).await?;
     let addr = listener.local_addr()?;
     tracing::info!(%addr, db = %config.db.display(), sim_benches = config.sim_benches, "hexbench serve");
@@ -121,6 +199,11 @@ async fn run(config: Config, catalog: crate::catalog::Catalog) -> anyhow::Result
         r = server => r?,
         () = bounded => tracing::info!("closing the connections still open"),
     }
+    stop(&sched, &pool).await
+}
+
+/// After the drain: the jobs still running are marked `interrupted`, and the pool closes.
+async fn stop(sched: &crate::scheduler::Scheduler, pool: &sqlx::AnyPool) -> anyhow::Result<()> {
     if !sched.is_draining() {
         sched.drain();
     }

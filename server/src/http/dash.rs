@@ -37,7 +37,7 @@ type Slot = Arc<OnceCell<Arc<Recording>>>;
 const CACHED_RECORDINGS: usize = 2;
 
 impl RecordingCache {
-    async fn get(&self, pool: &sqlx::SqlitePool, run: &RunRow) -> ApiResult<Arc<Recording>> {
+    async fn get(&self, pool: &sqlx::AnyPool, run: &RunRow) -> ApiResult<Arc<Recording>> {
         let cell = {
             let mut e = self.entries.lock().unwrap_or_else(|e| e.into_inner());
             let cell = match e.iter().position(|(id, _)| *id == run.id) {

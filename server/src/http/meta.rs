@@ -29,6 +29,7 @@ pub(crate) fn router() -> Router<AppState> {
         super::jobs::create,
         super::jobs::list,
         super::jobs::get_job,
+        super::jobs::patch_job,
         super::jobs::cancel,
         super::jobs::events,
         super::dash::events,
@@ -38,6 +39,7 @@ pub(crate) fn router() -> Router<AppState> {
         super::runs::findings,
         super::runs::compare,
         super::runs::export,
+        super::runs::report,
         super::dash::envelope,
         super::dash::spectrogram,
         super::specimens::create,
@@ -80,7 +82,8 @@ pub struct Health {
     pub queued: usize,
     /// Jobs running.
     pub running: usize,
-    /// `PRAGMA integrity_check` result, with `?integrity=1`.
+    /// `PRAGMA integrity_check` result, with `?integrity=1` (on PostgreSQL `ok` once every table
+    /// reads through).
     pub integrity_check: Option<String>,
 }
 
@@ -95,7 +98,13 @@ async fn healthz(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<Healt
         Some("1") => true,
         Some(_) => return Err(ApiError::bad("integrity", "must be 0 or 1")),
     };
-    let integrity_check = if deep {
+    let integrity_check = if deep && crate::store::is_postgres(&s.pool) {
+        // PostgreSQL checks its pages itself (checksums, WAL): every table is read through.
+        for table in crate::store::TABLES {
+            sqlx::query(sqlx::AssertSqlSafe(format!("SELECT count(*) FROM {table}"))).fetch_one(&s.pool).await?;
+        }
+        Some("ok".to_owned())
+    } else if deep {
         let rows = sqlx::query("PRAGMA integrity_check").fetch_all(&s.pool).await?;
         let parts: Vec<String> = rows.iter().filter_map(|r| sqlx::Row::try_get::<String, _>(r, 0).ok()).collect();
         Some(parts.join("; "))

@@ -6,6 +6,8 @@ mod jobs;
 mod link;
 mod meta;
 pub mod openapi;
+#[cfg(test)]
+mod openapi_ranges;
 mod regressions;
 mod runs;
 mod signatures;
@@ -20,7 +22,7 @@ use axum::extract::{DefaultBodyLimit, Request, State};
 use axum::http::{Method, header};
 use axum::middleware::Next;
 use axum::response::Response;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 
 use crate::config::Config;
 use crate::scheduler::Scheduler;
@@ -31,7 +33,7 @@ pub use error::{ApiError, ApiResult, ErrorBody};
 #[derive(Debug, Clone)]
 pub struct AppState {
     /// The database.
-    pub pool: SqlitePool,
+    pub pool: AnyPool,
     /// The job scheduler.
     pub sched: Scheduler,
     /// The configuration.
@@ -56,7 +58,7 @@ pub const HEAVY_READS: usize = 2;
 
 impl AppState {
     /// Bundles the state.
-    pub fn new(pool: SqlitePool, sched: Scheduler, config: Config, bench_id: i64) -> Self {
+    pub fn new(pool: AnyPool, sched: Scheduler, config: Config, bench_id: i64) -> Self {
         Self {
             pool,
             sched,

@@ -14,13 +14,13 @@ mod test_job;
 
 use std::cmp::Ordering as CmpOrdering;
 use std::collections::{BinaryHeap, HashMap, HashSet};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use hexbench_sim::ValidJob;
 use serde::Serialize;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 use tokio::sync::{Notify, broadcast};
 
 use crate::job::{JobKind, JobState};
@@ -135,9 +135,23 @@ struct Slots {
 
 pub use crate::metrics::Metrics;
 
+/// Job claiming in a shared database (PostgreSQL): instead of its own queue, each instance
+/// claims waiting jobs in the database (`FOR UPDATE SKIP LOCKED`) under a lease that it renews
+/// while they run; a job whose lease ran out (its worker died) is interrupted and resumed by
+/// any worker, or fails after its retries, as after a restart.
+#[derive(Debug, Clone)]
+pub struct Claiming {
+    /// This instance's worker id (unique among the instances sharing the database).
+    pub worker_id: String,
+    /// How long a claim holds without renewal.
+    pub lease: std::time::Duration,
+    /// The networked benches this instance runs (the others' are theirs).
+    pub owned_benches: Vec<i64>,
+}
+
 #[derive(Debug)]
 struct Inner {
-    pool: SqlitePool,
+    pool: AnyPool,
     queue: Mutex<BinaryHeap<Entry>>,
     notify: Notify,
     capacity: usize,
@@ -152,6 +166,10 @@ struct Inner {
     slots: Mutex<Slots>,
     /// Set by a graceful shutdown: no job is taken or started any more.
     draining: AtomicBool,
+    /// Claiming in the database (PostgreSQL), instead of the in-memory queue.
+    claiming: Option<Claiming>,
+    /// With claiming: the jobs waiting in the database, as last counted (plus own submissions).
+    waiting: AtomicUsize,
 }
 
 /// A handle on the scheduler (cheap to clone).
@@ -193,7 +211,19 @@ fn eta(progress: f64, started: Instant) -> Option<f64> {
 
 impl Scheduler {
     /// Starts `slots` workers and loads the queued jobs (after restart recovery).
-    pub async fn start(pool: SqlitePool, slots: usize, capacity: usize) -> anyhow::Result<Self> {
+    pub async fn start(pool: AnyPool, slots: usize, capacity: usize) -> anyhow::Result<Self> {
+        Self::start_with(pool, slots, capacity, None, true).await
+    }
+
+    /// [`Scheduler::start`], with `claiming` for a shared database, and without workers when
+    /// `run_jobs` is false (`--role api`: it queues jobs that other instances run).
+    pub async fn start_with(
+        pool: AnyPool,
+        slots: usize,
+        capacity: usize,
+        claiming: Option<Claiming>,
+        run_jobs: bool,
+    ) -> anyhow::Result<Self> {
         let (events, _) = broadcast::channel(1024);
         let inner = Arc::new(Inner {
             pool,
@@ -207,7 +237,29 @@ impl Scheduler {
             sim_slots: slots.max(1),
             slots: Mutex::new(Slots::default()),
             draining: AtomicBool::new(false),
+            claiming,
+            waiting: AtomicUsize::new(0),
         });
+        if let Some(c) = inner.claiming.clone() {
+            inner.slots.lock().unwrap_or_else(|e| e.into_inner()).physical.extend(c.owned_benches.iter().copied());
+            let s = Self { inner };
+            if run_jobs {
+                // This worker's own jobs left running died with its last process.
+                let (resuming, failed) = store::jobs::recover_expired(&s.inner.pool, Some(&c.worker_id)).await?;
+                if resuming + failed > 0 {
+                    tracing::warn!(resuming, failed, "jobs whose worker died or restarted");
+                }
+                let workers = slots.max(1) + c.owned_benches.len();
+                for _ in 0..workers {
+                    let w = s.clone();
+                    tokio::spawn(async move { w.worker().await });
+                }
+                let l = s.clone();
+                tokio::spawn(async move { l.leases().await });
+            }
+            s.count_waiting().await;
+            return Ok(s);
+        }
         for b in store::benches(&inner.pool).await? {
             if b.driver == "network" {
                 inner.slots.lock().unwrap_or_else(|e| e.into_inner()).physical.insert(b.id);
@@ -239,9 +291,90 @@ impl Scheduler {
         &self.inner.metrics
     }
 
-    /// Jobs waiting.
+    /// Jobs waiting (with claiming: in the database, for every instance, as last counted).
     pub fn queue_len(&self) -> usize {
+        if self.inner.claiming.is_some() {
+            return self.inner.waiting.load(Ordering::Relaxed);
+        }
         self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).len()
+    }
+
+    async fn count_waiting(&self) {
+        match store::jobs::waiting_count(&self.inner.pool).await {
+            Ok(n) => self.inner.waiting.store(usize::try_from(n).unwrap_or(0), Ordering::Relaxed),
+            Err(e) => tracing::warn!(error = %e, "cannot count the waiting jobs"),
+        }
+    }
+
+    /// With claiming: renews this worker's leases every third of a lease, and recovers the jobs
+    /// whose lease ran out (a dead worker's), waking the workers when there are any.
+    async fn leases(self) {
+        let Some(c) = self.inner.claiming.clone() else { return };
+        let lease_ms = c.lease.as_millis() as i64;
+        loop {
+            tokio::time::sleep(c.lease / 3).await;
+            if let Err(e) = store::jobs::renew_leases(&self.inner.pool, &c.worker_id, lease_ms).await {
+                tracing::error!(error = %e, "cannot renew the leases of the running jobs");
+            }
+            match store::jobs::recover_expired(&self.inner.pool, None).await {
+                Ok((resuming, failed)) if resuming + failed > 0 => {
+                    tracing::warn!(resuming, failed, "jobs whose worker's lease ran out");
+                    self.inner.notify.notify_waiters();
+                }
+                Ok(_) => {}
+                Err(e) => tracing::error!(error = %e, "cannot recover the jobs of expired leases"),
+            }
+            self.count_waiting().await;
+        }
+    }
+
+    /// With claiming: takes a free slot (a physical bench this instance runs first, else the
+    /// simulator pool) and claims a job for it in the database; gives the slot back when there
+    /// is none.
+    async fn claim(&self) -> Option<Entry> {
+        let c = self.inner.claiming.as_ref()?;
+        if self.is_draining() {
+            return None;
+        }
+        let candidates: Vec<store::jobs::ClaimFor> = {
+            let slots = self.inner.slots.lock().unwrap_or_else(|e| e.into_inner());
+            let mut v: Vec<_> =
+                slots.physical.iter().filter(|b| !slots.busy.contains(b)).map(|b| store::jobs::ClaimFor::Bench(*b)).collect();
+            v.sort_unstable_by_key(|w| match w {
+                store::jobs::ClaimFor::Bench(b) => *b,
+                store::jobs::ClaimFor::Simulator => -1,
+            });
+            if slots.sim_running < self.inner.sim_slots {
+                v.push(store::jobs::ClaimFor::Simulator);
+            }
+            v
+        };
+        for what in candidates {
+            {
+                let mut slots = self.inner.slots.lock().unwrap_or_else(|e| e.into_inner());
+                match what {
+                    store::jobs::ClaimFor::Bench(b) if slots.busy.insert(b) => {}
+                    store::jobs::ClaimFor::Simulator if slots.sim_running < self.inner.sim_slots => slots.sim_running += 1,
+                    _ => continue,
+                }
+            }
+            match store::jobs::claim_job(&self.inner.pool, &c.worker_id, c.lease.as_millis() as i64, what).await {
+                Ok(Some((id, priority, bench_id))) => {
+                    let _ = self.inner.waiting.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| Some(n.saturating_sub(1)));
+                    return Some(Entry { priority, id, bench_id });
+                }
+                Ok(None) => {}
+                Err(e) => tracing::warn!(error = %e, "cannot claim a job"),
+            }
+            let mut slots = self.inner.slots.lock().unwrap_or_else(|e| e.into_inner());
+            match what {
+                store::jobs::ClaimFor::Bench(b) => {
+                    slots.busy.remove(&b);
+                }
+                store::jobs::ClaimFor::Simulator => slots.sim_running = slots.sim_running.saturating_sub(1),
+            }
+        }
+        None
     }
 
     /// Jobs running.
@@ -341,6 +474,19 @@ impl Scheduler {
                 return Err(SubmitError::Full);
             }
         }
+        if self.inner.claiming.is_some() {
+            if self.queue_len() >= self.inner.capacity {
+                self.inner.metrics.rejected_full(job.kind);
+                return Err(SubmitError::Full);
+            }
+            // Any instance's worker may take it: it validates the spec again when it runs.
+            let row = store::insert_job(&self.inner.pool, &job).await.map_err(SubmitError::Db)?;
+            self.inner.waiting.fetch_add(1, Ordering::Relaxed);
+            self.inner.metrics.submitted(job.kind);
+            self.state_event(&row);
+            self.inner.notify.notify_one();
+            return Ok(row);
+        }
         let row = store::insert_job(&self.inner.pool, &job).await.map_err(SubmitError::Db)?;
         let full = {
             let mut q = self.inner.queue.lock().unwrap_or_else(|e| e.into_inner());
@@ -374,6 +520,10 @@ impl Scheduler {
         if store::cancel_queued(&self.inner.pool, id).await? {
             self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).retain(|e| e.id != id);
             self.inner.validated.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
+            if self.inner.claiming.is_some() {
+                // The shared queue's length is a count of its rows: a cancelled one frees a place.
+                self.count_waiting().await;
+            }
             if let Some(j) = store::job(&self.inner.pool, id).await? {
                 self.inner.metrics.finished(j.kind, JobState::Cancelled, 0.0);
                 self.state_event(&j);
@@ -466,7 +616,7 @@ impl Scheduler {
 
     async fn worker(self) {
         loop {
-            let next = self.pick();
+            let next = if self.inner.claiming.is_some() { self.claim().await } else { self.pick() };
             match next {
                 Some(e) => {
                     if let Err(err) = self.process(e.id).await {
@@ -500,8 +650,8 @@ impl Scheduler {
                     return;
                 }
                 Ok(Some(j)) if matches!(j.state, JobState::Queued | JobState::Interrupted) => {
-                    if self.is_draining() {
-                        return; // it stays waiting in the database and runs after the restart
+                    if self.is_draining() || self.inner.claiming.is_some() {
+                        return; // it stays waiting in the database: a worker claims it again
                     }
                     let (s, entry) = (self.clone(), Entry { priority: e.priority, id: e.id, bench_id: e.bench_id });
                     tokio::spawn(async move {
@@ -532,7 +682,8 @@ impl Scheduler {
         // Register before the state change so a cancel never falls between the two.
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).insert(id, live.clone());
         let valid = self.inner.validated.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
-        if !store::start_job(pool, id).await? {
+        // A claimed job is `running` already (its claim started it).
+        if self.inner.claiming.is_none() && !store::start_job(pool, id).await? {
             self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
             return Ok(());
         }

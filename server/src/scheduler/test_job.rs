@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use hexbench_sim::ValidJob;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 
 use super::{JobEvent, Live, Scheduler};
 use crate::job::{BaselineChoice, EndReason, JobState};
@@ -141,7 +141,7 @@ fn driver_for(bench: &store::Bench, job_id: i64, live: &Live) -> anyhow::Result<
 
 /// The baseline a job chose, loaded, and its description as the run stores it
 /// (`{"kind", "run_ids"}`).
-async fn baseline_for(pool: &SqlitePool, job: &store::JobRow) -> anyhow::Result<(Baseline, serde_json::Value)> {
+async fn baseline_for(pool: &AnyPool, job: &store::JobRow) -> anyhow::Result<(Baseline, serde_json::Value)> {
     let run_ids = match job.baseline {
         BaselineChoice::RigidTwin => return Ok((Baseline::RigidTwin, serde_json::json!({"kind": "rigid_twin"}))),
         BaselineChoice::Run { run_id } => vec![run_id],

@@ -1,8 +1,9 @@
 //! Benches: the simulated pool and the networked (physical) benches.
 
 use serde::Serialize;
+use sqlx::AnyPool;
 use sqlx::Row;
-use sqlx::sqlite::{SqlitePool, SqliteRow};
+use sqlx::any::AnyRow;
 
 use super::{from_json, to_json};
 
@@ -33,7 +34,7 @@ pub struct Bench {
     pub abort: Option<serde_json::Value>,
 }
 
-fn bench_of(r: &SqliteRow) -> sqlx::Result<Bench> {
+fn bench_of(r: &AnyRow) -> sqlx::Result<Bench> {
     let abort: Option<&str> = r.try_get("abort_json")?;
     Ok(Bench {
         id: r.try_get("id")?,
@@ -50,7 +51,7 @@ fn bench_of(r: &SqliteRow) -> sqlx::Result<Bench> {
 
 /// Registers (or updates, by name) a networked bench; returns its id.
 pub async fn upsert_network_bench(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     name: &str,
     model: &str,
     addr: &str,
@@ -58,7 +59,7 @@ pub async fn upsert_network_bench(
 ) -> sqlx::Result<i64> {
     sqlx::query(
         "INSERT INTO benches (name, kind, model, params_json, limits_json, driver, addr, abort_json) \
-         VALUES (?, 'physical', ?, '{}', '{\"from\": \"handshake\"}', 'network', ?, ?) \
+         VALUES ($1, 'physical', $2, '{}', '{\"from\": \"handshake\"}', 'network', $3, $4) \
          ON CONFLICT (name) DO UPDATE SET kind = 'physical', model = excluded.model, driver = 'network', addr = excluded.addr, \
          abort_json = excluded.abort_json",
     )
@@ -68,11 +69,11 @@ pub async fn upsert_network_bench(
     .bind(to_json(abort)?)
     .execute(pool)
     .await?;
-    sqlx::query("SELECT id FROM benches WHERE name = ?").bind(name).fetch_one(pool).await?.try_get("id")
+    sqlx::query("SELECT id FROM benches WHERE name = $1").bind(name).fetch_one(pool).await?.try_get("id")
 }
 
 /// Makes sure the default simulated bench exists; returns its id.
-pub async fn ensure_sim_bench(pool: &SqlitePool) -> anyhow::Result<i64> {
+pub async fn ensure_sim_bench(pool: &AnyPool) -> anyhow::Result<i64> {
     let params = hexbench_sim::pneumatic::PneumaticParams::default();
     let bench = hexbench_sim::pneumatic::PneumaticBench::new(params)?;
     let l = bench.leg_limits();
@@ -81,7 +82,7 @@ pub async fn ensure_sim_bench(pool: &SqlitePool) -> anyhow::Result<i64> {
         "debug": format!("{l:?}"),
     });
     sqlx::query(
-        "INSERT INTO benches (name, kind, model, params_json, limits_json) VALUES ('sim-pneumatic', 'simulated', 'pneumatic', ?, ?) \
+        "INSERT INTO benches (name, kind, model, params_json, limits_json) VALUES ('sim-pneumatic', 'simulated', 'pneumatic', $1, $2) \
          ON CONFLICT (name) DO NOTHING",
     )
     .bind(to_json(&params)?)
@@ -92,11 +93,11 @@ pub async fn ensure_sim_bench(pool: &SqlitePool) -> anyhow::Result<i64> {
 }
 
 /// Every bench.
-pub async fn benches(pool: &SqlitePool) -> sqlx::Result<Vec<Bench>> {
+pub async fn benches(pool: &AnyPool) -> sqlx::Result<Vec<Bench>> {
     sqlx::query("SELECT * FROM benches ORDER BY id").fetch_all(pool).await?.iter().map(bench_of).collect()
 }
 
 /// A bench by id.
-pub async fn bench(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<Bench>> {
-    sqlx::query("SELECT * FROM benches WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(bench_of).transpose()
+pub async fn bench(pool: &AnyPool, id: i64) -> sqlx::Result<Option<Bench>> {
+    sqlx::query("SELECT * FROM benches WHERE id = $1").bind(id).fetch_optional(pool).await?.as_ref().map(bench_of).transpose()
 }

@@ -3,7 +3,8 @@
 use hexbench_analysis::Finding;
 use serde::Serialize;
 use sqlx::Row;
-use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
+use sqlx::any::AnyRow;
+use sqlx::{AnyConnection, AnyPool};
 
 use super::{from_json, name_of, now_ms, signatures, to_json};
 use crate::signatures::SignatureMatch;
@@ -50,11 +51,11 @@ pub struct FindingRow {
 /// Findings of a run, by frequency, each with its signature match: the one stored when the
 /// run was stored or, for runs stored before the library existed or with `rematch`, the
 /// best match in the library as it is now.
-pub async fn findings(pool: &SqlitePool, run_id: i64, rematch: bool) -> sqlx::Result<Vec<FindingRow>> {
+pub async fn findings(pool: &AnyPool, run_id: i64, rematch: bool) -> sqlx::Result<Vec<FindingRow>> {
     let rows = sqlx::query(
         "SELECT f.*, m.finding_id AS m_finding, m.signature_id AS m_sig, m.signature_name AS m_name, m.confidence AS m_conf, \
          r.specimen_id AS run_specimen FROM findings f JOIN runs r ON r.id = f.run_id \
-         LEFT JOIN finding_matches m ON m.finding_id = f.id WHERE f.run_id = ? ORDER BY f.frequency_hz, f.id",
+         LEFT JOIN finding_matches m ON m.finding_id = f.id WHERE f.run_id = $1 ORDER BY f.frequency_hz, f.id",
     )
     .bind(run_id)
     .fetch_all(pool)
@@ -95,11 +96,11 @@ pub async fn findings(pool: &SqlitePool, run_id: i64, rematch: bool) -> sqlx::Re
 }
 
 /// One finding by id (without its match).
-pub async fn finding(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<FindingRow>> {
-    sqlx::query("SELECT * FROM findings WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(finding_of).transpose()
+pub async fn finding(pool: &AnyPool, id: i64) -> sqlx::Result<Option<FindingRow>> {
+    sqlx::query("SELECT * FROM findings WHERE id = $1").bind(id).fetch_optional(pool).await?.as_ref().map(finding_of).transpose()
 }
 
-fn finding_of(r: &SqliteRow) -> sqlx::Result<FindingRow> {
+fn finding_of(r: &AnyRow) -> sqlx::Result<FindingRow> {
     // Fields added after the findings table: from the stored finding itself (rows stored
     // before `detail_json` existed have none).
     let detail: Option<&str> = r.try_get("detail_json")?;
@@ -128,7 +129,7 @@ fn finding_of(r: &SqliteRow) -> sqlx::Result<FindingRow> {
 /// Inserts a verdict's findings with their matches (`matches[i]` for `findings[i]`; `None`:
 /// novel), inside the transaction that stores the run.
 pub(crate) async fn insert_findings(
-    tx: &mut SqliteConnection,
+    tx: &mut AnyConnection,
     run_id: i64,
     findings: &[Finding],
     matches: &[Option<SignatureMatch>],
@@ -140,7 +141,7 @@ pub(crate) async fn insert_findings(
             kind.get("type").and_then(|t| t.as_str()).ok_or_else(|| sqlx::Error::Encode("a finding kind without its type".into()))?;
         let finding_id: i64 = sqlx::query(
             "INSERT INTO findings (run_id, frequency_hz, strength_db, damping_ratio, dofs, legs, region, azimuth_deg, offset_m, \
-             onset_s, mass_kg, kind, confidence, detail_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+             onset_s, mass_kg, kind, confidence, detail_json) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14) RETURNING id",
         )
         .bind(run_id)
         .bind(f.frequency_hz)

@@ -2,7 +2,8 @@
 
 use serde::Serialize;
 use sqlx::Row;
-use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
+use sqlx::any::AnyRow;
+use sqlx::{AnyConnection, AnyPool};
 
 use super::{from_json, from_name, name_of, now_ms};
 use crate::job::{BaselineChoice, EndReason, JobKind, JobState};
@@ -16,6 +17,10 @@ pub struct JobRow {
     pub kind: JobKind,
     /// The name it was submitted with (`null`: none).
     pub name: Option<String>,
+    /// Free-text notes (`null`: none).
+    pub notes: Option<String>,
+    /// Who ran it (`null`: not recorded).
+    pub operator: Option<String>,
     /// `queued`, `running`, `succeeded`, `failed`, `cancelled` or `interrupted`.
     pub state: JobState,
     /// Higher runs first; FIFO within a priority.
@@ -55,6 +60,9 @@ pub struct JobRow {
     pub verdict: Option<String>,
     /// The run it recorded.
     pub run_id: Option<i64>,
+    /// On PostgreSQL: the worker (`--worker-id`) that runs it or ran it last (`null`: none yet,
+    /// and always on SQLite).
+    pub worker_id: Option<String>,
     /// Times, ms since the epoch.
     pub created_at_ms: i64,
     /// Start of the last attempt.
@@ -77,7 +85,7 @@ fn baseline_columns<S: serde::Serializer>(b: &BaselineChoice, s: S) -> Result<S:
     BaselineColumns { baseline_kind, baseline_run_id }.serialize(s)
 }
 
-fn job_of(r: &SqliteRow) -> sqlx::Result<JobRow> {
+fn job_of(r: &AnyRow) -> sqlx::Result<JobRow> {
     let baseline_kind: &str = r.try_get("baseline_kind")?;
     let baseline = BaselineChoice::from_columns(baseline_kind, r.try_get("baseline_run_id")?)
         .map_err(|e| sqlx::Error::ColumnDecode { index: "baseline_kind".into(), source: Box::new(e) })?;
@@ -85,6 +93,8 @@ fn job_of(r: &SqliteRow) -> sqlx::Result<JobRow> {
         id: r.try_get("id")?,
         kind: from_name("kind", r.try_get("kind")?)?,
         name: r.try_get("name")?,
+        notes: r.try_get("notes")?,
+        operator: r.try_get("operator")?,
         state: from_name("state", r.try_get("state")?)?,
         priority: r.try_get("priority")?,
         spec: from_json("spec_json", r.try_get("spec_json")?)?,
@@ -101,6 +111,7 @@ fn job_of(r: &SqliteRow) -> sqlx::Result<JobRow> {
         end_run_time_s: r.try_get("end_run_time_s")?,
         verdict: r.try_get("verdict")?,
         run_id: r.try_get("run_id")?,
+        worker_id: r.try_get("worker_id")?,
         created_at_ms: r.try_get("created_at_ms")?,
         started_at_ms: r.try_get("started_at_ms")?,
         finished_at_ms: r.try_get("finished_at_ms")?,
@@ -127,16 +138,20 @@ pub struct NewJob {
     pub baseline: BaselineChoice,
     /// Its name, shown in the job list (validated by the API: 1..=100 characters).
     pub name: Option<String>,
+    /// Free-text notes (validated by the API: 1..=4000 characters).
+    pub notes: Option<String>,
+    /// Who runs it (validated by the API: 1..=100 characters).
+    pub operator: Option<String>,
 }
 
 /// Inserts a queued job (and, for a regression, its `regressions` row in the same transaction).
-pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
+pub async fn insert_job(pool: &AnyPool, j: &NewJob) -> sqlx::Result<JobRow> {
     let (baseline_kind, baseline_run_id) = j.baseline.columns().map_err(|e| sqlx::Error::Encode(Box::new(e)))?;
     let mut tx = pool.begin().await?;
     let now = now_ms();
     let row = sqlx::query(
-        "INSERT INTO jobs (kind, state, priority, spec_json, specimen_id, bench_id, baseline_kind, baseline_run_id, created_at_ms, name) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING *",
+        "INSERT INTO jobs (kind, state, priority, spec_json, specimen_id, bench_id, baseline_kind, baseline_run_id, created_at_ms, name, notes, operator) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) RETURNING *",
     )
     .bind(name_of(&j.kind)?)
     .bind(name_of(&JobState::Queued)?)
@@ -148,6 +163,8 @@ pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
     .bind(baseline_run_id)
     .bind(now)
     .bind(&j.name)
+    .bind(&j.notes)
+    .bind(&j.operator)
     .fetch_one(&mut *tx)
     .await?;
     let job = job_of(&row)?;
@@ -159,8 +176,8 @@ pub async fn insert_job(pool: &SqlitePool, j: &NewJob) -> sqlx::Result<JobRow> {
 }
 
 /// A job by id.
-pub async fn job(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<JobRow>> {
-    sqlx::query("SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE id = ?")
+pub async fn job(pool: &AnyPool, id: i64) -> sqlx::Result<Option<JobRow>> {
+    sqlx::query("SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE id = $1")
         .bind(id)
         .fetch_optional(pool)
         .await?
@@ -178,59 +195,114 @@ pub struct JobFilter {
     pub specimen_id: Option<i64>,
     /// Only this verdict.
     pub verdict: Option<String>,
+    /// Only jobs whose name, notes or operator contain this text (case-insensitive for ASCII).
+    pub text: Option<String>,
+}
+
+/// A LIKE pattern matching `text` anywhere, with `\` escaping LIKE's own `%` and `_`.
+fn contains_pattern(text: &str) -> String {
+    let mut p = String::from("%");
+    for c in text.to_lowercase().chars() {
+        if matches!(c, '%' | '_' | '\\') {
+            p.push('\\');
+        }
+        p.push(c);
+    }
+    p.push('%');
+    p
+}
+
+/// The `WHERE` of [`jobs`]: state $1, specimen $2, verdict $3, text pattern $4.
+macro_rules! job_filter {
+    () => {
+        "($1 IS NULL OR state = $1) AND ($2 IS NULL OR specimen_id = $2) AND ($3 IS NULL OR verdict = $3) \
+     AND ($4 IS NULL OR lower(coalesce(name, '')) LIKE $4 ESCAPE '\\' OR lower(coalesce(notes, '')) LIKE $4 ESCAPE '\\' \
+          OR lower(coalesce(operator, '')) LIKE $4 ESCAPE '\\')"
+    };
+}
+
+/// Sets a job's name, notes and operator: `Some(None)` clears one, `None` keeps it. False when
+/// there is no such job.
+pub async fn update_labels(
+    pool: &AnyPool,
+    id: i64,
+    name: Option<Option<String>>,
+    notes: Option<Option<String>>,
+    operator: Option<Option<String>>,
+) -> sqlx::Result<bool> {
+    let r = sqlx::query(
+        "UPDATE jobs SET name = CASE WHEN $2 THEN $3 ELSE name END, notes = CASE WHEN $4 THEN $5 ELSE notes END, \
+         operator = CASE WHEN $6 THEN $7 ELSE operator END WHERE id = $1",
+    )
+    .bind(id)
+    .bind(name.is_some())
+    .bind(name.flatten())
+    .bind(notes.is_some())
+    .bind(notes.flatten())
+    .bind(operator.is_some())
+    .bind(operator.flatten())
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() > 0)
 }
 
 /// A page of jobs (newest first) and the total matching.
-pub async fn jobs(pool: &SqlitePool, f: &JobFilter, limit: i64, offset: i64) -> sqlx::Result<(Vec<JobRow>, i64)> {
+pub async fn jobs(pool: &AnyPool, f: &JobFilter, limit: i64, offset: i64) -> sqlx::Result<(Vec<JobRow>, i64)> {
     let state = f.state.as_ref().map(name_of).transpose()?;
-    let rows = sqlx::query(
-        "SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR specimen_id = ?2) AND (?3 IS NULL OR verdict = ?3) \
-         ORDER BY id DESC LIMIT ?4 OFFSET ?5",
-    )
+    let pattern = f.text.as_deref().map(contains_pattern);
+    let rows = sqlx::query(concat!(
+        "SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE ",
+        job_filter!(),
+        " ORDER BY id DESC LIMIT $5 OFFSET $6"
+    ))
     .bind(&state)
     .bind(f.specimen_id)
     .bind(&f.verdict)
+    .bind(&pattern)
     .bind(limit)
     .bind(offset)
     .fetch_all(pool)
     .await?;
-    let total: i64 = sqlx::query(
-        "SELECT count(*) AS n FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 IS NULL OR specimen_id = ?2) AND (?3 IS NULL OR verdict = ?3)",
-    )
-    .bind(&state)
-    .bind(f.specimen_id)
-    .bind(&f.verdict)
-    .fetch_one(pool)
-    .await?
-    .try_get("n")?;
+    let total: i64 = sqlx::query(concat!("SELECT count(*) AS n FROM jobs WHERE ", job_filter!()))
+        .bind(&state)
+        .bind(f.specimen_id)
+        .bind(&f.verdict)
+        .bind(&pattern)
+        .fetch_one(pool)
+        .await?
+        .try_get("n")?;
     Ok((rows.iter().map(job_of).collect::<sqlx::Result<_>>()?, total))
 }
 
 /// Ids of the jobs waiting for a slot (queued, or interrupted and waiting to resume) with their
 /// priority and bench, oldest first.
-pub async fn queued_jobs(pool: &SqlitePool) -> sqlx::Result<Vec<(i64, i64, i64)>> {
+pub async fn queued_jobs(pool: &AnyPool) -> sqlx::Result<Vec<(i64, i64, i64)>> {
     let rows =
         sqlx::query("SELECT id, priority, bench_id FROM jobs WHERE state IN ('queued', 'interrupted') ORDER BY id").fetch_all(pool).await?;
     rows.iter().map(|r| Ok((r.try_get("id")?, r.try_get("priority")?, r.try_get("bench_id")?))).collect()
 }
 
 /// Job counts per state.
-pub async fn job_counts(pool: &SqlitePool) -> sqlx::Result<Vec<(JobState, i64)>> {
+pub async fn job_counts(pool: &AnyPool) -> sqlx::Result<Vec<(JobState, i64)>> {
     let rows = sqlx::query("SELECT state, count(*) AS n FROM jobs GROUP BY state").fetch_all(pool).await?;
     rows.iter().map(|r| Ok((from_name("state", r.try_get("state")?)?, r.try_get("n")?))).collect()
 }
 
 /// The run store's size: runs stored, and the database's bytes (pages times page size).
-pub async fn store_size(pool: &SqlitePool) -> sqlx::Result<(i64, i64)> {
+pub async fn store_size(pool: &AnyPool) -> sqlx::Result<(i64, i64)> {
     let runs: i64 = sqlx::query("SELECT count(*) AS n FROM runs").fetch_one(pool).await?.try_get("n")?;
+    if super::is_postgres(pool) {
+        let bytes: i64 = sqlx::query("SELECT pg_database_size(current_database()) AS n").fetch_one(pool).await?.try_get("n")?;
+        return Ok((runs, bytes));
+    }
     let pages: i64 = sqlx::query("PRAGMA page_count").fetch_one(pool).await?.try_get(0)?;
     let page_size: i64 = sqlx::query("PRAGMA page_size").fetch_one(pool).await?.try_get(0)?;
     Ok((runs, pages.saturating_mul(page_size)))
 }
 
 /// Deletes a job that never became visible (it lost the race for the queue's last place).
-pub async fn delete_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<()> {
-    sqlx::query("DELETE FROM jobs WHERE id = ? AND state = 'queued'").bind(id).execute(pool).await?;
+pub async fn delete_queued(pool: &AnyPool, id: i64) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM jobs WHERE id = $1 AND state = 'queued'").bind(id).execute(pool).await?;
     Ok(())
 }
 
@@ -238,14 +310,14 @@ pub async fn delete_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<()> {
 /// (`interruptions` + 1). An interrupted job started only once stays `interrupted` and waits for
 /// a slot like a queued one (it resumes from the start); one started twice fails. Returns
 /// (waiting to resume, failed).
-pub async fn recover_interrupted(pool: &SqlitePool) -> sqlx::Result<(u64, u64)> {
+pub async fn recover_interrupted(pool: &AnyPool) -> sqlx::Result<(u64, u64)> {
     let mut tx = pool.begin().await?;
     sqlx::query("UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0 WHERE state = 'running'")
         .execute(&mut *tx)
         .await?;
     let failed = sqlx::query(
         "UPDATE jobs SET state = 'failed', error = 'interrupted twice (server restart or shutdown); not resumed again', \
-         end_reason = 'interrupted', finished_at_ms = ? \
+         end_reason = 'interrupted', finished_at_ms = $1 \
          WHERE state = 'interrupted' AND attempts >= 2",
     )
     .bind(now_ms())
@@ -259,12 +331,12 @@ pub async fn recover_interrupted(pool: &SqlitePool) -> sqlx::Result<(u64, u64)> 
 
 /// A graceful shutdown whose grace ran out: the running jobs `ids` become `interrupted`
 /// (`interruptions` + 1), to resume after the restart. Returns how many changed.
-pub async fn interrupt_running(pool: &SqlitePool, ids: &[i64]) -> sqlx::Result<u64> {
+pub async fn interrupt_running(pool: &AnyPool, ids: &[i64]) -> sqlx::Result<u64> {
     let mut n = 0;
     let mut tx = pool.begin().await?;
     for id in ids {
         n += sqlx::query(
-            "UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0 WHERE id = ? AND state = 'running'",
+            "UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0 WHERE id = $1 AND state = 'running'",
         )
         .bind(id)
         .execute(&mut *tx)
@@ -276,9 +348,9 @@ pub async fn interrupt_running(pool: &SqlitePool, ids: &[i64]) -> sqlx::Result<u
 }
 
 /// `queued | interrupted -> running`; false when the job was not waiting any more.
-pub async fn start_job(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
+pub async fn start_job(pool: &AnyPool, id: i64) -> sqlx::Result<bool> {
     let r = sqlx::query(
-        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = ?, progress = 0 WHERE id = ? AND state IN ('queued', 'interrupted')",
+        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = $1, progress = 0 WHERE id = $2 AND state IN ('queued', 'interrupted')",
     )
     .bind(now_ms())
     .bind(id)
@@ -288,8 +360,8 @@ pub async fn start_job(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
 }
 
 /// `queued | interrupted -> cancelled`; false when it was not waiting.
-pub async fn cancel_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
-    let r = sqlx::query("UPDATE jobs SET state = 'cancelled', end_reason = 'cancel', finished_at_ms = ? WHERE id = ? AND state IN ('queued', 'interrupted')")
+pub async fn cancel_queued(pool: &AnyPool, id: i64) -> sqlx::Result<bool> {
+    let r = sqlx::query("UPDATE jobs SET state = 'cancelled', end_reason = 'cancel', finished_at_ms = $1 WHERE id = $2 AND state IN ('queued', 'interrupted')")
         .bind(now_ms())
         .bind(id)
         .execute(pool)
@@ -298,20 +370,22 @@ pub async fn cancel_queued(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
 }
 
 /// `running -> failed` (end reason `error`).
-pub async fn fail_job(pool: &SqlitePool, id: i64, error: &str) -> sqlx::Result<()> {
-    sqlx::query("UPDATE jobs SET state = 'failed', error = ?, end_reason = 'error', finished_at_ms = ? WHERE id = ? AND state = 'running'")
-        .bind(error)
-        .bind(now_ms())
-        .bind(id)
-        .execute(pool)
-        .await?;
+pub async fn fail_job(pool: &AnyPool, id: i64, error: &str) -> sqlx::Result<()> {
+    sqlx::query(
+        "UPDATE jobs SET state = 'failed', error = $1, end_reason = 'error', finished_at_ms = $2 WHERE id = $3 AND state = 'running'",
+    )
+    .bind(error)
+    .bind(now_ms())
+    .bind(id)
+    .execute(pool)
+    .await?;
     Ok(())
 }
 
 /// `running -> succeeded | cancelled` for a job without a run (a regression), with its
 /// progress (cases done / total) and why it ended.
-pub async fn finish_job(pool: &SqlitePool, id: i64, state: JobState, progress: f64, reason: EndReason) -> sqlx::Result<()> {
-    sqlx::query("UPDATE jobs SET state = ?, progress = ?, end_reason = ?, finished_at_ms = ? WHERE id = ? AND state = 'running'")
+pub async fn finish_job(pool: &AnyPool, id: i64, state: JobState, progress: f64, reason: EndReason) -> sqlx::Result<()> {
+    sqlx::query("UPDATE jobs SET state = $1, progress = $2, end_reason = $3, finished_at_ms = $4 WHERE id = $5 AND state = 'running'")
         .bind(name_of(&state)?)
         .bind(progress)
         .bind(reason.name())
@@ -337,7 +411,7 @@ pub struct JobEnd {
 /// Only a `running` job finishes: one a shutdown marked `interrupted` meanwhile gives
 /// `RowNotFound`, and the transaction (its run) is rolled back, as the job runs again.
 pub(crate) async fn finish_with_run(
-    tx: &mut SqliteConnection,
+    tx: &mut AnyConnection,
     id: i64,
     end: JobEnd,
     run_id: i64,
@@ -346,8 +420,8 @@ pub(crate) async fn finish_with_run(
 ) -> sqlx::Result<()> {
     let state = end.state;
     let r = sqlx::query(
-        "UPDATE jobs SET state = ?, run_id = ?, verdict = ?, progress = ?, finished_at_ms = ?, error = ?, end_reason = ?, \
-         end_run_time_s = ? WHERE id = ? AND state = 'running'",
+        "UPDATE jobs SET state = $1, run_id = $2, verdict = $3, progress = $4, finished_at_ms = $5, error = $6, end_reason = $7, \
+         end_run_time_s = $8 WHERE id = $9 AND state = 'running'",
     )
     .bind(name_of(&state)?)
     .bind(run_id)
@@ -366,6 +440,93 @@ pub(crate) async fn finish_with_run(
     Ok(())
 }
 
+/// Which bench a worker claims a job for: its simulator pool, or one physical bench it runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClaimFor {
+    /// A job on any in-process (simulated) bench.
+    Simulator,
+    /// A job on this bench.
+    Bench(i64),
+}
+
+/// Claims the next waiting job (highest priority, then oldest) for `worker`, PostgreSQL's way:
+/// the row is locked with `FOR UPDATE SKIP LOCKED`, so that concurrent workers never take the
+/// same job and never wait on each other, and becomes `running` with the worker's id and a
+/// lease until `now + lease_ms`. Returns (id, priority, bench id).
+pub async fn claim_job(pool: &AnyPool, worker: &str, lease_ms: i64, what: ClaimFor) -> sqlx::Result<Option<(i64, i64, i64)>> {
+    let now = now_ms();
+    let bench = match what {
+        ClaimFor::Simulator => -1,
+        ClaimFor::Bench(id) => id,
+    };
+    let row = sqlx::query(
+        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = $1, progress = 0, worker_id = $2, \
+         lease_until_ms = $3 \
+         WHERE id = (SELECT j.id FROM jobs j WHERE j.state IN ('queued', 'interrupted') \
+             AND (($4 < 0 AND j.bench_id IN (SELECT b.id FROM benches b WHERE b.driver = 'in_process')) OR j.bench_id = $4) \
+             ORDER BY j.priority DESC, j.id LIMIT 1 FOR UPDATE SKIP LOCKED) \
+         AND state IN ('queued', 'interrupted') \
+         RETURNING id, priority, bench_id",
+    )
+    .bind(now)
+    .bind(worker)
+    .bind(now + lease_ms)
+    .bind(bench)
+    .fetch_optional(pool)
+    .await?;
+    row.map(|r| Ok((r.try_get("id")?, r.try_get("priority")?, r.try_get("bench_id")?))).transpose()
+}
+
+/// Renews the leases of `worker`'s running jobs to `now + lease_ms`; returns how many it holds.
+pub async fn renew_leases(pool: &AnyPool, worker: &str, lease_ms: i64) -> sqlx::Result<u64> {
+    Ok(sqlx::query("UPDATE jobs SET lease_until_ms = $1 WHERE worker_id = $2 AND state = 'running'")
+        .bind(now_ms() + lease_ms)
+        .bind(worker)
+        .execute(pool)
+        .await?
+        .rows_affected())
+}
+
+/// Lease recovery: every running job whose lease ran out (its worker died or lost the
+/// database), and with `own` every running job of that worker (it has just started, so none of
+/// them runs any more), becomes `interrupted` (`interruptions` + 1) and waits for any worker,
+/// like a job a restart interrupted; one started twice fails (the same rule as
+/// [`recover_interrupted`]). Returns (waiting to resume, failed).
+pub async fn recover_expired(pool: &AnyPool, own: Option<&str>) -> sqlx::Result<(u64, u64)> {
+    let mut tx = pool.begin().await?;
+    let now = now_ms();
+    let ids: Vec<i64> = sqlx::query(
+        "UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0, worker_id = NULL, lease_until_ms = NULL \
+         WHERE state = 'running' AND (lease_until_ms < $1 OR lease_until_ms IS NULL OR worker_id = $2) RETURNING id",
+    )
+    .bind(now)
+    .bind(own)
+    .fetch_all(&mut *tx)
+    .await?
+    .iter()
+    .map(|r| r.try_get("id"))
+    .collect::<sqlx::Result<_>>()?;
+    let mut failed = 0;
+    for id in &ids {
+        failed += sqlx::query(
+            "UPDATE jobs SET state = 'failed', error = 'interrupted twice (its worker died, restarted or shut down); not resumed again', \
+             end_reason = 'interrupted', finished_at_ms = $1 WHERE id = $2 AND state = 'interrupted' AND attempts >= 2",
+        )
+        .bind(now)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+    }
+    tx.commit().await?;
+    Ok((ids.len() as u64 - failed, failed))
+}
+
+/// Jobs waiting for a worker (queued or interrupted), on any instance.
+pub async fn waiting_count(pool: &AnyPool) -> sqlx::Result<i64> {
+    sqlx::query("SELECT count(*) AS n FROM jobs WHERE state IN ('queued', 'interrupted')").fetch_one(pool).await?.try_get("n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -378,6 +539,8 @@ mod tests {
             id: 1,
             kind: JobKind::Simulation,
             name: Some("config 1".into()),
+            notes: None,
+            operator: None,
             state: JobState::Succeeded,
             priority: 0,
             spec: serde_json::json!({}),
@@ -394,6 +557,7 @@ mod tests {
             end_run_time_s: Some(90.0),
             verdict: Some("pass".into()),
             run_id: Some(6),
+            worker_id: None,
             created_at_ms: 0,
             started_at_ms: None,
             finished_at_ms: None,

@@ -1,8 +1,9 @@
 //! Regression runs (a snapshot of catalog cases run as one job) and their case results.
 
 use serde::Serialize;
-use sqlx::sqlite::{SqlitePool, SqliteRow};
-use sqlx::{Row, SqliteExecutor};
+use sqlx::AnyPool;
+use sqlx::Row;
+use sqlx::any::AnyRow;
 
 use super::{from_json, from_name, name_of, to_json};
 use crate::job::JobState;
@@ -36,7 +37,7 @@ pub struct CaseRow {
     pub freq_errors: Vec<f64>,
 }
 
-fn case_of(r: &SqliteRow) -> sqlx::Result<CaseRow> {
+fn case_of(r: &AnyRow) -> sqlx::Result<CaseRow> {
     let arr = |k: &str| -> sqlx::Result<Vec<f64>> { from_json(k, r.try_get(k)?) };
     let freq_errors = arr("freq_errors")?;
     Ok(CaseRow {
@@ -44,7 +45,7 @@ fn case_of(r: &SqliteRow) -> sqlx::Result<CaseRow> {
         why: r.try_get("why")?,
         expected_verdict: r.try_get("expected_verdict")?,
         found_verdict: r.try_get("found_verdict")?,
-        pass: r.try_get("pass")?,
+        pass: r.try_get::<i64, _>("pass")? != 0,
         time_s: r.try_get("time_s")?,
         expected_freq_hz: arr("expected_freq_hz")?,
         found_freq_hz: arr("found_freq_hz")?,
@@ -55,10 +56,14 @@ fn case_of(r: &SqliteRow) -> sqlx::Result<CaseRow> {
 }
 
 /// Stores one case's result (idempotent per position: a re-run after a restart overwrites).
-pub async fn insert_case(pool: &SqlitePool, regression_id: i64, idx: usize, c: &CaseRow) -> sqlx::Result<()> {
+pub async fn insert_case(pool: &AnyPool, regression_id: i64, idx: usize, c: &CaseRow) -> sqlx::Result<()> {
     sqlx::query(
-        "INSERT OR REPLACE INTO regression_cases (regression_id, idx, name, why, expected_verdict, found_verdict, pass, time_s, \
-         expected_freq_hz, found_freq_hz, freq_errors, message) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        "INSERT INTO regression_cases (regression_id, idx, name, why, expected_verdict, found_verdict, pass, time_s, \
+         expected_freq_hz, found_freq_hz, freq_errors, message) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) \
+         ON CONFLICT (regression_id, idx) DO UPDATE SET name = excluded.name, why = excluded.why, \
+         expected_verdict = excluded.expected_verdict, found_verdict = excluded.found_verdict, pass = excluded.pass, \
+         time_s = excluded.time_s, expected_freq_hz = excluded.expected_freq_hz, found_freq_hz = excluded.found_freq_hz, \
+         freq_errors = excluded.freq_errors, message = excluded.message",
     )
     .bind(regression_id)
     .bind(idx as i64)
@@ -66,7 +71,7 @@ pub async fn insert_case(pool: &SqlitePool, regression_id: i64, idx: usize, c: &
     .bind(&c.why)
     .bind(&c.expected_verdict)
     .bind(&c.found_verdict)
-    .bind(c.pass)
+    .bind(i64::from(c.pass))
     .bind(c.time_s)
     .bind(to_json(&c.expected_freq_hz)?)
     .bind(to_json(&c.found_freq_hz)?)
@@ -94,7 +99,7 @@ pub struct RegressionRow {
     pub cases_total: i64,
 }
 
-fn regression_of(r: &SqliteRow) -> sqlx::Result<RegressionRow> {
+fn regression_of(r: &AnyRow) -> sqlx::Result<RegressionRow> {
     Ok(RegressionRow {
         id: r.try_get("id")?,
         job_id: r.try_get("job_id")?,
@@ -112,8 +117,8 @@ macro_rules! regression_select {
 }
 
 /// A regression by id.
-pub async fn regression(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<RegressionRow>> {
-    sqlx::query(concat!(regression_select!(), " WHERE g.id = ?"))
+pub async fn regression(pool: &AnyPool, id: i64) -> sqlx::Result<Option<RegressionRow>> {
+    sqlx::query(concat!(regression_select!(), " WHERE g.id = $1"))
         .bind(id)
         .fetch_optional(pool)
         .await?
@@ -123,8 +128,8 @@ pub async fn regression(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<Regre
 }
 
 /// The regression of a job.
-pub async fn regression_of_job(pool: &SqlitePool, job_id: i64) -> sqlx::Result<Option<RegressionRow>> {
-    sqlx::query(concat!(regression_select!(), " WHERE g.job_id = ?"))
+pub async fn regression_of_job(pool: &AnyPool, job_id: i64) -> sqlx::Result<Option<RegressionRow>> {
+    sqlx::query(concat!(regression_select!(), " WHERE g.job_id = $1"))
         .bind(job_id)
         .fetch_optional(pool)
         .await?
@@ -134,8 +139,8 @@ pub async fn regression_of_job(pool: &SqlitePool, job_id: i64) -> sqlx::Result<O
 }
 
 /// Regressions, newest first, a page.
-pub async fn regressions(pool: &SqlitePool, limit: i64, offset: i64) -> sqlx::Result<Vec<RegressionRow>> {
-    sqlx::query(concat!(regression_select!(), " ORDER BY g.id DESC LIMIT ? OFFSET ?"))
+pub async fn regressions(pool: &AnyPool, limit: i64, offset: i64) -> sqlx::Result<Vec<RegressionRow>> {
+    sqlx::query(concat!(regression_select!(), " ORDER BY g.id DESC LIMIT $1 OFFSET $2"))
         .bind(limit)
         .bind(offset)
         .fetch_all(pool)
@@ -146,14 +151,14 @@ pub async fn regressions(pool: &SqlitePool, limit: i64, offset: i64) -> sqlx::Re
 }
 
 /// The cases a regression runs: its snapshot `[{name, text}]`.
-pub async fn regression_cases_json(pool: &SqlitePool, id: i64) -> sqlx::Result<String> {
-    sqlx::query("SELECT cases_json FROM regressions WHERE id = ?").bind(id).fetch_one(pool).await?.try_get(0)
+pub async fn regression_cases_json(pool: &AnyPool, id: i64) -> sqlx::Result<String> {
+    sqlx::query("SELECT cases_json FROM regressions WHERE id = $1").bind(id).fetch_one(pool).await?.try_get(0)
 }
 
 /// The stored case results of a regression, in run order, with their positions.
-pub async fn cases(pool: &SqlitePool, regression_id: i64) -> sqlx::Result<Vec<(usize, CaseRow)>> {
+pub async fn cases(pool: &AnyPool, regression_id: i64) -> sqlx::Result<Vec<(usize, CaseRow)>> {
     let rows =
-        sqlx::query("SELECT * FROM regression_cases WHERE regression_id = ? ORDER BY idx").bind(regression_id).fetch_all(pool).await?;
+        sqlx::query("SELECT * FROM regression_cases WHERE regression_id = $1 ORDER BY idx").bind(regression_id).fetch_all(pool).await?;
     rows.iter().map(|r| Ok((r.try_get::<i64, _>("idx")? as usize, case_of(r)?))).collect()
 }
 
@@ -173,10 +178,10 @@ pub struct CaseHistoryItem {
 }
 
 /// A case's results across regression runs, newest first.
-pub async fn case_history(pool: &SqlitePool, name: &str, limit: i64) -> sqlx::Result<Vec<CaseHistoryItem>> {
+pub async fn case_history(pool: &AnyPool, name: &str, limit: i64) -> sqlx::Result<Vec<CaseHistoryItem>> {
     let rows = sqlx::query(
         "SELECT c.regression_id, g.software_version, g.created_at_ms, c.pass, c.found_freq_hz FROM regression_cases c \
-         JOIN regressions g ON g.id = c.regression_id WHERE c.name = ? ORDER BY c.regression_id DESC LIMIT ?",
+         JOIN regressions g ON g.id = c.regression_id WHERE c.name = $1 ORDER BY c.regression_id DESC LIMIT $2",
     )
     .bind(name)
     .bind(limit)
@@ -188,7 +193,7 @@ pub async fn case_history(pool: &SqlitePool, name: &str, limit: i64) -> sqlx::Re
                 regression_id: r.try_get("regression_id")?,
                 software_version: r.try_get("software_version")?,
                 created_at_ms: r.try_get("created_at_ms")?,
-                pass: r.try_get("pass")?,
+                pass: r.try_get::<i64, _>("pass")? != 0,
                 found_freq_hz: from_json("found_freq_hz", r.try_get("found_freq_hz")?)?,
             })
         })
@@ -222,13 +227,13 @@ pub fn case_row(r: &crate::regress::CaseResult) -> sqlx::Result<CaseRow> {
 
 /// Inserts a regression's row with its case snapshot (inside the transaction that inserts its job).
 pub(crate) async fn insert_regression(
-    ex: impl SqliteExecutor<'_>,
+    ex: impl sqlx::Executor<'_, Database = sqlx::Any>,
     job_id: i64,
     total: usize,
     cases_json: &str,
     now: i64,
 ) -> sqlx::Result<()> {
-    sqlx::query("INSERT INTO regressions (job_id, software_version, cases_json, cases_total, created_at_ms) VALUES (?, ?, ?, ?, ?)")
+    sqlx::query("INSERT INTO regressions (job_id, software_version, cases_json, cases_total, created_at_ms) VALUES ($1, $2, $3, $4, $5)")
         .bind(job_id)
         .bind(crate::SOFTWARE_VERSION)
         .bind(cases_json)

@@ -5,7 +5,8 @@ use hexbench_analysis::{Analysis, Channel, Recording};
 use hexbench_core::layout::{DOF_NAMES, LEG_NAMES};
 use serde::Serialize;
 use sqlx::Row;
-use sqlx::sqlite::{SqliteConnection, SqlitePool, SqliteRow};
+use sqlx::any::AnyRow;
+use sqlx::{AnyConnection, AnyPool};
 
 use super::{codec, from_json, name_of, now_ms, to_json};
 use crate::signatures::SignatureMatch;
@@ -98,7 +99,7 @@ fn six<'a>(rec: &'a Recording, names: &[&str; 6]) -> Option<[&'a [f64]; 6]> {
 
 /// Stores a run with its channels, spectra and findings (with their matches), and moves the
 /// job to its final state, in one transaction. Returns the run id.
-pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> sqlx::Result<i64> {
+pub async fn store_run(pool: &AnyPool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> sqlx::Result<i64> {
     let verdict = match r.analysis {
         Some(a) => Some(name_of(&a.verdict.verdict)?),
         None => r.verdict.clone(),
@@ -107,7 +108,7 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<Blob>) -
     let run_id = insert_run(&mut tx, r, verdict.as_deref(), blobs.iter().map(|b| b.data.len()).sum()).await?;
     insert_channels(&mut tx, run_id, blobs).await?;
     if let Some(a) = r.analysis {
-        insert_spectra(&mut tx, run_id, a).await?;
+        insert_spectra(&mut tx, run_id, a, super::is_postgres(pool)).await?;
         super::findings::insert_findings(&mut tx, run_id, &a.verdict.findings, r.matches).await?;
     }
     super::jobs::finish_with_run(&mut tx, r.job_id, r.end, run_id, verdict.as_deref(), r.error.as_deref()).await?;
@@ -115,11 +116,11 @@ pub async fn store_run(pool: &SqlitePool, r: &RunRecord<'_>, blobs: Vec<Blob>) -
     Ok(run_id)
 }
 
-async fn insert_run(tx: &mut SqliteConnection, r: &RunRecord<'_>, verdict: Option<&str>, bytes: usize) -> sqlx::Result<i64> {
+async fn insert_run(tx: &mut AnyConnection, r: &RunRecord<'_>, verdict: Option<&str>, bytes: usize) -> sqlx::Result<i64> {
     sqlx::query(
         "INSERT INTO runs (job_id, specimen_id, software_version, seed, spec_json, bench_params_json, baseline_json, sample_rate_hz, \
          samples, completed, verdict, confidence, summary_json, stored_bytes, created_at_ms, reference) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) RETURNING id",
     )
     .bind(r.job_id)
     .bind(r.specimen_id)
@@ -130,7 +131,7 @@ async fn insert_run(tx: &mut SqliteConnection, r: &RunRecord<'_>, verdict: Optio
     .bind(&r.baseline_json)
     .bind(r.recording.sample_rate_hz)
     .bind(r.recording.len() as i64)
-    .bind(r.completed)
+    .bind(i64::from(r.completed))
     .bind(verdict)
     .bind(r.analysis.map(|a| a.verdict.confidence))
     .bind(&r.summary_json)
@@ -142,9 +143,9 @@ async fn insert_run(tx: &mut SqliteConnection, r: &RunRecord<'_>, verdict: Optio
     .try_get("id")
 }
 
-async fn insert_channels(tx: &mut SqliteConnection, run_id: i64, blobs: Vec<Blob>) -> sqlx::Result<()> {
+async fn insert_channels(tx: &mut AnyConnection, run_id: i64, blobs: Vec<Blob>) -> sqlx::Result<()> {
     for (idx, b) in blobs.into_iter().enumerate() {
-        sqlx::query("INSERT INTO channels (run_id, idx, kind, name, unit, data) VALUES (?, ?, ?, ?, ?, ?)")
+        sqlx::query("INSERT INTO channels (run_id, idx, kind, name, unit, data) VALUES ($1, $2, $3, $4, $5, $6)")
             .bind(run_id)
             .bind(idx as i64)
             .bind(b.kind)
@@ -158,7 +159,7 @@ async fn insert_channels(tx: &mut SqliteConnection, run_id: i64, blobs: Vec<Blob
 }
 
 /// One statement per channel: the points go in as one bound JSON array.
-async fn insert_spectra(tx: &mut SqliteConnection, run_id: i64, a: &Analysis) -> sqlx::Result<()> {
+async fn insert_spectra(tx: &mut AnyConnection, run_id: i64, a: &Analysis, pg: bool) -> sqlx::Result<()> {
     for c in &a.channels {
         let phase = a.phases.iter().find(|p| p.name == c.name);
         let at = |v: Option<&Vec<f64>>, i: usize| v.and_then(|v| v.get(i)).copied().filter(|x| x.is_finite());
@@ -177,18 +178,21 @@ async fn insert_spectra(tx: &mut SqliteConnection, run_id: i64, a: &Analysis) ->
                 p.iter().all(|v| v.is_finite()).then_some((i, p, extra))
             })
             .collect();
-        sqlx::query(
+        let sql = if pg {
+            // The same JSON, read by PostgreSQL: a number's text back to float8 is exact.
             "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
              run_phase_rad, baseline_phase_rad, coherence) \
-             SELECT ?1, ?2, json_extract(value, '$[0]'), json_extract(value, '$[1][0]'), json_extract(value, '$[1][1]'), \
+             SELECT $1, $2, (value->>0)::bigint, (value->1->>0)::float8, (value->1->>1)::float8, (value->1->>2)::float8, \
+             (value->1->>3)::float8, (value->2->>0)::float8, (value->2->>1)::float8, (value->2->>2)::float8 \
+             FROM jsonb_array_elements($3::jsonb)"
+        } else {
+            "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
+             run_phase_rad, baseline_phase_rad, coherence) \
+             SELECT $1, $2, json_extract(value, '$[0]'), json_extract(value, '$[1][0]'), json_extract(value, '$[1][1]'), \
              json_extract(value, '$[1][2]'), json_extract(value, '$[1][3]'), json_extract(value, '$[2][0]'), \
-             json_extract(value, '$[2][1]'), json_extract(value, '$[2][2]') FROM json_each(?3)",
-        )
-        .bind(run_id)
-        .bind(&c.name)
-        .bind(to_json(&points)?)
-        .execute(&mut *tx)
-        .await?;
+             json_extract(value, '$[2][1]'), json_extract(value, '$[2][2]') FROM json_each($3)"
+        };
+        sqlx::query(sql).bind(run_id).bind(&c.name).bind(to_json(&points)?).execute(&mut *tx).await?;
     }
     Ok(())
 }
@@ -234,7 +238,7 @@ pub struct RunRow {
     pub created_at_ms: i64,
 }
 
-fn run_of(r: &SqliteRow) -> sqlx::Result<RunRow> {
+fn run_of(r: &AnyRow) -> sqlx::Result<RunRow> {
     let j = |k: &str| -> sqlx::Result<serde_json::Value> { from_json(k, r.try_get(k)?) };
     Ok(RunRow {
         id: r.try_get("id")?,
@@ -247,7 +251,7 @@ fn run_of(r: &SqliteRow) -> sqlx::Result<RunRow> {
         baseline: j("baseline_json")?,
         sample_rate_hz: r.try_get("sample_rate_hz")?,
         samples: r.try_get("samples")?,
-        completed: r.try_get("completed")?,
+        completed: r.try_get::<i64, _>("completed")? != 0,
         verdict: r.try_get("verdict")?,
         confidence: r.try_get("confidence")?,
         summary: j("summary_json")?,
@@ -257,13 +261,13 @@ fn run_of(r: &SqliteRow) -> sqlx::Result<RunRow> {
 }
 
 /// A run by id.
-pub async fn run(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<RunRow>> {
-    sqlx::query("SELECT * FROM runs WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(run_of).transpose()
+pub async fn run(pool: &AnyPool, id: i64) -> sqlx::Result<Option<RunRow>> {
+    sqlx::query("SELECT * FROM runs WHERE id = $1").bind(id).fetch_optional(pool).await?.as_ref().map(run_of).transpose()
 }
 
 /// A run's stored channels, decoded: (kind, name, unit, samples).
-pub async fn run_channels(pool: &SqlitePool, id: i64) -> anyhow::Result<Vec<(String, String, String, Vec<f64>)>> {
-    let rows = sqlx::query("SELECT kind, name, unit, data FROM channels WHERE run_id = ? ORDER BY idx").bind(id).fetch_all(pool).await?;
+pub async fn run_channels(pool: &AnyPool, id: i64) -> anyhow::Result<Vec<(String, String, String, Vec<f64>)>> {
+    let rows = sqlx::query("SELECT kind, name, unit, data FROM channels WHERE run_id = $1 ORDER BY idx").bind(id).fetch_all(pool).await?;
     let mut out = Vec::with_capacity(rows.len());
     let mut residuals: Vec<(usize, Vec<u8>)> = Vec::new();
     for r in rows {
@@ -278,7 +282,7 @@ pub async fn run_channels(pool: &SqlitePool, id: i64) -> anyhow::Result<Vec<(Str
     }
     if !residuals.is_empty() {
         // The stored spec holds every bench parameter: the kinematics of whichever bench ran it.
-        let spec: String = sqlx::query("SELECT spec_json FROM runs WHERE id = ?").bind(id).fetch_one(pool).await?.try_get(0)?;
+        let spec: String = sqlx::query("SELECT spec_json FROM runs WHERE id = $1").bind(id).fetch_one(pool).await?.try_get(0)?;
         let bench = serde_json::from_str::<hexbench_sim::JobSpec>(&spec)?.bench.build()?;
         let find = |name: &str| out.iter().position(|c: &(String, String, String, Vec<f64>)| c.1 == name);
         let mut legs_idx = [0usize; 6];
@@ -304,7 +308,7 @@ pub async fn run_channels(pool: &SqlitePool, id: i64) -> anyhow::Result<Vec<(Str
 }
 
 /// A run's recording.
-pub async fn recording(pool: &SqlitePool, run_id: i64, sample_rate_hz: f64) -> anyhow::Result<Recording> {
+pub async fn recording(pool: &AnyPool, run_id: i64, sample_rate_hz: f64) -> anyhow::Result<Recording> {
     let mut rec = Recording { sample_rate_hz, channels: Vec::new(), commands: Vec::new() };
     for (kind, name, unit, samples) in run_channels(pool, run_id).await? {
         let c = Channel::new(name, unit, samples);
@@ -314,8 +318,8 @@ pub async fn recording(pool: &SqlitePool, run_id: i64, sample_rate_hz: f64) -> a
 }
 
 /// The command a run's FRFs are referred to (`cmd_z`), when it has an analysis.
-pub async fn run_reference(pool: &SqlitePool, run_id: i64) -> sqlx::Result<Option<String>> {
-    Ok(sqlx::query("SELECT reference FROM runs WHERE id = ?")
+pub async fn run_reference(pool: &AnyPool, run_id: i64) -> sqlx::Result<Option<String>> {
+    Ok(sqlx::query("SELECT reference FROM runs WHERE id = $1")
         .bind(run_id)
         .fetch_optional(pool)
         .await?
@@ -342,11 +346,11 @@ pub struct SpectrumPoint {
 }
 
 /// A run's spectra: channel -> points.
-pub async fn spectra(pool: &SqlitePool, run_id: i64, channel: Option<&str>) -> sqlx::Result<Vec<(String, Vec<SpectrumPoint>)>> {
+pub async fn spectra(pool: &AnyPool, run_id: i64, channel: Option<&str>) -> sqlx::Result<Vec<(String, Vec<SpectrumPoint>)>> {
     let rows = sqlx::query(
         "SELECT channel, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, run_phase_rad, baseline_phase_rad, coherence \
          FROM spectra \
-         WHERE run_id = ? AND (? IS NULL OR channel = ?) ORDER BY channel, idx",
+         WHERE run_id = $1 AND ($2 IS NULL OR channel = $3) ORDER BY channel, idx",
     )
     .bind(run_id)
     .bind(channel)

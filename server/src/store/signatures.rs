@@ -2,8 +2,9 @@
 //! findings against it.
 
 use serde::Serialize;
-use sqlx::sqlite::{SqlitePool, SqliteRow};
-use sqlx::{Row, SqliteExecutor};
+use sqlx::AnyPool;
+use sqlx::Row;
+use sqlx::any::AnyRow;
 
 use super::{from_json, now_ms, to_json};
 use crate::signatures::{SignatureKey, SignatureMatch};
@@ -59,7 +60,7 @@ impl SignatureRow {
     }
 }
 
-fn signature_of(r: &SqliteRow) -> sqlx::Result<SignatureRow> {
+fn signature_of(r: &AnyRow) -> sqlx::Result<SignatureRow> {
     Ok(SignatureRow {
         id: r.try_get("id")?,
         name: r.try_get("name")?,
@@ -80,32 +81,32 @@ fn signature_of(r: &SqliteRow) -> sqlx::Result<SignatureRow> {
 }
 
 /// Every signature, by id.
-pub async fn signatures(ex: impl SqliteExecutor<'_>) -> sqlx::Result<Vec<SignatureRow>> {
+pub async fn signatures(ex: impl sqlx::Executor<'_, Database = sqlx::Any>) -> sqlx::Result<Vec<SignatureRow>> {
     sqlx::query("SELECT * FROM signatures ORDER BY id").fetch_all(ex).await?.iter().map(signature_of).collect()
 }
 
 /// The library as matching needs it.
-pub async fn signature_keys(ex: impl SqliteExecutor<'_>) -> sqlx::Result<Vec<SignatureKey>> {
+pub async fn signature_keys(ex: impl sqlx::Executor<'_, Database = sqlx::Any>) -> sqlx::Result<Vec<SignatureKey>> {
     Ok(signatures(ex).await?.iter().map(SignatureRow::key).collect())
 }
 
 /// A signature by id.
-pub async fn signature(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<SignatureRow>> {
-    sqlx::query("SELECT * FROM signatures WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(signature_of).transpose()
+pub async fn signature(pool: &AnyPool, id: i64) -> sqlx::Result<Option<SignatureRow>> {
+    sqlx::query("SELECT * FROM signatures WHERE id = $1").bind(id).fetch_optional(pool).await?.as_ref().map(signature_of).transpose()
 }
 
 /// A signature by name.
-pub async fn signature_named(pool: &SqlitePool, name: &str) -> sqlx::Result<Option<SignatureRow>> {
-    sqlx::query("SELECT * FROM signatures WHERE name = ?").bind(name).fetch_optional(pool).await?.as_ref().map(signature_of).transpose()
+pub async fn signature_named(pool: &AnyPool, name: &str) -> sqlx::Result<Option<SignatureRow>> {
+    sqlx::query("SELECT * FROM signatures WHERE name = $1").bind(name).fetch_optional(pool).await?.as_ref().map(signature_of).transpose()
 }
 
 /// Inserts a signature (`id`, times ignored); returns it as stored.
-pub async fn insert_signature(pool: &SqlitePool, s: &SignatureRow) -> sqlx::Result<SignatureRow> {
+pub async fn insert_signature(pool: &AnyPool, s: &SignatureRow) -> sqlx::Result<SignatureRow> {
     let now = now_ms();
     let row = sqlx::query(
         "INSERT INTO signatures (name, description, specimen_id, run_id, finding_id, frequency_hz, freq_lo_hz, freq_hi_hz, \
          damping_lo, damping_hi, dofs, region, azimuth_deg, offset_m, created_at_ms, updated_at_ms) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING *",
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) RETURNING *",
     )
     .bind(&s.name)
     .bind(&s.description)
@@ -129,10 +130,10 @@ pub async fn insert_signature(pool: &SqlitePool, s: &SignatureRow) -> sqlx::Resu
 }
 
 /// Rewrites the editable fields of a signature; `None` when it does not exist.
-pub async fn update_signature(pool: &SqlitePool, s: &SignatureRow) -> sqlx::Result<Option<SignatureRow>> {
+pub async fn update_signature(pool: &AnyPool, s: &SignatureRow) -> sqlx::Result<Option<SignatureRow>> {
     let row = sqlx::query(
-        "UPDATE signatures SET name = ?, description = ?, specimen_id = ?, freq_lo_hz = ?, freq_hi_hz = ?, damping_lo = ?, \
-         damping_hi = ?, dofs = ?, region = ?, azimuth_deg = ?, updated_at_ms = ? WHERE id = ? RETURNING *",
+        "UPDATE signatures SET name = $1, description = $2, specimen_id = $3, freq_lo_hz = $4, freq_hi_hz = $5, damping_lo = $6, \
+         damping_hi = $7, dofs = $8, region = $9, azimuth_deg = $10, updated_at_ms = $11 WHERE id = $12 RETURNING *",
     )
     .bind(&s.name)
     .bind(&s.description)
@@ -152,20 +153,20 @@ pub async fn update_signature(pool: &SqlitePool, s: &SignatureRow) -> sqlx::Resu
 }
 
 /// Deletes a signature; false when there was none. Stored matches keep its name.
-pub async fn delete_signature(pool: &SqlitePool, id: i64) -> sqlx::Result<bool> {
-    Ok(sqlx::query("DELETE FROM signatures WHERE id = ?").bind(id).execute(pool).await?.rows_affected() == 1)
+pub async fn delete_signature(pool: &AnyPool, id: i64) -> sqlx::Result<bool> {
+    Ok(sqlx::query("DELETE FROM signatures WHERE id = $1").bind(id).execute(pool).await?.rows_affected() == 1)
 }
 
 /// Records a finding's match (or, with `None`, that it was novel) when its run is stored.
 pub async fn insert_match(
-    ex: impl SqliteExecutor<'_>,
+    ex: impl sqlx::Executor<'_, Database = sqlx::Any>,
     finding_id: i64,
     run_id: i64,
     m: Option<&SignatureMatch>,
     now: i64,
 ) -> sqlx::Result<()> {
     sqlx::query(
-        "INSERT INTO finding_matches (finding_id, run_id, signature_id, signature_name, confidence, matched_at_ms) VALUES (?, ?, ?, ?, ?, ?)",
+        "INSERT INTO finding_matches (finding_id, run_id, signature_id, signature_name, confidence, matched_at_ms) VALUES ($1, $2, $3, $4, $5, $6)",
     )
     .bind(finding_id)
     .bind(run_id)

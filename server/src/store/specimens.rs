@@ -1,8 +1,9 @@
 //! Specimens (the objects under test) and their baseline runs.
 
 use serde::{Deserialize, Serialize};
+use sqlx::AnyPool;
 use sqlx::Row;
-use sqlx::sqlite::{SqlitePool, SqliteRow};
+use sqlx::any::AnyRow;
 
 use super::{from_json, now_ms, to_json};
 
@@ -25,7 +26,7 @@ pub struct Specimen {
     pub created_at_ms: i64,
 }
 
-fn specimen_of(r: &SqliteRow) -> sqlx::Result<Specimen> {
+fn specimen_of(r: &AnyRow) -> sqlx::Result<Specimen> {
     Ok(Specimen {
         id: r.try_get("id")?,
         name: r.try_get("name")?,
@@ -39,7 +40,7 @@ fn specimen_of(r: &SqliteRow) -> sqlx::Result<Specimen> {
 
 /// Inserts a specimen.
 pub async fn insert_specimen(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     name: &str,
     description: &str,
     mass_kg: f64,
@@ -48,7 +49,7 @@ pub async fn insert_specimen(
 ) -> sqlx::Result<Specimen> {
     let now = now_ms();
     let id: i64 = sqlx::query(
-        "INSERT INTO specimens (name, description, mass_kg, cog_m, inertia_kg_m2, created_at_ms) VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
+        "INSERT INTO specimens (name, description, mass_kg, cog_m, inertia_kg_m2, created_at_ms) VALUES ($1, $2, $3, $4, $5, $6) RETURNING id",
     )
     .bind(name)
     .bind(description)
@@ -63,13 +64,13 @@ pub async fn insert_specimen(
 }
 
 /// A specimen by id.
-pub async fn specimen(pool: &SqlitePool, id: i64) -> sqlx::Result<Option<Specimen>> {
-    sqlx::query("SELECT * FROM specimens WHERE id = ?").bind(id).fetch_optional(pool).await?.as_ref().map(specimen_of).transpose()
+pub async fn specimen(pool: &AnyPool, id: i64) -> sqlx::Result<Option<Specimen>> {
+    sqlx::query("SELECT * FROM specimens WHERE id = $1").bind(id).fetch_optional(pool).await?.as_ref().map(specimen_of).transpose()
 }
 
 /// Specimens by id, a page.
-pub async fn specimens(pool: &SqlitePool, limit: i64, offset: i64) -> sqlx::Result<Vec<Specimen>> {
-    sqlx::query("SELECT * FROM specimens ORDER BY id LIMIT ? OFFSET ?")
+pub async fn specimens(pool: &AnyPool, limit: i64, offset: i64) -> sqlx::Result<Vec<Specimen>> {
+    sqlx::query("SELECT * FROM specimens ORDER BY id LIMIT $1 OFFSET $2")
         .bind(limit)
         .bind(offset)
         .fetch_all(pool)
@@ -80,8 +81,8 @@ pub async fn specimens(pool: &SqlitePool, limit: i64, offset: i64) -> sqlx::Resu
 }
 
 /// Marks a run as a specimen's baseline (idempotent).
-pub async fn add_baseline(pool: &SqlitePool, specimen_id: i64, run_id: i64) -> sqlx::Result<()> {
-    sqlx::query("INSERT INTO baselines (specimen_id, run_id, created_at_ms) VALUES (?, ?, ?) ON CONFLICT DO NOTHING")
+pub async fn add_baseline(pool: &AnyPool, specimen_id: i64, run_id: i64) -> sqlx::Result<()> {
+    sqlx::query("INSERT INTO baselines (specimen_id, run_id, created_at_ms) VALUES ($1, $2, $3) ON CONFLICT DO NOTHING")
         .bind(specimen_id)
         .bind(run_id)
         .bind(now_ms())
@@ -91,13 +92,14 @@ pub async fn add_baseline(pool: &SqlitePool, specimen_id: i64, run_id: i64) -> s
 }
 
 /// Unmarks; false when it was not marked.
-pub async fn remove_baseline(pool: &SqlitePool, specimen_id: i64, run_id: i64) -> sqlx::Result<bool> {
-    let r = sqlx::query("DELETE FROM baselines WHERE specimen_id = ? AND run_id = ?").bind(specimen_id).bind(run_id).execute(pool).await?;
+pub async fn remove_baseline(pool: &AnyPool, specimen_id: i64, run_id: i64) -> sqlx::Result<bool> {
+    let r =
+        sqlx::query("DELETE FROM baselines WHERE specimen_id = $1 AND run_id = $2").bind(specimen_id).bind(run_id).execute(pool).await?;
     Ok(r.rows_affected() == 1)
 }
 
 /// A specimen's baseline runs.
-pub async fn baselines(pool: &SqlitePool, specimen_id: i64) -> sqlx::Result<Vec<i64>> {
-    let rows = sqlx::query("SELECT run_id FROM baselines WHERE specimen_id = ? ORDER BY run_id").bind(specimen_id).fetch_all(pool).await?;
+pub async fn baselines(pool: &AnyPool, specimen_id: i64) -> sqlx::Result<Vec<i64>> {
+    let rows = sqlx::query("SELECT run_id FROM baselines WHERE specimen_id = $1 ORDER BY run_id").bind(specimen_id).fetch_all(pool).await?;
     rows.iter().map(|r| r.try_get("run_id")).collect()
 }

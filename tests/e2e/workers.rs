@@ -1,0 +1,154 @@
+//! Several instances on one PostgreSQL database (issue 21): jobs are claimed in the database
+//! with a lease, so no job runs twice, a SIGKILLed worker's job is resumed by another once its
+//! lease runs out, and the jobs spread over the workers.
+//!
+//! Needs the PostgreSQL server `HEXBENCH_TEST_PG` names (scripts/test.sh starts one). Without
+//! it the test fails with the reason under CI (`CI` or `HEXBENCH_REQUIRE_PG` set); elsewhere it
+//! says SKIPPED.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+use super::{Server, bin, case, wait_listening};
+
+fn pg_or_skip() -> bool {
+    if std::env::var_os("HEXBENCH_TEST_PG").is_some() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none() && std::env::var_os("HEXBENCH_REQUIRE_PG").is_none(),
+        "HEXBENCH_TEST_PG is not set: the multi-worker test needs a PostgreSQL server (scripts/test.sh starts one)"
+    );
+    eprintln!("SKIPPED: HEXBENCH_TEST_PG is not set (scripts/test.sh starts a PostgreSQL cluster)");
+    false
+}
+
+fn instance(db: &str, worker: &str) -> Server {
+    let mut child: Child = Command::new(bin())
+        .args(["serve", "--addr", "127.0.0.1:0", "--db", db, "--sim-benches", "1", "--worker-id", worker, "--lease-s", "2"])
+        .env_remove("HEXBENCH_TOKEN")
+        .env_remove("HEXBENCH_CONFIG")
+        .env_remove("HEXBENCH_ADDR")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let Some(base) = wait_listening(&mut child) else { panic!("{worker} exited before listening: {:?}", child.wait()) };
+    Server { child, base, db: Default::default(), _dir: None }
+}
+
+#[test]
+fn three_workers_share_one_database_and_a_killed_workers_job_finishes_elsewhere() {
+    if !pg_or_skip() {
+        return;
+    }
+    let db = super::common::fresh_pg_database();
+    let mut w = vec![instance(&db, "w1"), instance(&db, "w2"), instance(&db, "w3")];
+    let job = case(1)["job"].clone();
+    let n = 9;
+    // Submitted through the first instance; any worker claims them.
+    let ids: Vec<i64> = (0..n).map(|_| w[0].submit(&job)["id"].as_i64().unwrap()).collect();
+    // SIGKILL w1 while it runs a job.
+    let t = Instant::now();
+    let killed = loop {
+        let items = w[1].get_json("/api/jobs?state=running&limit=100");
+        if let Some(j) = items["items"].as_array().unwrap().iter().find(|j| j["worker_id"] == "w1") {
+            break j["id"].as_i64().unwrap();
+        }
+        assert!(t.elapsed().as_secs() < 120, "w1 never ran a job");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    w[0].child.kill().unwrap();
+    w[0].child.wait().unwrap();
+    let t = Instant::now();
+    let done: Vec<Value> = ids
+        .iter()
+        .map(|id| {
+            loop {
+                let j = w[1].get_json(&format!("/api/jobs/{id}"));
+                if ["succeeded", "failed", "cancelled"].contains(&j["state"].as_str().unwrap()) {
+                    break j;
+                }
+                assert!(t.elapsed().as_secs() < 600, "job {id} not done: {j}");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        })
+        .collect();
+    for j in &done {
+        assert_eq!(j["state"], "succeeded", "{j}");
+        if j["id"] == killed {
+            // Its lease ran out and another worker ran it again from the start.
+            assert_eq!((j["attempts"].as_i64(), j["interruptions"].as_i64()), (Some(2), Some(1)), "{j}");
+            assert_ne!(j["worker_id"], "w1", "{j}");
+        } else {
+            assert_eq!((j["attempts"].as_i64(), j["interruptions"].as_i64()), (Some(1), Some(0)), "ran once: {j}");
+        }
+    }
+    // One run per job, of that job.
+    let mut runs: Vec<i64> = done.iter().map(|j| j["run_id"].as_i64().unwrap()).collect();
+    for j in &done {
+        assert_eq!(w[2].get_json(&format!("/api/runs/{}", j["run_id"]))["job_id"], j["id"]);
+    }
+    runs.sort_unstable();
+    runs.dedup();
+    assert_eq!(runs.len(), n);
+    // Spread: the two survivors each finished jobs, and w1 had claimed one before it died.
+    let by = |name: &str| done.iter().filter(|j| j["worker_id"] == name).count();
+    eprintln!("jobs finished by w1 {}, w2 {}, w3 {}", by("w1"), by("w2"), by("w3"));
+    assert!(by("w2") >= 1 && by("w3") >= 1, "{done:?}");
+    // Every instance serves the same jobs.
+    assert_eq!(w[2].get_json("/api/jobs?state=succeeded")["total"], n as i64);
+    w.clear();
+}
+
+/// `hexbench store copy` moves a SQLite file's runs into PostgreSQL: the run, its channels
+/// (full-rate CSV), spectra and findings read back the same from a service on the copy, and
+/// new jobs there get fresh ids.
+#[test]
+fn store_copy_moves_a_sqlite_files_runs_into_postgres() {
+    if !pg_or_skip() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("hexbench.db");
+    let (child, base) = super::spawn_on(file.as_os_str(), &["--sim-benches", "1"]);
+    let mut s = Server { child, base, db: file.clone(), _dir: None };
+    let id = s.submit(&case(1)["job"])["id"].as_i64().unwrap();
+    let job = s.wait(id, 300);
+    assert_eq!(job["state"], "succeeded", "{job}");
+    let run = job["run_id"].as_i64().unwrap();
+    let paths =
+        [format!("/api/runs/{run}"), format!("/api/runs/{run}/spectra"), format!("/api/runs/{run}/findings"), format!("/api/jobs/{id}")];
+    let before: Vec<Value> = paths.iter().map(|p| s.get_json(p)).collect();
+    let csv = s.get(&format!("/api/runs/{run}/signals?format=csv")).text().unwrap();
+    s.child.kill().unwrap();
+    s.child.wait().unwrap();
+
+    let db = super::common::fresh_pg_database();
+    let out = Command::new(bin()).args(["store", "copy", "--from", &format!("sqlite://{}", file.display()), "--to", &db]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(report.lines().any(|l| l == "runs\t1") && report.lines().any(|l| l.starts_with("channels\t")), "{report}");
+    // Into a store that holds runs already: refused, exit code 1, nothing changed.
+    let again =
+        Command::new(bin()).args(["store", "copy", "--from", &format!("sqlite://{}", file.display()), "--to", &db]).output().unwrap();
+    assert_eq!(again.status.code(), Some(1), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("not empty"));
+    // A bad URL names the option: exit code 2.
+    let bad = Command::new(bin()).args(["store", "copy", "--from", "mysql://x/y", "--to", &db]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--from"));
+
+    let (child, base) = super::spawn_on(std::ffi::OsStr::new(&db), &["--sim-benches", "1"]);
+    let p = Server { child, base, db: Default::default(), _dir: None };
+    let after: Vec<Value> = paths.iter().map(|q| p.get_json(q)).collect();
+    for ((path, a), b) in paths.iter().zip(&after).zip(&before) {
+        assert_eq!(a, b, "{path}");
+    }
+    assert_eq!(p.get(&format!("/api/runs/{run}/signals?format=csv")).text().unwrap(), csv);
+    let next = p.submit(&super::short_job(4.0))["id"].as_i64().unwrap();
+    assert!(next > id, "{next} after {id}");
+    assert_eq!(p.wait(next, 300)["state"], "succeeded");
+}
