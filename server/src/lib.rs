@@ -14,11 +14,13 @@ pub mod metrics;
 pub mod offline;
 pub mod pipeline;
 pub mod regress;
+pub mod report;
 pub mod scheduler;
 pub mod signatures;
 pub mod store;
 pub mod study;
 pub mod summary;
+pub mod twin_cache;
 pub mod uff;
 
 /// The software version stored with every run and regression: the crate version and the git

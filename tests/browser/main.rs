@@ -7,6 +7,7 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+mod docs;
 mod webdriver;
 use common::{bin, wait_listening};
 
@@ -102,7 +103,15 @@ fn fill_config1(s: &Session, job: &Value) {
     select(s, "baseline.kind", "rigid_twin");
     set(s, "job.seed", &job["seed"]);
     set(s, "name", JOB_NAME);
+    set(s, "operator", JOB_OPERATOR);
+    let notes = s.find("#new-job [name=\"notes\"]");
+    s.clear(&notes);
+    s.send_keys(&notes, JOB_NOTES);
 }
+
+/// Who runs the browser's job, and its notes (issue 20 point 7: kept, shown, searchable, printed).
+const JOB_OPERATOR: &str = "B. Rowser";
+const JOB_NOTES: &str = "bracket re-torqued before the sweep";
 
 /// The name the browser gives its job (issue 20: jobs of one spec told apart in the list).
 const JOB_NAME: &str = "seed 001 config 1 (browser)";
@@ -186,8 +195,26 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
         json!([]),
     );
     assert!(heat.as_u64().unwrap() > 20, "spectrogram colours: {heat}");
+    // The default colour scale shows the part: where the sweep's ridge crosses the finding's
+    // frequency it dips against its trend, and nowhere far from it.
+    let ridge = s.exec("return document.getElementById('spectrogram').hexbenchRidge", json!([]));
+    let f0 = freqs[0];
+    let (mut near, mut far) = (f64::INFINITY, Vec::new());
+    for r in ridge.as_array().expect("the default scale is the ridge scale") {
+        let (f, d) = (r["freq_hz"].as_f64().unwrap(), r["dev_db"].as_f64().unwrap());
+        if (f - f0).abs() <= 0.6 {
+            near = near.min(d);
+        } else if (2.0..16.0).contains(&f) && (f - f0).abs() > 3.0 {
+            far.push(d.abs());
+        }
+    }
+    far.sort_by(f64::total_cmp);
+    let far95 = far[far.len() * 95 / 100];
+    eprintln!("spectrogram ridge: {near:.2} dB at the finding, p95 |deviation| {far95:.3} dB away from it");
+    assert!(near < -1.0 && far95 < 0.3, "the part's dip on the ridge: {near:.2} dB; elsewhere p95 {far95:.3} dB");
     check_run_page(&s, &server.base, &out);
     s.screenshot(&out.join("run.png"));
+    check_notes_search_and_report(&s, &server.base, &out);
     check_library_and_compare(&s, &server.base, &out);
 
     // 5c. An invalid field shows the API's message next to it.
@@ -229,18 +256,115 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
         .collect();
     assert!(bad_logs.is_empty(), "console errors: {bad_logs:#?}");
 
-    // Phone width: the jobs page still lays out (no horizontal overflow of the page itself).
+    // Phone width: every page still lays out (no horizontal overflow of the page itself; wide
+    // tables scroll inside their own box).
     s.set_window(390, 844);
+    let run_id = reqwest::blocking::get(format!("{}/api/jobs?limit=500", server.base)).unwrap().json::<Value>().unwrap()["items"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find_map(|j| j["run_id"].as_i64())
+        .unwrap();
+    let regression_id = get(&server.base, "/api/regressions").1["items"][0]["id"].as_i64().unwrap();
+    for (path, ready) in [
+        ("/#/jobs".to_owned(), "#jobs-table tr[data-job]"),
+        ("/#/new".to_owned(), "#new-job"),
+        (format!("/#/runs/{run_id}"), "#findings"),
+        ("/#/specimens".to_owned(), "main h1"),
+        ("/#/regressions".to_owned(), "main h1"),
+        (format!("/#/regressions/{regression_id}"), "main h1"),
+        ("/#/signatures".to_owned(), "main h1"),
+        (format!("/#/compare?a={run_id}&b={run_id}"), "main h1"),
+        (format!("/api/runs/{run_id}/report"), "table.findings"),
+    ] {
+        s.goto(&format!("{}{path}", server.base));
+        s.wait(&format!("{path} at phone width"), 60, || s.try_find(ready));
+        std::thread::sleep(std::time::Duration::from_millis(400));
+        let overflow = s.exec("return document.documentElement.scrollWidth - document.documentElement.clientWidth", json!([]));
+        assert!(overflow.as_i64().unwrap() <= 0, "{path} scrolls sideways at phone width by {overflow} px");
+    }
     s.goto(&format!("{}/#/jobs", server.base));
     s.wait("the job list", 20, || s.try_find("#jobs-table tr[data-job]"));
-    let overflow = s.exec("return document.documentElement.scrollWidth - document.documentElement.clientWidth", json!([]));
-    assert!(overflow.as_i64().unwrap() <= 0, "the page scrolls sideways at phone width by {overflow} px");
     s.screenshot(&out.join("jobs-phone.png"));
 
     // The server goes down: the page says so.
     drop(server);
     s.wait("the server-down banner", 20, || (s.exec("return !document.getElementById('down').hidden", json!([])) == true).then_some(()));
     eprintln!("screenshots in {}", out.display());
+}
+
+/// Issue 20 points 7 and 8: the run page shows the job's operator and notes and edits them; the
+/// job list finds the job by its notes; the printable report prints to an A4 PDF whose text
+/// (read by `pdftotext`) holds the test's facts, the finding and the figures.
+fn check_notes_search_and_report(s: &Session, base: &str, out: &Path) {
+    let run_id = s.exec("return window.hexbenchPerf.runId", json!([])).as_i64().unwrap();
+    let (_, findings) = get(base, &format!("/api/runs/{run_id}/findings"));
+    let finding_hz = findings[0]["frequency_hz"].as_f64().unwrap();
+    s.wait("the job's labels on the run page", 20, || (s.text(&s.find("#run-operator")) == JOB_OPERATOR).then_some(()));
+    assert!(s.text(&s.find("#run-notes")).contains(JOB_NOTES));
+    s.click(&s.find("#edit-notes"));
+    let area = s.find("#notes-input");
+    s.clear(&area);
+    s.send_keys(&area, "bracket re-torqued; loose again at 11 Hz");
+    s.click(&s.find("#save-notes"));
+    s.wait("the saved notes", 20, || s.try_find("#run-notes-text").filter(|e| s.text(e).contains("loose again")).map(|_| ()));
+    let href = s.exec("return document.getElementById('report-link').getAttribute('href')", json!([]));
+    assert_eq!(href, format!("/api/runs/{run_id}/report"));
+
+    // The job list's search finds the job by its edited notes, and nothing for other text.
+    s.goto(&format!("{base}/#/jobs"));
+    let search = s.wait("the job search", 20, || s.try_find("#jobs-search"));
+    s.send_keys(&search, "LOOSE AGAIN");
+    s.wait("the search result", 20, || {
+        let rows = s.find_all("#jobs-table tr[data-job]");
+        (rows.len() == 1 && s.text(&rows[0]).contains(JOB_NAME)).then_some(())
+    });
+    s.clear(&search);
+    s.send_keys(&search, "no such words");
+    s.wait("no match", 20, || s.try_find("#jobs-body").filter(|e| s.text(e).contains("No job matches")).map(|_| ()));
+
+    // The report, printed to PDF by Chromium, read back by pdftotext.
+    s.goto(&format!("{base}/api/runs/{run_id}/report"));
+    s.wait("the report", 20, || s.try_find("table.findings"));
+    assert!(s.find_all("figure.panel svg").len() >= 4, "the report's figures");
+    let overflow = s.exec("return document.documentElement.scrollWidth - document.documentElement.clientWidth", json!([]));
+    assert!(overflow.as_i64().unwrap() <= 0, "the report scrolls sideways by {overflow} px");
+    s.screenshot(&out.join("report.png"));
+    let pdf = out.join("report.pdf");
+    s.print_pdf(&pdf);
+    let run = |cmd: &str, args: &[&str]| -> String {
+        let o = std::process::Command::new(cmd)
+            .args(args)
+            .output()
+            .unwrap_or_else(|e| panic!("{cmd} (poppler-utils; scripts/test.sh installs it): {e}"));
+        assert!(o.status.success(), "{cmd} {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let info = run("pdfinfo", &[pdf.to_str().unwrap()]);
+    let pages: u32 = info.lines().find_map(|l| l.strip_prefix("Pages:")).unwrap().trim().parse().unwrap();
+    assert!((2..=8).contains(&pages), "report pages: {pages}\n{info}");
+    assert!(info.contains("595") && info.contains("841"), "A4 pages: {info}");
+    let text = run("pdftotext", &["-layout", pdf.to_str().unwrap(), "-"]);
+    std::fs::write(out.join("report.txt"), &text).unwrap();
+    for want in [
+        format!("hexbench test report: run {run_id}"),
+        JOB_OPERATOR.to_owned(),
+        "loose again at 11 Hz".to_owned(),
+        JOB_NAME.to_owned(),
+        "loose_part".to_owned(),
+        format!("{finding_hz:.3}"),
+        "z over cmd_z, magnitude".to_owned(),
+        "frequency (Hz)".to_owned(),
+        "Bench parameters".to_owned(),
+    ] {
+        assert!(text.contains(&want), "the printed report lacks {want:?}; text in {}", out.join("report.txt").display());
+    }
+    eprintln!("report: {pages} A4 pages, {} characters of text", text.len());
+    s.goto(&format!("{base}/#/runs/{run_id}"));
+    s.wait("the run page again", 60, || {
+        let p = s.exec("return window.hexbenchPerf && window.hexbenchPerf.done ? window.hexbenchPerf : null", json!([]));
+        (!p.is_null()).then_some(())
+    });
 }
 
 /// The run page as a vibration engineer reads it (issue 20): units, phase and coherence linked to

@@ -188,6 +188,14 @@ impl Session {
         std::fs::write(path, png).unwrap();
     }
 
+    /// Prints the current page to an A4 PDF (WebDriver's Print Page: Chromium's own print
+    /// engine, backgrounds on) and saves it.
+    pub fn print_pdf(&self, path: &Path) {
+        let b64 = self.post("/print", json!({"page": {"width": 21.0, "height": 29.7}, "background": true, "shrinkToFit": true}));
+        let pdf = base64::engine::general_purpose::STANDARD.decode(b64.as_str().unwrap()).unwrap();
+        std::fs::write(path, pdf).unwrap();
+    }
+
     /// The browser's console log since the last call (chromedriver's log endpoint).
     pub fn browser_log(&self) -> Vec<Value> {
         let v = self

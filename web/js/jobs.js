@@ -10,10 +10,11 @@ export async function jobsPage(page) {
   const root = page.root;
   const stateSel = h('select', { id: 'jobs-state' },
     ['', 'queued', 'running', 'succeeded', 'failed', 'cancelled', 'interrupted'].map((s) => h('option', { value: s }, s || 'all')));
+  const search = h('input', { type: 'search', id: 'jobs-search', maxlength: 100, placeholder: 'name, notes or operator', 'aria-label': 'search jobs by name, notes or operator' });
   const live = h('span.muted', { id: 'jobs-live', role: 'status' }, 'connecting…');
   const body = h('div', { id: 'jobs-body' });
   root.append(h('h1', 'Jobs'), h('div.toolbar', h('label', { for: 'jobs-state' }, 'State'), stateSel,
-    h('a.button', { href: '#/new' }, 'New job'), live), body);
+    h('label', { for: 'jobs-search' }, 'Search'), search, h('a.button', { href: '#/new' }, 'New job'), live), body);
 
   let benches = new Map(), specimens = new Map();
   try {
@@ -27,7 +28,8 @@ export async function jobsPage(page) {
   // Regression jobs link to their regression: job id -> regression id.
   let regressionOf = new Map();
   async function load() {
-    const q = stateSel.value ? `&state=${stateSel.value}` : '';
+    const text = search.value.trim();
+    const q = (stateSel.value ? `&state=${stateSel.value}` : '') + (text ? `&q=${encodeURIComponent(text)}` : '');
     try {
       const page_ = await api(`/api/jobs?limit=100${q}`);
       if (page_.items.some((j) => j.kind === 'regression' && !regressionOf.has(j.id))) {
@@ -43,7 +45,8 @@ export async function jobsPage(page) {
   function render(items, total) {
     rows = new Map();
     if (!items.length) {
-      body.replaceChildren(empty(stateSel.value ? `No ${stateSel.value} jobs.` : 'No jobs yet.',
+      const text = search.value.trim();
+      body.replaceChildren(empty(text ? `No job matches “${text}”.` : stateSel.value ? `No ${stateSel.value} jobs.` : 'No jobs yet.',
         h('p', h('a.button.primary', { href: '#/new' }, 'Start a job'))));
       return;
     }
@@ -70,7 +73,8 @@ export async function jobsPage(page) {
     }
     const p = h('progress', { max: 1, value: j.progress || 0, 'aria-label': `progress of job ${j.id}` });
     return h('tr', { 'data-job': j.id, 'data-state': j.state },
-      h('td.wrap.job-name', `#${j.id}`, j.name ? h('span', ' ', h('strong', j.name)) : null), h('td.opt', kind), h('td', { class: 'state' }, badge(j.state)),
+      h('td.wrap.job-name', `#${j.id}`, j.name ? h('span', ' ', h('strong', j.name)) : null,
+        j.notes ? h('div.muted.job-notes', { title: j.notes }, j.notes.length > 80 ? `${j.notes.slice(0, 80)}…` : j.notes) : null), h('td.opt', kind), h('td', { class: 'state' }, badge(j.state)),
       h('td', p, h('span.muted', ` ${Math.round((j.progress || 0) * 100)} %`)),
       h('td', { class: 'eta' }, j.state === 'running' ? fmt.eta(j.eta_s) : '—'),
       h('td.opt', benches.get(j.bench_id) || (j.bench_id ? `bench ${j.bench_id}` : '—')),
@@ -85,7 +89,7 @@ export async function jobsPage(page) {
     const r = rows.get(ev.job_id);
     if (!r) { reload(); return; }
     const j = { ...r.j, state: ev.state, progress: ev.progress, eta_s: ev.eta_s, verdict: ev.verdict ?? r.j.verdict, run_id: ev.run_id ?? r.j.run_id, error: ev.error ?? r.j.error };
-    if (stateSel.value && stateSel.value !== j.state) { reload(); return; }
+    if ((stateSel.value && stateSel.value !== j.state) || search.value.trim()) { reload(); return; }
     if (kind === 'progress' && r.j.state === j.state) {
       r.tr.querySelector('progress').value = j.progress || 0;
       r.tr.querySelector('progress').nextSibling.textContent = ` ${Math.round((j.progress || 0) * 100)} %`;
@@ -99,6 +103,8 @@ export async function jobsPage(page) {
   }
 
   stateSel.addEventListener('change', load);
+  let typing = null;
+  search.addEventListener('input', () => { clearTimeout(typing); typing = setTimeout(load, 250); });
   await load();
   const es = new EventSource('/api/events');
   es.addEventListener('open', () => { live.textContent = 'live'; });

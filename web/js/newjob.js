@@ -125,6 +125,8 @@ function buildForm(benches, specimens, start) {
   const form = h('form', { id: 'new-job', novalidate: true, 'aria-describedby': 'form-error' },
     h('fieldset', h('legend', 'Bench and specimen'), h('div.fields',
       field('Job name (optional)', 'name', h('input', { type: 'text', maxlength: 100, value: start.name || '', placeholder: 'e.g. seed 001 config 1' }), 'shown in the job list'),
+      field('Operator (optional)', 'operator', h('input', { type: 'text', maxlength: 100, value: start.operator || '', placeholder: 'who runs the test' }), 'printed on the report'),
+      field('Notes (optional)', 'notes', h('textarea', { rows: 2, maxlength: 4000, placeholder: 'e.g. after re-torquing the bracket' }, start.notes || ''), 'kept with the job; searchable'),
       field('Bench', 'bench_id', benchSel), field('Specimen', 'specimen_id', specSel),
       num('priority', 'Priority (-100..100)', start.priority ?? 0))),
     h('fieldset', h('legend', 'Payload (the specimen on the platform)'), h('div.fields',
@@ -188,6 +190,10 @@ function buildForm(benches, specimens, start) {
     const out = { job, bench_id: Number(benchSel.value) || undefined, priority: val('priority') ?? 0 };
     const name = val('name', 'text');
     if (name) out.name = name;
+    const operator = val('operator', 'text');
+    if (operator) out.operator = operator;
+    const notes = val('notes', 'text');
+    if (notes) out.notes = notes;
     if (specSel.value) out.specimen_id = Number(specSel.value);
     out.baseline = baseSel.value === 'run' ? { kind: 'run', run_id: val('baseline.run_id') } : { kind: baseSel.value };
     return out;

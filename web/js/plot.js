@@ -218,6 +218,26 @@ export function heatmap(canvas, sg, findings, scale = 'contrast') {
   if (!frames || !bins || w < 10 || hgt < 10) return;
   let lo = Infinity, hi = -Infinity;
   let db = sg.magnitude.map((row) => row.map((v) => 20 * Math.log10(Math.max(v, 1e-12))));
+  // `ridge`: each frame relative to the sweep ridge's trend (the frame's peak level, running
+  // median over about 8 % of the frames). A loose part bends the platform's response where the
+  // sweep crosses its frequency: the ridge dips (or rises) there by a few dB against its trend,
+  // a step of 1-3 dB that the 40-80 dB of a plain scale hides.
+  let ridge = null;
+  if (scale === 'ridge') {
+    const peak = db.map((row) => row.reduce((m, v, b) => (v > row[m] ? b : m), 0));
+    // The ridge's level: the power of the peak bin and its two neighbours (a Hann window
+    // spreads a tone over them), so the level does not scallop as the sweep moves between bins.
+    const level = sg.magnitude.map((row, f) => {
+      let p = 0;
+      for (let b = Math.max(0, peak[f] - 1); b <= Math.min(bins - 1, peak[f] + 1); b++) p += row[b] * row[b];
+      return 10 * Math.log10(Math.max(p, 1e-24));
+    });
+    const W = Math.max(3, Math.round(frames * 0.04));
+    const trend = level.map((_, f) => { const w = level.slice(Math.max(0, f - W), f + W + 1).sort((x, y) => x - y); return w[Math.floor(w.length / 2)]; });
+    db = db.map((row, f) => row.map((d) => d - trend[f]));
+    ridge = level.map((v, f) => ({ t_s: sg.times_s[f], freq_hz: sg.freq_hz[peak[f]], dev_db: v - trend[f] }));
+  }
+  canvas.hexbenchRidge = ridge;
   if (scale === 'relative') {
     const med = [];
     for (let b = 0; b < bins; b++) { const col = db.map((row) => row[b]).sort((x, y) => x - y); med.push(col[Math.floor(col.length / 2)]); }
@@ -227,6 +247,7 @@ export function heatmap(canvas, sg, findings, scale = 'contrast') {
   const q = (p) => sorted[Math.min(sorted.length - 1, Math.max(0, Math.round(p * (sorted.length - 1))))];
   hi = scale === 'full' ? sorted[sorted.length - 1] : q(0.998);
   lo = scale === 'full' ? hi - 80 : scale === 'relative' ? Math.max(0, q(0.5)) : q(0.02);
+  if (scale === 'ridge') { lo = -4; hi = 1; }
   if (!(hi > lo)) hi = lo + 1;
   const img = ctx.createImageData(frames, bins);
   for (let f = 0; f < frames; f++) {
@@ -268,7 +289,7 @@ export function heatmap(canvas, sg, findings, scale = 'contrast') {
   const cbx = L + w + 12;
   for (let i = 0; i < hgt; i++) { const [r, g, b] = colormap(1 - i / hgt); ctx.fillStyle = `rgb(${r},${g},${b})`; ctx.fillRect(cbx, T + i, 12, 1); }
   ctx.fillStyle = '#1b1f24'; ctx.textAlign = 'left';
-  const unit = scale === 'relative' ? 'dB above median' : 'dB';
+  const unit = scale === 'relative' ? 'dB above median' : scale === 'ridge' ? 'dB re ridge trend' : 'dB';
   ctx.fillText(`${hi.toFixed(0)}`, cbx + 15, T + 10);
   ctx.fillText(`${lo.toFixed(0)}`, cbx + 15, T + hgt);
   ctx.save(); ctx.translate(cbx + 40, T + hgt / 2); ctx.rotate(-Math.PI / 2); ctx.textAlign = 'center'; ctx.fillText(unit, 0, 0); ctx.restore();

@@ -41,6 +41,39 @@ function findingKind(f) {
   return f.kind || (f.novel ? 'new' : '—');
 }
 
+/** Fills the run page's name, operator and notes from its job, with an editor for the notes
+ * (`PATCH /api/jobs/{id}`: what an engineer adds after looking at the run). */
+async function labels(jobId) {
+  const [nameEl, opEl, notesEl] = ['run-job-name', 'run-operator', 'run-notes'].map((i) => document.getElementById(i));
+  let job;
+  try { job = await api(`/api/jobs/${jobId}`); } catch { [nameEl, opEl, notesEl].forEach((e) => { if (e) e.textContent = '—'; }); return; }
+  if (!notesEl || !notesEl.isConnected) return;
+  nameEl.textContent = job.name || '—';
+  opEl.textContent = job.operator || 'not recorded';
+  const show = () => {
+    const edit = h('button.small', { type: 'button', id: 'edit-notes' }, job.notes ? 'Edit' : 'Add notes');
+    notesEl.replaceChildren(h('span', { id: 'run-notes-text' }, job.notes || '—'), ' ', edit);
+    edit.addEventListener('click', () => {
+      const area = h('textarea', { id: 'notes-input', rows: 3, maxlength: 4000, 'aria-label': 'notes' }, job.notes || '');
+      const err = h('span.err', { role: 'alert', 'data-error-for': 'notes' });
+      const save = h('button.small.primary', { type: 'button', id: 'save-notes' }, 'Save');
+      const cancel = h('button.small', { type: 'button' }, 'Cancel');
+      notesEl.replaceChildren(area, h('div.toolbar', save, cancel), err);
+      cancel.addEventListener('click', show);
+      save.addEventListener('click', async () => {
+        save.disabled = true;
+        const text = area.value.trim();
+        try {
+          job = await api(`/api/jobs/${jobId}`, { method: 'PATCH', body: { notes: text || null } });
+          show();
+        } catch (e) { err.textContent = e.message; save.disabled = false; }
+      });
+      area.focus();
+    });
+  };
+  show();
+}
+
 export async function runPage(page, id) {
   const t0 = performance.now();
   performance.clearMarks(); performance.clearMeasures();
@@ -84,6 +117,9 @@ export async function runPage(page, id) {
       h('dl.kv',
         h('dt', 'Verdict'), h('dd', { id: 'run-verdict' }, badge(run.verdict || (run.completed ? 'none' : 'incomplete')), run.confidence != null ? ` confidence ${fmt.num(run.confidence)}` : ''),
         h('dt', 'Job'), h('dd', `#${run.job_id}`, ' ', h('a', { href: `#/new?from=${run.job_id}` }, 'new job from this'), ' · ', h('a', { href: `#/compare?a=${id}`, id: 'compare-link' }, 'compare with another run')),
+        h('dt', 'Name'), h('dd', { id: 'run-job-name' }, '…'),
+        h('dt', 'Operator'), h('dd', { id: 'run-operator' }, '…'),
+        h('dt', 'Notes'), h('dd', { id: 'run-notes' }, '…'),
         h('dt', 'Specimen'), h('dd', run.specimen_id ? h('a', { href: `#/specimens/${run.specimen_id}` }, `#${run.specimen_id}`) : '—'),
         h('dt', 'Excitation'), h('dd', ex.type === 'sweep' ? `${ex.law} sweep ${ex.start_hz}–${ex.end_hz} Hz over ${ex.duration_s ?? '?'} s, DOFs ${Object.entries(ex.dofs || {}).filter(([, w]) => w).map(([d]) => d).join(', ')}` : ex.type || '—'),
         h('dt', 'Baseline'), h('dd', run.baseline ? run.baseline.kind + (run.baseline.run_ids ? ` ${run.baseline.run_ids.join(', ')}` : '') : '—'),
@@ -91,8 +127,12 @@ export async function runPage(page, id) {
         h('dt', 'Seed'), h('dd', run.seed), h('dt', 'Software'), h('dd', run.software_version),
         h('dt', 'Stored'), h('dd', fmt.bytes(run.stored_bytes || 0)), h('dt', 'Created'), h('dd', fmt.time(run.created_at_ms))),
       h('h3', 'Downloads'),
-      h('div.toolbar', ['json', 'csv', 'uff58'].map((f) => h('a.button.small', { href: `/api/runs/${id}/export?format=${f}`, download: '' }, f.toUpperCase())))),
+      h('div.toolbar', ['json', 'csv', 'uff58'].map((f) => h('a.button.small', { href: `/api/runs/${id}/export?format=${f}`, download: '' }, f.toUpperCase())),
+        h('a.button.small', { href: `/api/runs/${id}/report`, id: 'report-link', target: '_blank', rel: 'noopener', title: 'An A4 page to print or save as PDF' }, 'Printable report'))),
     h('section', { 'aria-labelledby': 'top-h' }, h('h2', { id: 'top-h' }, 'Location (top view)'), h('div', { id: 'topview' }))));
+
+  // The job's labels (name, operator, notes): fetched beside the charts, notes editable here.
+  labels(run.job_id);
 
   // Findings table.
   const table = h('div.table-wrap');
@@ -208,7 +248,8 @@ export async function runPage(page, id) {
   sgSel.value = channels.includes(firstDof) ? firstDof : channels[0] || 'z';
   const canvas = h('canvas.heat', { id: 'spectrogram', role: 'img', 'aria-label': 'Spectrogram heat map: time across, frequency up, amplitude as colour' });
   const sgStatus = h('span.muted', { role: 'status' });
-  const sgScale = h('select', { id: 'sg-scale' }, h('option', { value: 'contrast' }, 'contrast (2nd–99.8th percentile)'),
+  const sgScale = h('select', { id: 'sg-scale' }, h('option', { value: 'ridge' }, 'relative to the sweep ridge (shows a part\'s dip)'),
+    h('option', { value: 'contrast' }, 'contrast (2nd–99.8th percentile)'),
     h('option', { value: 'relative' }, 'each frequency above its median'), h('option', { value: 'full' }, 'full (top 80 dB)'));
   root.append(h('section', { 'aria-labelledby': 'sg-h' }, h('h2', { id: 'sg-h' }, 'Spectrogram'),
     h('div.toolbar', h('label', { for: 'sg-channel' }, 'Channel'), sgSel, h('label', { for: 'sg-scale' }, 'Colour scale'), sgScale, sgStatus), h('div.chart', canvas)));

@@ -24,7 +24,7 @@ use crate::store::{self, JobFilter, JobRow, NewJob};
 pub(crate) fn router() -> Router<AppState> {
     Router::new()
         .route("/api/jobs", post(create).get(list))
-        .route("/api/jobs/{id}", get(get_job))
+        .route("/api/jobs/{id}", get(get_job).patch(patch_job))
         .route("/api/jobs/{id}/cancel", post(cancel))
         .route("/api/jobs/{id}/events", get(events))
 }
@@ -52,21 +52,54 @@ pub struct CreateJob {
     /// blank; default: none).
     #[serde(default)]
     pub name: Option<String>,
+    /// Free-text notes on the job, kept with it and shown on its run page and report
+    /// (1..=4000 characters, not blank; default: none).
+    #[serde(default)]
+    pub notes: Option<String>,
+    /// Who runs the job, printed on its report (1..=100 characters, not blank; default: not
+    /// recorded).
+    #[serde(default)]
+    pub operator: Option<String>,
+}
+
+/// The body of `PATCH /api/jobs/{id}`: the labels to set; a field that is `null` clears it, a
+/// field left out keeps it.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PatchJob {
+    /// A new name (1..=100 characters), or `null` to clear it.
+    #[serde(default, deserialize_with = "present")]
+    #[schema(value_type = Option<String>)]
+    pub name: Option<Option<String>>,
+    /// New notes (1..=4000 characters), or `null` to clear them.
+    #[serde(default, deserialize_with = "present")]
+    #[schema(value_type = Option<String>)]
+    pub notes: Option<Option<String>>,
+    /// A new operator (1..=100 characters), or `null` to clear it.
+    #[serde(default, deserialize_with = "present")]
+    #[schema(value_type = Option<String>)]
+    pub operator: Option<Option<String>>,
+}
+
+/// A field that is present (`Some`), possibly `null` (`Some(None)`); absent stays `None`.
+fn present<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Option<String>>, D::Error> {
+    Ok(Some(Option::<String>::deserialize(d)?))
 }
 
 /// The most characters a job's name may have.
 pub const JOB_NAME_MAX_CHARS: usize = 100;
+/// The most characters a job's notes may have.
+pub const JOB_NOTES_MAX_CHARS: usize = 4000;
+/// The most characters a job's operator may have.
+pub const JOB_OPERATOR_MAX_CHARS: usize = 100;
 
-/// A job's name, trimmed: 1..=[`JOB_NAME_MAX_CHARS`] characters (Unicode scalar values, as
-/// JSON Schema's `maxLength` counts them), not blank.
-fn check_name(name: Option<String>) -> ApiResult<Option<String>> {
-    let Some(n) = name else { return Ok(None) };
+/// A job's text label `field`, trimmed: 1..=`max` characters (Unicode scalar values, as JSON
+/// Schema's `maxLength` counts them), not blank.
+fn check_text(field: &str, max: usize, text: Option<String>) -> ApiResult<Option<String>> {
+    let Some(n) = text else { return Ok(None) };
     let n = n.trim();
-    if n.is_empty() || n.chars().count() > JOB_NAME_MAX_CHARS {
-        return Err(ApiError::invalid(
-            "name",
-            format!("must have 1..={JOB_NAME_MAX_CHARS} characters, not all blank (leave it out for no name)"),
-        ));
+    if n.is_empty() || n.chars().count() > max {
+        return Err(ApiError::invalid(field, format!("must have 1..={max} characters, not all blank (leave it out for none)")));
     }
     Ok(Some(n.to_owned()))
 }
@@ -94,10 +127,15 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
     }
     let v = json_body(body)?;
     if !v.is_object() {
-        return Err(ApiError::bad("(body)", "expected a JSON object {job, specimen_id, bench_id, baseline, priority, name}"));
+        return Err(ApiError::bad(
+            "(body)",
+            "expected a JSON object {job, specimen_id, bench_id, baseline, priority, name, notes, operator}",
+        ));
     }
     let req: CreateJob = from_value(v, "")?;
-    let name = check_name(req.name)?;
+    let name = check_text("name", JOB_NAME_MAX_CHARS, req.name)?;
+    let notes = check_text("notes", JOB_NOTES_MAX_CHARS, req.notes)?;
+    let operator = check_text("operator", JOB_OPERATOR_MAX_CHARS, req.operator)?;
     let spec = job_from_value(req.job, "job.").map_err(job_error)?;
     let priority = req.priority.unwrap_or(0);
     if !(-100..=100).contains(&priority) {
@@ -151,6 +189,8 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         bench_id,
         baseline,
         name,
+        notes,
+        operator,
     };
     let row = s.sched.submit(new, Some(valid)).await?;
     let loc = format!("/api/jobs/{}", row.id);
@@ -174,11 +214,16 @@ pub struct JobPage {
 #[utoipa::path(get, path = "/api/jobs", tag = "jobs",
     params(("state" = Option<String>, Query, description = "queued|running|succeeded|failed|cancelled|interrupted"),
            ("specimen_id" = Option<i64>, Query), ("verdict" = Option<String>, Query, description = "pass|loose_part"),
+           ("q" = Option<String>, Query, description = "only jobs whose name, notes or operator contain this text (1..=100 characters, case-insensitive for ASCII)"),
            ("limit" = Option<i64>, Query, description = "1..=500, default 50"), ("offset" = Option<i64>, Query)),
     responses((status = 200, body = JobPage), (status = 400, body = ErrorBody)))]
 async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<JobPage>> {
     let q = query_map(q)?;
-    only_params(&q, &["state", "specimen_id", "verdict", "limit", "offset"])?;
+    only_params(&q, &["state", "specimen_id", "verdict", "q", "limit", "offset"])?;
+    let text = match q.get("q") {
+        Some(t) if t.is_empty() || t.chars().count() > 100 => return Err(ApiError::bad("q", "must have 1..=100 characters")),
+        other => other.cloned(),
+    };
     let (limit, offset) = page(&q)?;
     let state = match q.get("state") {
         None => None,
@@ -195,7 +240,7 @@ async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<JobPage>
         Some(v) => Some(v.parse::<i64>().map_err(|_| ApiError::bad("specimen_id", "must be an integer"))?),
         None => None,
     };
-    let (mut items, total) = store::jobs(&s.pool, &JobFilter { state, specimen_id, verdict }, limit, offset).await?;
+    let (mut items, total) = store::jobs(&s.pool, &JobFilter { state, specimen_id, verdict, text }, limit, offset).await?;
     for j in &mut items {
         live(&s, j);
     }
@@ -216,6 +261,33 @@ fn live(s: &AppState, j: &mut JobRow) {
     responses((status = 200, body = JobRow), (status = 404, body = ErrorBody)))]
 async fn get_job(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Json<JobRow>> {
     let id = parse_id(&id, "job")?;
+    let mut j = store::job(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "job" })?;
+    live(&s, &mut j);
+    Ok(Json(j))
+}
+
+/// Set a job's name, notes or operator, at any state (a finished job's notes are what an
+/// engineer adds after looking at its run). A field that is `null` clears it; one left out is
+/// kept.
+#[utoipa::path(patch, path = "/api/jobs/{id}", tag = "jobs", params(("id" = i64, Path)), request_body = PatchJob,
+    responses((status = 200, body = JobRow), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
+              (status = 404, body = ErrorBody), (status = 422, body = ErrorBody)))]
+async fn patch_job(State(s): State<AppState>, Path(id): Path<String>, body: Result<Bytes, BytesRejection>) -> ApiResult<Json<JobRow>> {
+    let id = parse_id(&id, "job")?;
+    let v = json_body(body)?;
+    if !v.is_object() {
+        return Err(ApiError::bad("(body)", "expected a JSON object of the fields to change {name, notes, operator}"));
+    }
+    let req: PatchJob = from_value(v, "")?;
+    let check = |field: &str, max: usize, v: Option<Option<String>>| -> ApiResult<Option<Option<String>>> {
+        v.map(|x| check_text(field, max, x)).transpose()
+    };
+    let name = check("name", JOB_NAME_MAX_CHARS, req.name)?;
+    let notes = check("notes", JOB_NOTES_MAX_CHARS, req.notes)?;
+    let operator = check("operator", JOB_OPERATOR_MAX_CHARS, req.operator)?;
+    if !store::update_labels(&s.pool, id, name, notes, operator).await? {
+        return Err(ApiError::NotFound { what: "job" });
+    }
     let mut j = store::job(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "job" })?;
     live(&s, &mut j);
     Ok(Json(j))

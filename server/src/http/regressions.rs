@@ -120,6 +120,8 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         bench_id: s.bench_id,
         baseline: BaselineChoice::RigidTwin,
         name: None,
+        notes: None,
+        operator: None,
     };
     let job = s.sched.submit(new, None).await?;
     let reg =

@@ -89,6 +89,47 @@ pub(crate) fn router() -> Router<AppState> {
         .route("/api/runs/{id}/findings", get(findings))
         .route("/api/runs/{a}/compare/{b}", get(compare))
         .route("/api/runs/{id}/export", get(export))
+        .route("/api/runs/{id}/report", get(report))
+}
+
+/// A run's printable test report: one HTML page laid out for A4 (print it to paper or PDF
+/// from the browser): the specimen, the bench and every parameter, the excitation, the
+/// software version, the verdict with each finding and its confirmation, the spectra overlays
+/// as SVG, and who ran it and when.
+#[utoipa::path(get, path = "/api/runs/{id}/report", tag = "runs", params(("id" = i64, Path)),
+    responses((status = 200, description = "The report page", content_type = "text/html", body = String), (status = 404, body = ErrorBody)))]
+async fn report(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Response> {
+    let mut run = load_run(&s, &id).await?;
+    annotate_findings(&s, &mut run).await?;
+    let job = store::job(&s.pool, run.job_id).await?;
+    let specimen = match run.specimen_id {
+        Some(sid) => store::specimen(&s.pool, sid).await?,
+        None => None,
+    };
+    let bench = match &job {
+        Some(j) => store::bench(&s.pool, j.bench_id).await?,
+        None => None,
+    };
+    let findings = store::findings(&s.pool, run.id, false).await?;
+    let reference = reference_of(&s, &run).await?;
+    let spectra: Vec<crate::report::PlotSpectrum> = store::spectra(&s.pool, run.id, None)
+        .await?
+        .into_iter()
+        .map(|(channel, points)| {
+            let c = ChannelSpectrum::new(channel, &reference, points);
+            crate::report::PlotSpectrum { channel: c.channel, reference: c.reference, frf_unit: c.frf_unit, points: c.points }
+        })
+        .collect();
+    let page = crate::report::html(&crate::report::ReportInput {
+        run: &run,
+        job: job.as_ref(),
+        specimen: specimen.as_ref(),
+        bench: bench.as_ref(),
+        findings: &findings,
+        spectra: &spectra,
+        generated_at_ms: crate::store::now_ms(),
+    });
+    Ok(([(header::CONTENT_TYPE, "text/html; charset=utf-8")], page).into_response())
 }
 
 async fn load_run(s: &AppState, id: &str) -> ApiResult<RunRow> {
