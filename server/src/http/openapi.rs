@@ -106,6 +106,8 @@ fn param_schema(path: &str, name: &str) -> Option<Value> {
         (_, "verdict") => json!({"type": "string", "enum": ["pass", "loose_part"]}),
         (_, "specimen_id") => json!({"type": "integer", "format": "int64"}),
         (_, "rematch") => json!({"type": "boolean", "default": false}),
+        (_, "q") => json!({"type": "string", "minLength": 1, "maxLength": 100,
+            "description": "text the job's name, notes or operator contains (case-insensitive for ASCII)"}),
         (_, "points") => json!({"type": "integer", "minimum": 10, "maximum": 20000, "default": 1000}),
         (_, "decimate") => json!({"type": "integer", "minimum": 1, "maximum": 10000, "default": 1}),
         (_, "method") => json!({"type": "string", "enum": ["mean", "minmax"], "default": "mean"}),
@@ -230,6 +232,11 @@ fn add_metrics(doc: &mut Value) {
     );
 }
 
+/// A job's optional text label of at most `max` characters, not blank.
+fn text_label(max: usize) -> Value {
+    json!({"type": ["string", "null"], "minLength": 1, "maxLength": max, "pattern": "\\S"})
+}
+
 /// Ranges the request bodies' checks enforce (the handlers in `http/`), by schema and property.
 fn patch_schemas(schemas: &mut Map<String, Value>) {
     let name = json!({"type": "string", "minLength": 1, "maxLength": 200, "pattern": "\\S"});
@@ -244,6 +251,11 @@ fn patch_schemas(schemas: &mut Map<String, Value>) {
             "name",
             json!({"type": ["string", "null"], "minLength": 1, "maxLength": super::jobs::JOB_NAME_MAX_CHARS, "pattern": "\\S"}),
         ),
+        ("CreateJob", "notes", text_label(super::jobs::JOB_NOTES_MAX_CHARS)),
+        ("CreateJob", "operator", text_label(super::jobs::JOB_OPERATOR_MAX_CHARS)),
+        ("PatchJob", "name", text_label(super::jobs::JOB_NAME_MAX_CHARS)),
+        ("PatchJob", "notes", text_label(super::jobs::JOB_NOTES_MAX_CHARS)),
+        ("PatchJob", "operator", text_label(super::jobs::JOB_OPERATOR_MAX_CHARS)),
         ("CreateRegression", "priority", priority),
         ("CreateSpecimen", "name", name.clone()),
         ("CreateSpecimen", "description", description.clone()),
@@ -344,6 +356,14 @@ fn overrides_schema(default: &Value, path: &[String], requires_all: &dyn Fn(&[St
         Value::Number(n) if n.is_f64() => json!({"type": "number", "default": default, "description": unit_of(name)}),
         Value::Number(_) => json!({"type": "integer", "minimum": 0, "maximum": u32::MAX, "default": default, "description": unit_of(name)}),
         Value::Bool(_) => json!({"type": "boolean", "default": default}),
+        // The one string parameter is an enum: its variants, as serde writes them.
+        Value::String(_) if name == "voltage_limit" => {
+            let variants: Vec<Value> = [hexbench_sim::electric::VoltageLimit::Circle, hexbench_sim::electric::VoltageLimit::PerPhase]
+                .iter()
+                .filter_map(|v| serde_json::to_value(v).ok())
+                .collect();
+            json!({"type": "string", "enum": variants, "default": default})
+        }
         Value::String(_) => json!({"type": "string", "default": default}),
         Value::Null => json!({"description": "optional (default: none)"}),
     }
@@ -629,6 +649,45 @@ mod tests {
             for p in paths {
                 let parts: Vec<&str> = p.trim_start_matches('.').split('.').collect();
                 assert!(has(&schemas, &schemas["JobSpec"], &parts), "{}: `{p}` is not in the JobSpec schema", case.name);
+            }
+        }
+    }
+
+    /// Every string the bench parameters hold is an enum in the schema (a free string would let
+    /// a client send a value the server refuses: schemathesis found `voltage_limit: ""`).
+    #[test]
+    fn every_string_bench_parameter_is_an_enum_the_server_reads() {
+        fn walk(v: &Value, path: &str, out: &mut Vec<(String, Value)>) {
+            if v.get("type") == Some(&json!("string")) {
+                out.push((path.to_owned(), v.clone()));
+            }
+            for key in ["properties"] {
+                if let Some(m) = v.get(key).and_then(Value::as_object) {
+                    for (k, c) in m {
+                        walk(c, &format!("{path}.{k}"), out);
+                    }
+                }
+            }
+            if let Some(items) = v.get("items") {
+                walk(items, &format!("{path}[]"), out);
+            }
+        }
+        let schemas = job_spec_schemas();
+        let mut strings = Vec::new();
+        for (name, s) in &schemas {
+            if name.ends_with("Params") || name.contains("Bench") {
+                walk(s, name, &mut strings);
+            }
+        }
+        assert!(strings.iter().any(|(p, _)| p.ends_with("voltage_limit")), "{strings:?}");
+        for (path, s) in strings {
+            let variants = s["enum"].as_array().unwrap_or_else(|| panic!("{path} is a free string: {s}"));
+            assert!(!variants.is_empty(), "{path}");
+            if path.ends_with("voltage_limit") {
+                for v in variants {
+                    let ok: Result<hexbench_sim::electric::VoltageLimit, _> = serde_json::from_value(v.clone());
+                    assert!(ok.is_ok(), "{path}: the server does not read {v}");
+                }
             }
         }
     }
