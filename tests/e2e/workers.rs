@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use super::{Server, bin, case, wait_listening};
+use super::{Server, bin, case, short_job, wait_listening};
 
 fn pg_or_skip() -> bool {
     if std::env::var_os("HEXBENCH_TEST_PG").is_some() {
@@ -26,8 +26,13 @@ fn pg_or_skip() -> bool {
 }
 
 fn instance(db: &str, worker: &str) -> Server {
+    instance_with(db, worker, &[])
+}
+
+fn instance_with(db: &str, worker: &str, extra: &[&str]) -> Server {
     let mut child: Child = Command::new(bin())
         .args(["serve", "--addr", "127.0.0.1:0", "--db", db, "--sim-benches", "1", "--worker-id", worker, "--lease-s", "2"])
+        .args(extra)
         .env_remove("HEXBENCH_TOKEN")
         .env_remove("HEXBENCH_CONFIG")
         .env_remove("HEXBENCH_ADDR")
@@ -151,4 +156,71 @@ fn store_copy_moves_a_sqlite_files_runs_into_postgres() {
     let next = p.submit(&super::short_job(4.0))["id"].as_i64().unwrap();
     assert!(next > id, "{next} after {id}");
     assert_eq!(p.wait(next, 300)["state"], "succeeded");
+}
+
+/// SQL through `psql` on the test database `db` (what another worker's writes would do);
+/// returns its unaligned output.
+fn psql(db: &str, sql: &str) -> String {
+    let psql = std::env::var("HEXBENCH_TEST_PSQL").unwrap_or_else(|_| "psql".into());
+    let out = Command::new(&psql).args(["-X", "-q", "-A", "-t", "-v", "ON_ERROR_STOP=1", "-d", db, "-c", sql]).output().unwrap();
+    assert!(out.status.success(), "{sql}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).trim().to_owned()
+}
+
+fn wait_for(what: &str, secs: u64, mut done: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !done() {
+        assert!(t.elapsed().as_secs() < secs, "{what}: not within {secs} s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The lease guard and the cancel across instances (issue 21). A worker whose job is taken
+/// from it (its lease lost: here another worker's claim written over it) stops the run and
+/// stores nothing for it; once that claim's lease runs out the job is recovered and resumed;
+/// and a cancel sent to an API-only instance, which runs no job, stops the run on the worker
+/// that holds it, which keeps what it recorded.
+#[test]
+fn a_lost_lease_stores_nothing_and_a_cancel_reaches_the_worker_through_another_instance() {
+    if !pg_or_skip() {
+        return;
+    }
+    let db = super::common::fresh_pg_database();
+    let worker = instance(&db, "w1");
+    let api = instance_with(&db, "api1", &["--role", "api"]);
+    // Long (1100 s of bench time: seconds of simulation), so that it is still running when
+    // it is taken away, and again when it is cancelled.
+    let id = api.submit(&short_job(1100.0))["id"].as_i64().unwrap();
+    let job = |s: &Server| s.get_json(&format!("/api/jobs/{id}"));
+    wait_for("w1 runs the job", 120, || job(&api)["state"] == "running" && worker.get_json("/healthz")["running"] == 1);
+    assert_eq!(job(&api)["worker_id"], "w1");
+    // Taken away: another worker's claim, with a lease that holds.
+    psql(&db, &format!("UPDATE jobs SET worker_id = 'thief', lease_until_ms = 9000000000000 WHERE id = {id}"));
+    wait_for("w1 stops the run it no longer holds", 30, || worker.get_json("/healthz")["running"] == 0);
+    let j = job(&api);
+    assert_eq!((j["state"].as_str(), j["worker_id"].as_str(), j["run_id"].as_i64()), (Some("running"), Some("thief"), None), "{j}");
+    assert_eq!(psql(&db, &format!("SELECT count(*) FROM runs WHERE job_id = {id}")), "0", "the lost run was stored");
+    // The thief's lease runs out: the job is recovered and resumed (on w1, the only worker).
+    psql(&db, &format!("UPDATE jobs SET lease_until_ms = 0 WHERE id = {id}"));
+    wait_for("the job resumes on w1", 60, || {
+        let j = job(&api);
+        j["state"] == "running" && j["worker_id"] == "w1" && j["interruptions"] == 1
+    });
+    wait_for("w1 runs it", 30, || worker.get_json("/healthz")["running"] == 1);
+    assert_eq!(api.get_json("/healthz")["running"], 0, "the API-only instance runs nothing");
+    // Cancelled through the API-only instance: 202, and the worker stops the run.
+    let r = api.post(&format!("/api/jobs/{id}/cancel"), &serde_json::json!({}));
+    assert_eq!(r.status(), 202, "{}", r.text().unwrap_or_default());
+    let j = api.wait(id, 60);
+    assert_eq!((j["state"].as_str(), j["end_reason"].as_str()), (Some("cancelled"), Some("cancel")), "{j}");
+    assert_eq!((j["attempts"].as_i64(), j["interruptions"].as_i64()), (Some(2), Some(1)), "{j}");
+    let run = api.get_json(&format!("/api/runs/{}", j["run_id"]));
+    assert_eq!(run["completed"], false, "{run}");
+    let n = run["samples"].as_i64().unwrap();
+    assert!(n > 0 && n < 1_100_000, "{n} samples");
+    // One run for the job: the cancelled attempt's, not the lost one's.
+    assert_eq!(psql(&db, &format!("SELECT count(*) FROM runs WHERE job_id = {id}")), "1");
+    // A finished job: 409 from any instance.
+    assert_eq!(api.post(&format!("/api/jobs/{id}/cancel"), &serde_json::json!({})).status(), 409);
+    assert_eq!(worker.post(&format!("/api/jobs/{id}/cancel"), &serde_json::json!({})).status(), 409);
 }

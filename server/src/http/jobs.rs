@@ -294,7 +294,8 @@ async fn patch_job(State(s): State<AppState>, Path(id): Path<String>, body: Resu
 }
 
 /// Cancel a job: a queued job is cancelled at once (200); a running one stops within one
-/// control cycle, keeps what it recorded (an incomplete run) and ends `cancelled` (202).
+/// control cycle (running on another instance sharing the PostgreSQL store: within 500 ms),
+/// keeps what it recorded (an incomplete run) and ends `cancelled` (202).
 /// A finished job: 409.
 #[utoipa::path(post, path = "/api/jobs/{id}/cancel", tag = "jobs", params(("id" = i64, Path)),
     responses((status = 200, body = JobRow), (status = 202, body = JobRow), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]

@@ -205,6 +205,10 @@ pub enum CancelOutcome {
 /// Workers beyond the simulator pool, for jobs on physical benches (mostly waiting on I/O).
 const PHYSICAL_WORKERS: usize = 16;
 
+/// With claiming, how often a worker reads the jobs it holds (a cancel asked through another
+/// instance, a lease lost): the cancel's latency across instances.
+const HELD_POLL: std::time::Duration = std::time::Duration::from_millis(500);
+
 fn eta(progress: f64, started: Instant) -> Option<f64> {
     (progress > 0.01).then(|| started.elapsed().as_secs_f64() * (1.0 - progress) / progress)
 }
@@ -256,6 +260,8 @@ impl Scheduler {
                 }
                 let l = s.clone();
                 tokio::spawn(async move { l.leases().await });
+                let h = s.clone();
+                tokio::spawn(async move { h.watch_held().await });
             }
             s.count_waiting().await;
             return Ok(s);
@@ -325,6 +331,53 @@ impl Scheduler {
                 Err(e) => tracing::error!(error = %e, "cannot recover the jobs of expired leases"),
             }
             self.count_waiting().await;
+        }
+    }
+
+    /// Who holds the jobs this instance runs, for the lease guard of the writes that end them:
+    /// its worker id with claiming, `""` on a single instance.
+    fn holder(&self) -> &str {
+        self.inner.claiming.as_ref().map_or("", |c| c.worker_id.as_str())
+    }
+
+    /// With claiming: every [`HELD_POLL`] the jobs this worker holds in the database, against
+    /// the ones it runs. A run whose job has a cancel requested (by any instance) is cancelled,
+    /// as a local cancel would; a run whose job it no longer holds (its lease ran out and the
+    /// job was recovered, perhaps for another worker) is stopped, and the lease guard keeps its
+    /// result out of the store.
+    async fn watch_held(self) {
+        let Some(c) = self.inner.claiming.clone() else { return };
+        loop {
+            tokio::time::sleep(HELD_POLL).await;
+            // The runs first: a run registered after the query would not be in its answer yet.
+            let running: Vec<(i64, Live)> =
+                self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).iter().map(|(id, l)| (*id, l.clone())).collect();
+            if running.is_empty() {
+                continue;
+            }
+            let held = match store::jobs::held_jobs(&self.inner.pool, &c.worker_id).await {
+                Ok(h) => h.into_iter().collect::<HashMap<i64, bool>>(),
+                Err(e) => {
+                    tracing::warn!(error = %e, "cannot read the jobs this worker holds");
+                    continue;
+                }
+            };
+            for (id, live) in running {
+                if live.cancelled() {
+                    continue;
+                }
+                match held.get(&id) {
+                    Some(true) => {
+                        tracing::info!(job = id, "cancel requested through another instance");
+                        live.cancel.store(true, Ordering::Relaxed);
+                    }
+                    Some(false) => {}
+                    None => {
+                        tracing::warn!(job = id, worker = %c.worker_id, "lease lost: the job is not this worker's any more; its run stops and is not stored");
+                        live.cancel.store(true, Ordering::Relaxed);
+                    }
+                }
+            }
         }
     }
 
@@ -530,6 +583,11 @@ impl Scheduler {
             }
             return Ok(CancelOutcome::Cancelled);
         }
+        // Running on another instance (or claimed here and not registered yet): the request
+        // goes through the database to the worker that holds it (`watch_held`).
+        if self.inner.claiming.is_some() && store::jobs::request_cancel(&self.inner.pool, id).await? {
+            return Ok(CancelOutcome::Stopping);
+        }
         match store::job(&self.inner.pool, id).await? {
             None => Ok(CancelOutcome::NotFound),
             Some(j) if j.state == JobState::Running => {
@@ -649,6 +707,11 @@ impl Scheduler {
                     self.state_event(&j);
                     return;
                 }
+                // Recovered after this worker's lease ran out, and running on another: not ours.
+                Ok(Some(j)) if j.state == JobState::Running && j.worker_id.as_deref().unwrap_or("") != self.holder() => {
+                    tracing::warn!(job = e.id, worker = ?j.worker_id, "the job runs on another worker now (this one's lease ran out)");
+                    return;
+                }
                 Ok(Some(j)) if matches!(j.state, JobState::Queued | JobState::Interrupted) => {
                     if self.is_draining() || self.inner.claiming.is_some() {
                         return; // it stays waiting in the database: a worker claims it again
@@ -662,8 +725,8 @@ impl Scheduler {
                     tracing::warn!(job = e.id, "job could not start; back in the queue");
                     return;
                 }
-                Ok(Some(j)) => match store::fail_job(&self.inner.pool, e.id, &format!("internal error: {reason}")).await {
-                    Ok(()) => {
+                Ok(Some(j)) => match store::fail_job(&self.inner.pool, e.id, self.holder(), &format!("internal error: {reason}")).await {
+                    Ok(_) => {
                         self.inner.metrics.finished(j.kind, JobState::Failed, 0.0);
                         continue; // read it back and announce it
                     }
@@ -701,11 +764,18 @@ impl Scheduler {
             Ok(JobState::Failed) | Err(_) => JobState::Failed,
             Ok(_) => JobState::Cancelled,
         };
-        if let Err(e) = result
-            && let Err(db) = store::fail_job(pool, id, &e.to_string()).await
-        {
-            // `settle` records it once the storage takes it.
-            return Err(e.context(format!("recording the failure: {db}")));
+        if let Err(e) = result {
+            match store::fail_job(pool, id, self.holder(), &e.to_string()).await {
+                Ok(true) => {}
+                // Not running here any more: interrupted by a shutdown, or (with claiming) its
+                // lease ran out and it is another worker's; its end is theirs to record.
+                Ok(false) => {
+                    tracing::warn!(job = id, error = %e, "the job ended here, but it is not this worker's any more: nothing recorded");
+                    return Ok(());
+                }
+                // `settle` records it once the storage takes it.
+                Err(db) => return Err(e.context(format!("recording the failure: {db}"))),
+            }
         }
         self.inner.metrics.finished(job.kind, outcome, seconds);
         if let Some(j) = store::job(pool, id).await? {

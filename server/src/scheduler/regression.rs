@@ -63,7 +63,9 @@ impl Scheduler {
             JobState::Cancelled => EndReason::Cancel,
             _ => EndReason::Completed,
         };
-        store::finish_job(pool, job.id, state, done as f64 / total as f64, reason).await?;
+        if !store::finish_job(pool, job.id, self.holder(), state, done as f64 / total as f64, reason).await? {
+            tracing::warn!(job = job.id, "the job is not this worker's any more (interrupted, or its lease ran out): its end is not recorded");
+        }
         tracing::info!(job = job.id, regression = reg.id, cases = done, %state, "regression done");
         Ok(state)
     }

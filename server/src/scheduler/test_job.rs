@@ -44,6 +44,7 @@ impl Scheduler {
         };
         let rec = store::RunRecord {
             job_id: job.id,
+            holder: self.holder(),
             specimen_id: job.specimen_id,
             seed: valid.spec().seed,
             spec_json: serde_json::to_string(valid.spec())?,

@@ -84,6 +84,7 @@ const SCHEMA: [Table; 12] = [
             ("operator", Text),
             ("worker_id", Text),
             ("lease_until_ms", Int),
+            ("cancel_requested_ms", Int),
         ],
     ),
     (

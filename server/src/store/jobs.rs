@@ -347,10 +347,12 @@ pub async fn interrupt_running(pool: &AnyPool, ids: &[i64]) -> sqlx::Result<u64>
     Ok(n)
 }
 
-/// `queued | interrupted -> running`; false when the job was not waiting any more.
+/// `queued | interrupted -> running` on a single instance (no claiming: the job is held by no
+/// worker id, the holder `""`); false when the job was not waiting any more.
 pub async fn start_job(pool: &AnyPool, id: i64) -> sqlx::Result<bool> {
     let r = sqlx::query(
-        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = $1, progress = 0 WHERE id = $2 AND state IN ('queued', 'interrupted')",
+        "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = $1, progress = 0, worker_id = NULL, \
+         lease_until_ms = NULL, cancel_requested_ms = NULL WHERE id = $2 AND state IN ('queued', 'interrupted')",
     )
     .bind(now_ms())
     .bind(id)
@@ -369,31 +371,49 @@ pub async fn cancel_queued(pool: &AnyPool, id: i64) -> sqlx::Result<bool> {
     Ok(r.rows_affected() == 1)
 }
 
-/// `running -> failed` (end reason `error`).
-pub async fn fail_job(pool: &AnyPool, id: i64, error: &str) -> sqlx::Result<()> {
-    sqlx::query(
-        "UPDATE jobs SET state = 'failed', error = $1, end_reason = 'error', finished_at_ms = $2 WHERE id = $3 AND state = 'running'",
-    )
+/// The lease guard of every write that ends a running job: the job must still be held by the
+/// worker ending it (`holder`: its `--worker-id` with claiming, `""` on a single instance).
+/// A worker whose lease ran out while it ran the job (it lost the database for longer than
+/// the lease, or stalled) finds the job recovered, and perhaps claimed and running on another
+/// worker: its late result must not overwrite that (issue 21).
+macro_rules! held_by {
+    () => {
+        "COALESCE(worker_id, '') = "
+    };
+}
+
+/// `running -> failed` (end reason `error`), when `holder` still holds the job (the lease guard, `held_by!`);
+/// false when it does not (it ended meanwhile, or another worker holds it now).
+pub async fn fail_job(pool: &AnyPool, id: i64, holder: &str, error: &str) -> sqlx::Result<bool> {
+    let r = sqlx::query(concat!(
+        "UPDATE jobs SET state = 'failed', error = $1, end_reason = 'error', finished_at_ms = $2 WHERE id = $3 AND state = 'running' \
+         AND ", held_by!(), "$4"
+    ))
     .bind(error)
     .bind(now_ms())
     .bind(id)
+    .bind(holder)
     .execute(pool)
     .await?;
-    Ok(())
+    Ok(r.rows_affected() == 1)
 }
 
 /// `running -> succeeded | cancelled` for a job without a run (a regression), with its
-/// progress (cases done / total) and why it ended.
-pub async fn finish_job(pool: &AnyPool, id: i64, state: JobState, progress: f64, reason: EndReason) -> sqlx::Result<()> {
-    sqlx::query("UPDATE jobs SET state = $1, progress = $2, end_reason = $3, finished_at_ms = $4 WHERE id = $5 AND state = 'running'")
-        .bind(name_of(&state)?)
-        .bind(progress)
-        .bind(reason.name())
-        .bind(now_ms())
-        .bind(id)
-        .execute(pool)
-        .await?;
-    Ok(())
+/// progress (cases done / total) and why it ended, when `holder` still holds it
+/// (the lease guard, `held_by!`); false when it does not.
+pub async fn finish_job(pool: &AnyPool, id: i64, holder: &str, state: JobState, progress: f64, reason: EndReason) -> sqlx::Result<bool> {
+    let r = sqlx::query(concat!(
+        "UPDATE jobs SET state = $1, progress = $2, end_reason = $3, finished_at_ms = $4 WHERE id = $5 AND state = 'running' AND ", held_by!(), "$6"
+    ))
+    .bind(name_of(&state)?)
+    .bind(progress)
+    .bind(reason.name())
+    .bind(now_ms())
+    .bind(id)
+    .bind(holder)
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() == 1)
 }
 
 /// How a job with a run ended: its final state, why and when in the run.
@@ -408,21 +428,24 @@ pub struct JobEnd {
 }
 
 /// A job's final state with the run it recorded (inside the transaction that stores the run).
-/// Only a `running` job finishes: one a shutdown marked `interrupted` meanwhile gives
-/// `RowNotFound`, and the transaction (its run) is rolled back, as the job runs again.
+/// Only a `running` job its `holder` still holds (the lease guard, `held_by!`) finishes: one a shutdown marked
+/// `interrupted` meanwhile, or one whose lease ran out (recovered, perhaps running on another
+/// worker), gives `RowNotFound`, and the transaction (its run) is rolled back, as the job runs
+/// again.
 pub(crate) async fn finish_with_run(
     tx: &mut AnyConnection,
     id: i64,
+    holder: &str,
     end: JobEnd,
     run_id: i64,
     verdict: Option<&str>,
     error: Option<&str>,
 ) -> sqlx::Result<()> {
     let state = end.state;
-    let r = sqlx::query(
+    let r = sqlx::query(concat!(
         "UPDATE jobs SET state = $1, run_id = $2, verdict = $3, progress = $4, finished_at_ms = $5, error = $6, end_reason = $7, \
-         end_run_time_s = $8 WHERE id = $9 AND state = 'running'",
-    )
+         end_run_time_s = $8 WHERE id = $9 AND state = 'running' AND ", held_by!(), "$10"
+    ))
     .bind(name_of(&state)?)
     .bind(run_id)
     .bind(verdict)
@@ -432,6 +455,7 @@ pub(crate) async fn finish_with_run(
     .bind(end.reason.name())
     .bind(end.run_time_s)
     .bind(id)
+    .bind(holder)
     .execute(tx)
     .await?;
     if r.rows_affected() == 0 {
@@ -461,7 +485,7 @@ pub async fn claim_job(pool: &AnyPool, worker: &str, lease_ms: i64, what: ClaimF
     };
     let row = sqlx::query(
         "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = $1, progress = 0, worker_id = $2, \
-         lease_until_ms = $3 \
+         lease_until_ms = $3, cancel_requested_ms = NULL \
          WHERE id = (SELECT j.id FROM jobs j WHERE j.state IN ('queued', 'interrupted') \
              AND (($4 < 0 AND j.bench_id IN (SELECT b.id FROM benches b WHERE b.driver = 'in_process')) OR j.bench_id = $4) \
              ORDER BY j.priority DESC, j.id LIMIT 1 FOR UPDATE SKIP LOCKED) \
@@ -495,6 +519,16 @@ pub async fn renew_leases(pool: &AnyPool, worker: &str, lease_ms: i64) -> sqlx::
 pub async fn recover_expired(pool: &AnyPool, own: Option<&str>) -> sqlx::Result<(u64, u64)> {
     let mut tx = pool.begin().await?;
     let now = now_ms();
+    // A job someone asked to cancel does not resume: it ends `cancelled`, without a run.
+    sqlx::query(
+        "UPDATE jobs SET state = 'cancelled', end_reason = 'cancel', finished_at_ms = $1, progress = 0, worker_id = NULL, \
+         lease_until_ms = NULL WHERE state = 'running' AND cancel_requested_ms IS NOT NULL \
+         AND (lease_until_ms < $1 OR lease_until_ms IS NULL OR worker_id = $2)",
+    )
+    .bind(now)
+    .bind(own)
+    .execute(&mut *tx)
+    .await?;
     let ids: Vec<i64> = sqlx::query(
         "UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0, worker_id = NULL, lease_until_ms = NULL \
          WHERE state = 'running' AND (lease_until_ms < $1 OR lease_until_ms IS NULL OR worker_id = $2) RETURNING id",
@@ -520,6 +554,31 @@ pub async fn recover_expired(pool: &AnyPool, own: Option<&str>) -> sqlx::Result<
     }
     tx.commit().await?;
     Ok((ids.len() as u64 - failed, failed))
+}
+
+/// A cancel for a job another instance runs (with claiming): the request is written to the
+/// job, whose worker polls it ([`held_jobs`]) and stops the run. False when the job is not
+/// running (any more).
+pub async fn request_cancel(pool: &AnyPool, id: i64) -> sqlx::Result<bool> {
+    let r = sqlx::query("UPDATE jobs SET cancel_requested_ms = $1 WHERE id = $2 AND state = 'running'")
+        .bind(now_ms())
+        .bind(id)
+        .execute(pool)
+        .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// The running jobs `worker` holds, each with whether a cancel was asked for it
+/// ([`request_cancel`]). A job the worker runs that is not among them is not its any more (its
+/// lease ran out).
+pub async fn held_jobs(pool: &AnyPool, worker: &str) -> sqlx::Result<Vec<(i64, bool)>> {
+    sqlx::query("SELECT id, cancel_requested_ms FROM jobs WHERE worker_id = $1 AND state = 'running'")
+        .bind(worker)
+        .fetch_all(pool)
+        .await?
+        .iter()
+        .map(|r| Ok((r.try_get("id")?, r.try_get::<Option<i64>, _>("cancel_requested_ms")?.is_some())))
+        .collect()
 }
 
 /// Jobs waiting for a worker (queued or interrupted), on any instance.

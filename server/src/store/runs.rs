@@ -17,6 +17,9 @@ use crate::signatures::SignatureMatch;
 pub struct RunRecord<'a> {
     /// Job.
     pub job_id: i64,
+    /// The worker that ran it (`""` on a single instance): the run is stored only while it
+    /// still holds the job (the lease guard of `store::jobs`).
+    pub holder: &'a str,
     /// Specimen.
     pub specimen_id: Option<i64>,
     /// Seed.
@@ -111,7 +114,7 @@ pub async fn store_run(pool: &AnyPool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> s
         insert_spectra(&mut tx, run_id, a, super::is_postgres(pool)).await?;
         super::findings::insert_findings(&mut tx, run_id, &a.verdict.findings, r.matches).await?;
     }
-    super::jobs::finish_with_run(&mut tx, r.job_id, r.end, run_id, verdict.as_deref(), r.error.as_deref()).await?;
+    super::jobs::finish_with_run(&mut tx, r.job_id, r.holder, r.end, run_id, verdict.as_deref(), r.error.as_deref()).await?;
     tx.commit().await?;
     Ok(run_id)
 }
