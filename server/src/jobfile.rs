@@ -83,11 +83,46 @@ impl JobDocument {
 
 /// Deserializes a job from a JSON value, naming the offending field on error.
 pub fn job_from_value(v: Value, prefix: &str) -> Result<JobSpec, JobFileError> {
+    // Kept for the bench's second reading below (only when the first one fails there).
+    let bench = v.get("bench").cloned();
     serde_path_to_error::deserialize::<_, JobSpec>(v).map_err(|e| {
         let path = e.path().to_string();
+        if path == "bench"
+            && let Some((inner, reason)) = bench.as_ref().and_then(bench_params_error)
+        {
+            return JobFileError::Field { field: format!("{prefix}bench.params.{inner}"), reason };
+        }
         let field = if path == "." { prefix.trim_end_matches('.').to_owned() } else { format!("{prefix}{path}") };
         JobFileError::Field { field: if field.is_empty() { "(document)".into() } else { field }, reason: e.into_inner().to_string() }
     })
+}
+
+/// Where in a bench's `params` its reading fails, and why. serde reads the bench's `model` tag
+/// first and its fields from a buffer, which loses their path, so that any error inside reads
+/// as `bench` alone (a negative `pole_pairs` as `bench: invalid value: integer -1`). Read
+/// again as the model's own parameter type (the pneumatic ones laid over their preset, as the
+/// bench reads them), the error names the field. `None` when the params read (the error is
+/// elsewhere in the bench: its model or preset).
+fn bench_params_error(bench: &Value) -> Option<(String, String)> {
+    use hexbench_sim::electric::ElectricParams;
+    use hexbench_sim::pneumatic::{PneumaticParams, PneumaticPreset};
+    let params = bench.get("params")?.clone();
+    let located = |e: serde_path_to_error::Error<serde_json::Error>| (e.path().to_string(), e.into_inner().to_string());
+    match bench.get("model")?.as_str()? {
+        "electric" => serde_path_to_error::deserialize::<_, ElectricParams>(params).err().map(located),
+        "pneumatic" => {
+            let params = match bench.get("preset") {
+                None => params,
+                Some(name) => {
+                    let mut merged = serde_json::to_value(PneumaticPreset::from_name(name.as_str()?)?.params()).ok()?;
+                    hexbench_sim::overlay(&mut merged, params);
+                    merged
+                }
+            };
+            serde_path_to_error::deserialize::<_, PneumaticParams>(params).err().map(located)
+        }
+        _ => None,
+    }
 }
 
 /// Parses a job spec or a regression case `{"job": {...}, "expect": {...}}`.
@@ -187,6 +222,33 @@ mod tests {
         let case = format!("{{\"job\": {}, \"expect\": {{}}}}", JOB.replace("\"freq_hz\": 5", "\"freq_hz\": 900"));
         let e = parse_and_validate(&case).unwrap_err();
         assert_eq!(e.field().as_deref(), Some("job.excitation.freq_hz"), "{e}");
+    }
+
+    /// Issue 19: an error inside a bench's params names its field, not `bench` alone, on both
+    /// models and through a preset; an error in the bench itself still names the bench.
+    #[test]
+    fn bench_parameter_errors_name_the_field() {
+        let with_bench = |bench: &str| JOB.replace(r#"{"model": "pneumatic"}"#, bench);
+        let cases = [
+            (r#"{"model": "electric", "params": {"drive": {"motor": {"pole_pairs": -1}}}}"#, "bench.params.drive.motor.pole_pairs", "-1"),
+            (r#"{"model": "electric", "params": {"drive": {"motor": {"pole_pairs": 2.5}}}}"#, "bench.params.drive.motor.pole_pairs", "2.5"),
+            (r#"{"model": "electric", "params": {"drvie": {}}}"#, "bench.params.drvie", "drvie"),
+            (r#"{"model": "pneumatic", "params": {"substeps": "four"}}"#, "bench.params.substeps", "four"),
+            (r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"position_bandwidth_hz": "x"}}}"#,
+                "bench.params.control.position_bandwidth_hz", "x"),
+            (r#"{"model": "pneumatic", "params": {"spring": {"stiffness": [1, 2, 3, 4, 5, "six"]}}}"#, "bench.params.spring.stiffness[5]", "six"),
+        ];
+        for (bench, field, says) in cases {
+            let e = parse_document(&with_bench(bench)).unwrap_err();
+            assert_eq!(e.field().as_deref(), Some(field), "{bench}: {e}");
+            assert!(e.to_string().contains(says), "{bench}: {e}");
+        }
+        // In a case file, under `job.`.
+        let e = parse_document(&format!("{{\"job\": {}, \"expect\": {{}}}}", with_bench(cases[0].0))).unwrap_err();
+        assert_eq!(e.field().as_deref(), Some("job.bench.params.drive.motor.pole_pairs"), "{e}");
+        // Not in the params: the bench's own fields.
+        let e = parse_document(&with_bench(r#"{"model": "pneumatic", "preset": "stiff"}"#)).unwrap_err();
+        assert!(e.field().is_some_and(|f| f.starts_with("bench")) && e.to_string().contains("stiff"), "{e}");
     }
 
     #[test]
