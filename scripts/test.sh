@@ -56,16 +56,19 @@ HEXBENCH_TEST_PG=$(scripts/pg-cluster.sh start "$pg_dir/cluster")
 export HEXBENCH_TEST_PG
 PATH="$(ls -d /usr/lib/postgresql/*/bin | sort -V | tail -1):$PATH"
 export PATH
-# The end-to-end tests run the real binary: build it first.
-cargo build --bin hexbench
+# The end-to-end tests run the real binary: build it first, with the tests, in one build (the
+# binary alone would resolve the dependencies' features without the dev-dependencies, and the
+# test build would then compile about 60 crates again: 7-8 min of a 2-core CI machine).
+cargo build --workspace --bins --tests --examples
 cargo test --workspace
 # The e2e suite again on PostgreSQL, each test on its own fresh database (CREATE DATABASE). The
 # full-disk test is about the SQLite file on a full file system, so it runs on SQLite only;
 # schemathesis runs fewer examples here (the API is the same, only the store differs); the
-# three-worker and store-copy tests are on PostgreSQL in the first pass already.
+# three-worker, store-copy and lease tests are on PostgreSQL in the first pass already. `--workspace`,
+# as above: the same features, so nothing is compiled again.
 pg_t0=$(date +%s)
 HEXBENCH_TEST_STORE=postgres HEXBENCH_SCHEMATHESIS_EXAMPLES=${HEXBENCH_PG_SCHEMATHESIS_EXAMPLES:-3} \
-    cargo test -p hexbench-tests --test e2e -- --skip a_full_disk_fails_the_job --skip three_workers_share --skip store_copy_moves
+    cargo test --workspace --test e2e -- --skip a_full_disk_fails_the_job --skip three_workers_share --skip store_copy_moves --skip a_lost_lease
 echo "e2e on PostgreSQL: $(( $(date +%s) - pg_t0 )) s"
 # The catalog of known faults (issue 8): every case must pass on 3 seeds (its own and two
 # derived from it, issue 24); JUnit XML for CI systems.
