@@ -207,6 +207,8 @@ fn a_lost_lease_stores_nothing_and_a_cancel_reaches_the_worker_through_another_i
         j["state"] == "running" && j["worker_id"] == "w1" && j["interruptions"] == 1
     });
     wait_for("w1 runs it", 30, || worker.get_json("/healthz")["running"] == 1);
+    // Under way (its live progress, which the worker serves), so that it has recorded samples.
+    wait_for("the run records", 60, || job(&worker)["progress"].as_f64().is_some_and(|p| p > 0.01));
     assert_eq!(api.get_json("/healthz")["running"], 0, "the API-only instance runs nothing");
     // Cancelled through the API-only instance: 202, and the worker stops the run.
     let r = api.post(&format!("/api/jobs/{id}/cancel"), &serde_json::json!({}));
