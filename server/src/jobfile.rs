@@ -234,9 +234,16 @@ mod tests {
             (r#"{"model": "electric", "params": {"drive": {"motor": {"pole_pairs": 2.5}}}}"#, "bench.params.drive.motor.pole_pairs", "2.5"),
             (r#"{"model": "electric", "params": {"drvie": {}}}"#, "bench.params.drvie", "drvie"),
             (r#"{"model": "pneumatic", "params": {"substeps": "four"}}"#, "bench.params.substeps", "four"),
-            (r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"position_bandwidth_hz": "x"}}}"#,
-                "bench.params.control.position_bandwidth_hz", "x"),
-            (r#"{"model": "pneumatic", "params": {"spring": {"stiffness": [1, 2, 3, 4, 5, "six"]}}}"#, "bench.params.spring.stiffness[5]", "six"),
+            (
+                r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"position_bandwidth_hz": "x"}}}"#,
+                "bench.params.control.position_bandwidth_hz",
+                "x",
+            ),
+            (
+                r#"{"model": "pneumatic", "params": {"spring": {"stiffness": [1, 2, 3, 4, 5, "six"]}}}"#,
+                "bench.params.spring.stiffness[5]",
+                "six",
+            ),
         ];
         for (bench, field, says) in cases {
             let e = parse_document(&with_bench(bench)).unwrap_err();

@@ -226,3 +226,43 @@ fn a_lost_lease_stores_nothing_and_a_cancel_reaches_the_worker_through_another_i
     assert_eq!(api.post(&format!("/api/jobs/{id}/cancel"), &serde_json::json!({})).status(), 409);
     assert_eq!(worker.post(&format!("/api/jobs/{id}/cancel"), &serde_json::json!({})).status(), 409);
 }
+
+/// The events of a job across instances (`LISTEN`/`NOTIFY`, issue 21): an API-only instance,
+/// which runs no job, streams the progress and the end of a job that a worker runs, in order.
+#[test]
+fn an_api_only_instance_streams_the_events_of_a_job_a_worker_runs() {
+    if !pg_or_skip() {
+        return;
+    }
+    let db = super::common::fresh_pg_database();
+    let api = instance_with(&db, "api1", &["--role", "api"]);
+    // Queued before any worker is up, and the stream open before it runs: every event of the
+    // run reaches the stream through the database.
+    let id = api.submit(&short_job(300.0))["id"].as_i64().unwrap();
+    let url = format!("{}/api/jobs/{id}/events", api.base);
+    let stream = std::thread::spawn(move || {
+        let client = reqwest::blocking::Client::builder().timeout(Duration::from_secs(120)).build().unwrap();
+        client.get(url).send().unwrap().text().unwrap()
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    let _worker = instance(&db, "w1");
+    let body = stream.join().unwrap();
+    let events: Vec<(String, Value)> = body
+        .split("\n\n")
+        .filter_map(|block| {
+            let field = |name: &str| block.lines().find_map(|l| l.strip_prefix(name)).map(str::trim);
+            Some((field("event:")?.to_owned(), serde_json::from_str(field("data:")?).unwrap()))
+        })
+        .collect();
+    let kinds: Vec<&str> = events.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(events.first().map(|(_, e)| e["state"].clone()), Some("queued".into()), "{body}");
+    let progress: Vec<f64> = events.iter().filter(|(k, _)| k == "progress").map(|(_, e)| e["progress"].as_f64().unwrap()).collect();
+    assert!(progress.len() >= 3, "progress relayed from the worker: {kinds:?}");
+    assert!(progress.windows(2).all(|w| w[0] <= w[1]), "in order: {progress:?}");
+    assert!(events.iter().any(|(k, e)| k == "state" && e["state"] == "running"), "{kinds:?}");
+    let (kind, last) = events.last().unwrap();
+    let job = api.get_json(&format!("/api/jobs/{id}"));
+    assert_eq!((kind.as_str(), last["state"].as_str()), ("state", Some("succeeded")), "{body}");
+    assert_eq!(last["run_id"], job["run_id"], "{last}");
+    assert_eq!(job["worker_id"], "w1");
+}

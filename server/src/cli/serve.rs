@@ -140,8 +140,15 @@ async fn run(config: Config, catalog: crate::catalog::Catalog, role: Role) -> an
         tracing::info!(bench = %b.name, id, addr = %b.addr, "networked bench");
         owned_benches.push(id);
     }
-    let claiming =
-        config.db.is_postgres().then(|| crate::scheduler::Claiming { worker_id: role.worker_id.clone(), lease: role.lease, owned_benches });
+    let claiming = config.db.is_postgres().then(|| crate::scheduler::Claiming {
+        worker_id: role.worker_id.clone(),
+        lease: role.lease,
+        owned_benches,
+        db_url: match &config.db {
+            crate::store::Db::Postgres(url) => url.clone(),
+            crate::store::Db::Sqlite(_) => String::new(),
+        },
+    });
     let sched =
         crate::scheduler::Scheduler::start_with(pool.clone(), config.sim_benches, config.queue_capacity, claiming, role.run_jobs).await?;
     // Rigid twins kept for the next job of the same specimen go once unused for a while, so an

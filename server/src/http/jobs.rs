@@ -336,7 +336,19 @@ async fn events(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<
             return;
         }
         loop {
-            match rx.recv().await {
+            // A quiet stream reads the job back every 5 s: an event lost on its way from
+            // another instance (scheduler::relay) cannot leave the stream open after the end.
+            let Ok(next) = tokio::time::timeout(Duration::from_secs(5), rx.recv()).await else {
+                match store::job(&pool, id).await {
+                    Ok(Some(j)) if j.state.is_terminal() => {
+                        let _ = tx.send(Ok(event_of(&JobEvent::state_of(&j)))).await;
+                        return;
+                    }
+                    Ok(None) => return,
+                    _ => continue,
+                }
+            };
+            match next {
                 Ok(e) if e.job_id == id => {
                     let end = e.kind == "state" && e.state.is_terminal();
                     if tx.send(Ok(event_of(&e))).await.is_err() || end {

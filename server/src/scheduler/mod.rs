@@ -10,6 +10,7 @@
 //! baseline, the pipeline, the run stored); `regression.rs` runs a regression's cases.
 
 mod regression;
+pub mod relay;
 mod test_job;
 
 use std::cmp::Ordering as CmpOrdering;
@@ -147,6 +148,8 @@ pub struct Claiming {
     pub lease: std::time::Duration,
     /// The networked benches this instance runs (the others' are theirs).
     pub owned_benches: Vec<i64>,
+    /// The database's URL, for the listener of the other instances' job events ([`relay`]).
+    pub db_url: String,
 }
 
 #[derive(Debug)]
@@ -168,6 +171,8 @@ struct Inner {
     draining: AtomicBool,
     /// Claiming in the database (PostgreSQL), instead of the in-memory queue.
     claiming: Option<Claiming>,
+    /// With claiming: the events this instance emits, to be sent to the other instances.
+    relay: Option<tokio::sync::mpsc::UnboundedSender<JobEvent>>,
     /// With claiming: the jobs waiting in the database, as last counted (plus own submissions).
     waiting: AtomicUsize,
 }
@@ -230,17 +235,18 @@ impl Scheduler {
     ) -> anyhow::Result<Self> {
         let (events, _) = broadcast::channel(1024);
         let inner = Arc::new(Inner {
-            pool,
+            pool: pool.clone(),
             queue: Mutex::new(BinaryHeap::new()),
             notify: Notify::new(),
             capacity,
             live: Mutex::new(HashMap::new()),
             validated: Mutex::new(HashMap::new()),
-            events,
+            events: events.clone(),
             metrics: Metrics::default(),
             sim_slots: slots.max(1),
             slots: Mutex::new(Slots::default()),
             draining: AtomicBool::new(false),
+            relay: claiming.as_ref().map(|c| relay::start(pool.clone(), c.db_url.clone(), events.clone())),
             claiming,
             waiting: AtomicUsize::new(0),
         });
@@ -506,6 +512,9 @@ impl Scheduler {
     }
 
     fn emit(&self, e: JobEvent) {
+        if let Some(relay) = &self.inner.relay {
+            let _ = relay.send(e.clone());
+        }
         let _ = self.inner.events.send(e);
     }
 

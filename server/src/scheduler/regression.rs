@@ -64,7 +64,10 @@ impl Scheduler {
             _ => EndReason::Completed,
         };
         if !store::finish_job(pool, job.id, self.holder(), state, done as f64 / total as f64, reason).await? {
-            tracing::warn!(job = job.id, "the job is not this worker's any more (interrupted, or its lease ran out): its end is not recorded");
+            tracing::warn!(
+                job = job.id,
+                "the job is not this worker's any more (interrupted, or its lease ran out): its end is not recorded"
+            );
         }
         tracing::info!(job = job.id, regression = reg.id, cases = done, %state, "regression done");
         Ok(state)

@@ -387,7 +387,9 @@ macro_rules! held_by {
 pub async fn fail_job(pool: &AnyPool, id: i64, holder: &str, error: &str) -> sqlx::Result<bool> {
     let r = sqlx::query(concat!(
         "UPDATE jobs SET state = 'failed', error = $1, end_reason = 'error', finished_at_ms = $2 WHERE id = $3 AND state = 'running' \
-         AND ", held_by!(), "$4"
+         AND ",
+        held_by!(),
+        "$4"
     ))
     .bind(error)
     .bind(now_ms())
@@ -403,7 +405,9 @@ pub async fn fail_job(pool: &AnyPool, id: i64, holder: &str, error: &str) -> sql
 /// (the lease guard, `held_by!`); false when it does not.
 pub async fn finish_job(pool: &AnyPool, id: i64, holder: &str, state: JobState, progress: f64, reason: EndReason) -> sqlx::Result<bool> {
     let r = sqlx::query(concat!(
-        "UPDATE jobs SET state = $1, progress = $2, end_reason = $3, finished_at_ms = $4 WHERE id = $5 AND state = 'running' AND ", held_by!(), "$6"
+        "UPDATE jobs SET state = $1, progress = $2, end_reason = $3, finished_at_ms = $4 WHERE id = $5 AND state = 'running' AND ",
+        held_by!(),
+        "$6"
     ))
     .bind(name_of(&state)?)
     .bind(progress)
@@ -444,7 +448,9 @@ pub(crate) async fn finish_with_run(
     let state = end.state;
     let r = sqlx::query(concat!(
         "UPDATE jobs SET state = $1, run_id = $2, verdict = $3, progress = $4, finished_at_ms = $5, error = $6, end_reason = $7, \
-         end_run_time_s = $8 WHERE id = $9 AND state = 'running' AND ", held_by!(), "$10"
+         end_run_time_s = $8 WHERE id = $9 AND state = 'running' AND ",
+        held_by!(),
+        "$10"
     ))
     .bind(name_of(&state)?)
     .bind(run_id)
