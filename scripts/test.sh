@@ -64,11 +64,11 @@ cargo test --workspace
 # The e2e suite again on PostgreSQL, each test on its own fresh database (CREATE DATABASE). The
 # full-disk test is about the SQLite file on a full file system, so it runs on SQLite only;
 # schemathesis runs fewer examples here (the API is the same, only the store differs); the
-# three-worker, store-copy and lease tests are on PostgreSQL in the first pass already. `--workspace`,
+# three-worker, store-copy, lease and event tests are on PostgreSQL in the first pass already. `--workspace`,
 # as above: the same features, so nothing is compiled again.
 pg_t0=$(date +%s)
 HEXBENCH_TEST_STORE=postgres HEXBENCH_SCHEMATHESIS_EXAMPLES=${HEXBENCH_PG_SCHEMATHESIS_EXAMPLES:-3} \
-    cargo test --workspace --test e2e -- --skip a_full_disk_fails_the_job --skip three_workers_share --skip store_copy_moves --skip a_lost_lease
+    cargo test --workspace --test e2e -- --skip a_full_disk_fails_the_job --skip three_workers_share --skip store_copy_moves --skip a_lost_lease --skip an_api_only
 echo "e2e on PostgreSQL: $(( $(date +%s) - pg_t0 )) s"
 # The catalog of known faults (issue 8): every case must pass on 3 seeds (its own and two
 # derived from it, issue 24); JUnit XML for CI systems.
