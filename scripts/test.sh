@@ -17,6 +17,9 @@ pip_install() {
 # pyuff: the third-party UFF58 reader the service's export test reads its files back with.
 python3 -c 'import pyuff' 2>/dev/null || pip_install pyuff
 export HEXBENCH_REQUIRE_PYUFF=1
+# junitparser: the JUnit XML reader the regress CLI test reads `--junit` files back with.
+python3 -c 'import junitparser' 2>/dev/null || pip_install junitparser
+export HEXBENCH_REQUIRE_JUNITPARSER=1
 # The contract tools (tests/e2e/contract.rs): the OpenAPI validator, the client generator, the
 # Prometheus parser and schemathesis.
 python3 -c 'import openapi_spec_validator, openapi_python_client, prometheus_client, schemathesis' 2>/dev/null \

@@ -286,6 +286,19 @@ fn regress_exit_code_table_and_junit() {
     assert_eq!(xml.matches("<failure message=\"").count(), 1, "{xml}");
     assert!(xml.contains(&format!("<failure message=\"seed {seed}: verdict Pass, expected LoosePart")), "{xml}");
     assert!(xml.trim_end().ends_with("</testsuite>"), "{xml}");
+    // Read back by junitparser, the JUnit XML reader CI tools' Python plugins use: the suite's
+    // counts, each case, and the failure's message as a reader sees them (issue 24).
+    if let Some(read) = junitparser_read(&junit) {
+        assert_eq!(read["suite"], "hexbench-regress", "{read}");
+        assert_eq!((read["tests"].as_i64(), read["failures"].as_i64(), read["errors"].as_i64()), (Some(2), Some(1), Some(0)), "{read}");
+        let cases = read["cases"].as_array().unwrap();
+        let names: Vec<&str> = cases.iter().map(|c| c["name"].as_str().unwrap()).collect();
+        assert_eq!(names, ["a-pass", "b-fail"], "{read}");
+        assert_eq!(cases[0]["failures"], serde_json::json!([]), "{read}");
+        let message = cases[1]["failures"][0].as_str().unwrap();
+        assert!(message.starts_with(&format!("seed {seed}: verdict Pass, expected LoosePart")), "{read}");
+        assert!(cases.iter().all(|c| c["classname"] == "faults" && c["time"].as_f64().is_some_and(|t| t > 0.0)), "{read}");
+    }
 
     // All passing: exit 0.
     std::fs::remove_file(dir.path().join("b-fail.json")).unwrap();
@@ -300,6 +313,32 @@ fn regress_exit_code_table_and_junit() {
     let o = Command::new(hexbench()).args(["regress", "--seeds", "0"]).arg(dir.path()).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--seeds: must be at least 1"), "{}", stderr(&o));
+}
+
+/// The JUnit file as junitparser (PyPI) reads it: `{suite, tests, failures, errors, cases:
+/// [{name, classname, time, failures: [message]}]}`. Without python3 and junitparser the check
+/// fails when `HEXBENCH_REQUIRE_JUNITPARSER` is set (scripts/test.sh sets it, after installing
+/// it), and is skipped with a message otherwise.
+fn junitparser_read(path: &std::path::Path) -> Option<serde_json::Value> {
+    const READ: &str = r#"
+import json, sys
+from junitparser import JUnitXml, TestSuite, Failure
+xml = JUnitXml.fromfile(sys.argv[1])
+suites = [xml] if isinstance(xml, TestSuite) else list(xml)
+s = suites[0]
+print(json.dumps({"suite": s.name, "tests": s.tests, "failures": s.failures, "errors": s.errors,
+    "cases": [{"name": c.name, "classname": c.classname, "time": c.time,
+               "failures": [r.message for r in c.result if isinstance(r, Failure)]} for c in s]}))
+"#;
+    let has = Command::new("python3").args(["-c", "import junitparser"]).output().is_ok_and(|o| o.status.success());
+    if !has {
+        assert!(std::env::var_os("HEXBENCH_REQUIRE_JUNITPARSER").is_none(), "junitparser is required but python3 cannot import it");
+        eprintln!("SKIPPED: the junitparser read-back (pip install junitparser, or run scripts/test.sh)");
+        return None;
+    }
+    let o = Command::new("python3").args(["-c", READ]).arg(path).output().unwrap();
+    assert!(o.status.success(), "junitparser cannot read {}: {}", path.display(), String::from_utf8_lossy(&o.stderr));
+    Some(serde_json::from_slice(&o.stdout).unwrap())
 }
 
 #[test]
