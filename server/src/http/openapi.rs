@@ -327,20 +327,113 @@ fn num(min: Option<f64>, max: Option<f64>, description: &str) -> Value {
     s
 }
 
+/// The words a parameter's description uses when the bench also refuses some of its values by
+/// a rule with other parameters (which a JSON Schema bound cannot state); the range test
+/// (`openapi_ranges.rs`) reads them.
+pub const CROSS_RULE: &str = "the bench also refuses values that break a rule with other parameters";
+
+/// What the bench says of one parameter set: the field its validation refuses and why
+/// (`None`: accepted).
+type Refusal<'a> = &'a dyn Fn(&Value) -> Option<(String, String)>;
+
+/// The bench's validation, probed one field at a time: each parameter's range in the schema
+/// is found by asking the bench itself (its other parameters at their defaults), so that the
+/// document states what the bench enforces and cannot drift from it.
+struct Probe<'a> {
+    defaults: &'a Value,
+    refusal: Refusal<'a>,
+}
+
+impl Probe<'_> {
+    /// The refusal's message when the bench refuses `x` at `ptr` naming that field.
+    fn refuses(&self, ptr: &[String], x: Value) -> Option<String> {
+        let mut v = self.defaults.clone();
+        *v.pointer_mut(&format!("/{}", ptr.join("/")))? = x;
+        let (field, why) = (self.refusal)(&v)?;
+        (field == field_name(ptr)).then_some(why)
+    }
+
+    /// A numeric parameter's bounds (`minimum`, `exclusiveMinimum`, `maximum`), and the rule
+    /// with other parameters that refuses some of its values where it has one. Integer
+    /// bounds are found by bisection between the default and the type's limits; a real
+    /// parameter's lower bound is 0 (inclusive or not), its upper bound 1, or a rule.
+    fn range(&self, ptr: &[String], default: f64, integer: bool) -> (Map<String, Value>, Option<String>) {
+        let at = |x: f64| self.refuses(ptr, if integer { json!(x as i64) } else { json!(x) });
+        let mut bounds = Map::new();
+        let mut rule = None;
+        if integer {
+            // The smallest and largest accepted values (the JSON integers of a u32 at most).
+            let (mut lo, mut hi) = (-1.0f64, default);
+            if at(lo).is_some() {
+                while hi - lo > 1.0 {
+                    let mid = ((lo + hi) / 2.0).floor();
+                    if at(mid).is_some() { lo = mid } else { hi = mid }
+                }
+                bounds.insert("minimum".into(), json!(hi as i64));
+            }
+            let (mut lo, mut hi) = (default, f64::from(u32::MAX));
+            if at(hi).is_some() {
+                while hi - lo > 1.0 {
+                    let mid = ((lo + hi) / 2.0).floor();
+                    if at(mid).is_some() { hi = mid } else { lo = mid }
+                }
+                bounds.insert("maximum".into(), json!(lo as i64));
+            } else {
+                bounds.insert("maximum".into(), json!(u32::MAX));
+            }
+            return (bounds, None);
+        }
+        if let Some(why) = at(-1.0).or_else(|| at(-1e6)) {
+            if at(0.0).is_none() {
+                bounds.insert("minimum".into(), json!(0));
+            } else if at(1e-9).is_none() {
+                bounds.insert("exclusiveMinimum".into(), json!(0));
+            } else {
+                rule = Some(why);
+            }
+        }
+        if let Some(why) = at(1e6) {
+            if at(1.0).is_none() && at(1.0 + 1e-6).is_some() {
+                bounds.insert("maximum".into(), json!(1));
+            } else {
+                rule = rule.or(Some(why));
+            }
+        }
+        (bounds, rule)
+    }
+}
+
+/// The field a bench's validation names for the parameter at `ptr` (`a.b[2].c`).
+fn field_name(ptr: &[String]) -> String {
+    let mut f = String::from("bench.params");
+    for seg in ptr {
+        if seg.parse::<usize>().is_ok() {
+            f.push_str(&format!("[{seg}]"));
+        } else {
+            f.push('.');
+            f.push_str(seg);
+        }
+    }
+    f
+}
+
 /// The schema of a parameter-override object generated from a bench's defaults: every field,
-/// its type and its default. A field left out keeps its default, except inside the structs
-/// that have no default of their own (`requires_all(path)` says which: it asks serde whether
-/// an empty object reads at that path), where every field is required.
-fn overrides_schema(default: &Value, path: &[String], requires_all: &dyn Fn(&[String]) -> bool) -> Value {
+/// its type, its default and its range (probed from the bench, [`Probe`]). A field left out
+/// keeps its default, except inside the structs that have no default of their own
+/// (`requires_all(path)` says which: it asks serde whether an empty object reads at that
+/// path), where every field is required. `path` names the field (an array's items share it);
+/// `ptr` locates it, array indices included.
+fn overrides_schema(default: &Value, path: &[String], ptr: &[String], requires_all: &dyn Fn(&[String]) -> bool, probe: &Probe) -> Value {
     let name = path.last().map_or("", String::as_str);
     match default {
         Value::Object(m) => {
             let props: Map<String, Value> = m
                 .iter()
                 .map(|(k, v)| {
-                    let mut p = path.to_vec();
+                    let (mut p, mut q) = (path.to_vec(), ptr.to_vec());
                     p.push(k.clone());
-                    (k.clone(), overrides_schema(v, &p, requires_all))
+                    q.push(k.clone());
+                    (k.clone(), overrides_schema(v, &p, &q, requires_all, probe))
                 })
                 .collect();
             let mut s = json!({"type": "object", "additionalProperties": false, "properties": props});
@@ -350,11 +443,39 @@ fn overrides_schema(default: &Value, path: &[String], requires_all: &dyn Fn(&[St
             s
         }
         Value::Array(a) => {
-            let items = a.first().map_or(json!({}), |v| overrides_schema(v, path, requires_all));
-            json!({"type": "array", "items": items, "minItems": a.len(), "maxItems": a.len(), "default": default})
+            let each: Vec<Value> = a
+                .iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    let mut q = ptr.to_vec();
+                    q.push(i.to_string());
+                    overrides_schema(v, path, &q, requires_all, probe)
+                })
+                .collect();
+            // One schema for every element where their ranges agree; else one per element.
+            let all_same = each.windows(2).all(|w| w[0] == w[1]);
+            let mut s = json!({"type": "array", "minItems": a.len(), "maxItems": a.len(), "default": default});
+            if all_same {
+                s["items"] = each.first().cloned().unwrap_or(json!({}));
+            } else {
+                s["items"] = json!({"type": "number"});
+                s["prefixItems"] = json!(each);
+            }
+            s
         }
-        Value::Number(n) if n.is_f64() => json!({"type": "number", "default": default, "description": unit_of(name)}),
-        Value::Number(_) => json!({"type": "integer", "minimum": 0, "maximum": u32::MAX, "default": default, "description": unit_of(name)}),
+        Value::Number(n) => {
+            let integer = !n.is_f64();
+            let (bounds, rule) = probe.range(ptr, n.as_f64().unwrap_or(0.0), integer);
+            let mut description = unit_of(name);
+            if let Some(why) = rule {
+                description.push_str(&format!("; {CROSS_RULE} (with them at their defaults: {why})"));
+            }
+            let mut s = json!({"type": if integer { "integer" } else { "number" }, "default": default, "description": description});
+            for (k, v) in bounds {
+                s[k.as_str()] = v;
+            }
+            s
+        }
         Value::Bool(_) => json!({"type": "boolean", "default": default}),
         // The one string parameter is an enum: its variants, as serde writes them.
         Value::String(_) if name == "voltage_limit" => {
@@ -366,6 +487,21 @@ fn overrides_schema(default: &Value, path: &[String], requires_all: &dyn Fn(&[St
         }
         Value::String(_) => json!({"type": "string", "default": default}),
         Value::Null => json!({"description": "optional (default: none)"}),
+    }
+}
+
+/// The refusal of a bench's parameter set `v`: how serde reads it as `P` (a type error names
+/// its path), then `build` (the bench's own validation, naming the field).
+fn bench_refusal<P: serde::de::DeserializeOwned>(
+    v: &Value,
+    build: fn(P) -> Result<(), hexbench_sim::SimError>,
+) -> Option<(String, String)> {
+    match serde_path_to_error::deserialize::<_, P>(v.clone()) {
+        Err(e) => Some((format!("bench.params.{}", e.path()), e.into_inner().to_string())),
+        Ok(p) => build(p).err().map(|e| match e {
+            hexbench_sim::SimError::Invalid { field, reason } => (field, reason),
+            other => ("bench".to_owned(), other.to_string()),
+        }),
     }
 }
 
@@ -387,27 +523,81 @@ fn empty_refused<P: serde::de::DeserializeOwned>(default: &Value, path: &[String
     serde_json::from_value::<P>(v).is_err()
 }
 
-/// The unit a field's name carries (the project's naming rule: units in names).
+/// The unit suffixes of the bench parameters' names (the project's naming rule: units in
+/// names), the longest match winning. `_m_s` is m/s (a speed) while `_n_s_per_m` is N s/m,
+/// and `_m3_s_pa` is a sonic conductance, m^3/(s Pa) (ISO 6358): the suffixes are listed
+/// whole, not parsed.
+const UNITS: [(&str, &str); 32] = [
+    ("_hz", "Hz"),
+    ("_s", "s"),
+    ("_m", "m"),
+    ("_kg", "kg"),
+    ("_pa", "Pa"),
+    ("_n", "N"),
+    ("_rad", "rad"),
+    ("_m_s", "m/s"),
+    ("_m_s2", "m/s^2"),
+    ("_kg_m2", "kg m^2"),
+    ("_n_m", "N m"),
+    ("_v", "V"),
+    ("_a", "A"),
+    ("_ohm", "ohm"),
+    ("_h", "H"),
+    ("_k", "K"),
+    ("_m3", "m^3"),
+    ("_kg_m3", "kg/m^3"),
+    ("_pct", "% (of the muscle's nominal length)"),
+    ("_per_s", "1/s"),
+    ("_per_s2", "1/s^2"),
+    ("_per_rev", "counts per revolution"),
+    ("_n_per_m", "N/m"),
+    ("_n_s_per_m", "N s/m"),
+    ("_v_per_a", "V/A"),
+    ("_v_per_a_s", "V/(A s)"),
+    ("_a_per_rad", "A/rad"),
+    ("_a_s_per_rad", "A s/rad"),
+    ("_n_m_per_a", "N m/A"),
+    ("_rad_per_m", "rad/m"),
+    ("_m3_s_pa", "m^3/(s Pa)"),
+    ("_s_pa", "s Pa"),
+];
+
+/// Bench parameters whose name carries no unit: dimensionless ones, and the arrays whose
+/// elements have units of their own (said here).
+const NO_UNIT_IN_NAME: [(&str, &str); 18] = [
+    ("stiffness", "per DOF (x, y, z, roll, pitch, yaw), in N/m and N m/rad"),
+    ("cubic_stiffness", "per DOF (x, y, z, roll, pitch, yaw), in N/m^3 and N m/rad^3"),
+    ("a", "muscle force coefficients a_0..a_4, in N / (bar %^j)"),
+    ("b", "muscle force coefficients b_0..b_7, in N / %^k"),
+    ("acceleration_limit_fraction", "dimensionless"),
+    ("speed_limit_fraction", "dimensionless"),
+    ("critical_pressure_ratio", "dimensionless"),
+    ("friction_scale", "dimensionless"),
+    ("opening_exponent", "dimensionless"),
+    ("polytropic_exponent", "dimensionless"),
+    ("overlap", "dimensionless (a fraction of the spool's travel)"),
+    ("position_damping", "dimensionless (a damping ratio)"),
+    ("volume_growth", "dimensionless"),
+    ("z_ba_factor", "dimensionless"),
+    ("z_ss_factor", "dimensionless"),
+    ("substeps", "integration steps per control cycle"),
+    ("pole_pairs", "a count"),
+    ("detent_harmonic", "the detent torque's harmonic order, an integer"),
+];
+
+/// What a bench parameter's description says of its unit.
+fn unit_phrase(name: &str) -> Option<String> {
+    if let Some((_, what)) = NO_UNIT_IN_NAME.iter().find(|(n, _)| *n == name) {
+        return Some((*what).to_owned());
+    }
+    let unit = UNITS.iter().filter(|(suffix, _)| name.ends_with(suffix)).max_by_key(|(suffix, _)| suffix.len()).map(|(_, u)| *u)?;
+    Some(format!("in {unit} (the unit of its name)"))
+}
+
+/// A bench parameter's description: its unit, and how it is checked.
 fn unit_of(name: &str) -> String {
-    const UNITS: [(&str, &str); 14] = [
-        ("_hz", "Hz"),
-        ("_s", "s"),
-        ("_m", "m"),
-        ("_kg", "kg"),
-        ("_pa", "Pa"),
-        ("_n", "N"),
-        ("_rad", "rad"),
-        ("_m_s", "m/s"),
-        ("_m_s2", "m/s^2"),
-        ("_kg_m2", "kg m^2"),
-        ("_n_m", "N m"),
-        ("_v", "V"),
-        ("_a", "A"),
-        ("_ohm", "ohm"),
-    ];
-    let unit = UNITS.iter().filter(|(suffix, _)| name.ends_with(suffix)).max_by_key(|(suffix, _)| suffix.len()).map(|(_, u)| *u);
-    match unit {
-        Some(u) => format!("in {u} (the unit of its name); checked by the bench at submit (422 naming the field)"),
+    match unit_phrase(name) {
+        Some(u) => format!("{u}; checked by the bench at submit (422 naming the field)"),
         None => "checked by the bench at submit (422 naming the field)".to_owned(),
     }
 }
@@ -469,13 +659,22 @@ pub fn job_spec_schemas() -> Map<String, Value> {
         ("PneumaticBenchSpec", "pneumatic", &pneumatic, "The pneumatic muscle hexapod of seed 001 (sim/src/pneumatic/)."),
         ("ElectricBenchSpec", "electric", &electric, "The stepper linear-drive hexapod of seed 000 (sim/src/electric/)."),
     ] {
-        let mut p = overrides_schema(params, &[], &|path: &[String]| {
+        let refusal = |v: &Value| {
+            if model == "pneumatic" {
+                bench_refusal::<PneumaticParams>(v, |p| hexbench_sim::pneumatic::PneumaticBench::new(p).map(drop))
+            } else {
+                bench_refusal::<ElectricParams>(v, |p| hexbench_sim::electric::ElectricBench::new(p).map(drop))
+            }
+        };
+        let probe = Probe { defaults: params, refusal: &refusal };
+        let requires_all = |path: &[String]| {
             if model == "pneumatic" {
                 empty_refused::<PneumaticParams>(params, path)
             } else {
                 empty_refused::<ElectricParams>(params, path)
             }
-        });
+        };
+        let mut p = overrides_schema(params, &[], &[], &requires_all, &probe);
         p["description"] = json!("Overrides of the bench's parameters; each field's default is the bench's (or the preset's).");
         let mut props = json!({"model": {"type": "string", "enum": [model]}, "params": p});
         if model == "pneumatic" {
@@ -650,6 +849,41 @@ mod tests {
                 let parts: Vec<&str> = p.trim_start_matches('.').split('.').collect();
                 assert!(has(&schemas, &schemas["JobSpec"], &parts), "{}: `{p}` is not in the JobSpec schema", case.name);
             }
+        }
+    }
+
+    /// Every numeric bench parameter's description gives its unit, read from its name with
+    /// the whole suffixes of `UNITS` (or says why its name has none): a new parameter whose
+    /// unit suffix is not known fails here. Spot checks of suffixes a parser would get wrong.
+    #[test]
+    fn every_numeric_bench_parameter_has_its_unit() {
+        fn walk(v: &Value, name: &str, out: &mut Vec<String>) {
+            match v {
+                Value::Object(m) => m.iter().for_each(|(k, x)| walk(x, k, out)),
+                Value::Array(a) => a.iter().for_each(|x| walk(x, name, out)),
+                Value::Number(_) => out.push(name.to_owned()),
+                _ => {}
+            }
+        }
+        let mut names = Vec::new();
+        walk(&serde_json::to_value(PneumaticParams::default()).unwrap(), "", &mut names);
+        walk(&serde_json::to_value(ElectricParams::default()).unwrap(), "", &mut names);
+        names.sort();
+        names.dedup();
+        assert!(names.len() > 60, "{names:?}");
+        let missing: Vec<&String> = names.iter().filter(|n| unit_phrase(n).is_none()).collect();
+        assert!(missing.is_empty(), "bench parameters without a unit: {missing:?}");
+        for (name, unit) in [
+            ("max_leg_velocity_m_s", "in m/s "),
+            ("muscle_damping_n_s_per_m", "in N s/m "),
+            ("sonic_conductance_m3_s_pa", "in m^3/(s Pa) "),
+            ("current_ki_v_per_a_s", "in V/(A s) "),
+            ("density_kg_m3", "in kg/m^3 "),
+            ("pressure_kp_per_s", "in 1/s "),
+            ("temperature_k", "in K "),
+            ("neutral_height_m", "in m "),
+        ] {
+            assert!(unit_of(name).starts_with(unit), "{name}: {}", unit_of(name));
         }
     }
 

@@ -22,7 +22,7 @@ use hexbench_sim::SimError;
 
 /// Fields whose range depends on another field, with the words of their description that
 /// state it (checked: the description must contain them).
-const CROSS_FIELD: [(&str, &str); 9] = [
+const CROSS_FIELD: [(&str, &str); 10] = [
     ("excitation.start_hz", "Nyquist"),
     ("excitation.end_hz", "Nyquist"),
     ("excitation.freq_hz", "Nyquist"),
@@ -31,7 +31,8 @@ const CROSS_FIELD: [(&str, &str); 9] = [
     ("excitation.duration_s", "1.2 million samples"),
     ("payload.loose_parts.0.freq_hz.", "sample_rate_hz / 8"),
     ("payload.loose_parts.0.onset_s", "within the run"),
-    ("inertia_kg_m2.", "triangle inequality"),
+    ("payload.inertia_kg_m2.", "triangle inequality"),
+    ("loose_parts.0.inertia_kg_m2.", "triangle inequality"),
 ];
 
 /// A complete job: `spec` parsed, validated and written back (every default filled in).
@@ -113,8 +114,10 @@ fn leaves(doc: &Value, s: &Value, v: &Value, path: &mut Vec<String>, out: &mut V
         Value::Array(a) => {
             let items = s.get("items").unwrap_or_else(|| panic!("{}: an array without items", path.join(".")));
             for (i, x) in a.iter().enumerate() {
+                // An element with a schema of its own (`prefixItems`) is checked against it.
+                let item = s.pointer(&format!("/prefixItems/{i}")).unwrap_or(items);
                 path.push(i.to_string());
-                leaves(doc, items, x, path, out);
+                leaves(doc, item, x, path, out);
                 path.pop();
             }
         }
@@ -157,11 +160,8 @@ fn names(field: &str, path: &str) -> bool {
     field == path || field.starts_with(&format!("{path}.")) || parent_array
 }
 
-/// Not walked yet, with the reason (measured: the walk over them gave 122 disagreements in
-/// session 11, listed in the report): the bench parameter overrides have no ranges in the
-/// document though `sim` refuses e.g. negative lengths, and their integer fields are refused
-/// naming `bench`, not the field; `version` is an enum of one value.
-const NOT_WALKED: [&str; 2] = ["bench.params.", "version"];
+/// Not walked: `version` is an enum of one value.
+const NOT_WALKED: [&str; 1] = ["version"];
 
 fn num(x: f64, integer: bool) -> Value {
     if integer { json!(x as i64) } else { json!(x) }
@@ -192,7 +192,7 @@ fn every_enforced_job_range_is_in_the_openapi_document() {
             if let Some((f, words)) = cross {
                 // An array's items carry no description: the array's schema (`Inertia`) does.
                 let inertia =
-                    doc.pointer("/components/schemas/Inertia/description").and_then(Value::as_str).filter(|_| f.starts_with("inertia"));
+                    doc.pointer("/components/schemas/Inertia/description").and_then(Value::as_str).filter(|_| f.contains("inertia_kg_m2"));
                 let d = s["description"].as_str().filter(|d| !d.is_empty()).or(inertia).unwrap_or_default();
                 if !d.contains(words) {
                     problems.push(format!(
@@ -200,6 +200,10 @@ fn every_enforced_job_range_is_in_the_openapi_document() {
                     ));
                 }
             }
+            // A bench parameter whose range also follows a rule with other parameters says so
+            // (the rule probed from the bench, `openapi::CROSS_RULE`).
+            let bench_rule = s["description"].as_str().is_some_and(|d| d.contains(super::openapi::CROSS_RULE));
+            let cross = if bench_rule { Some(&("bench.params.", super::openapi::CROSS_RULE)) } else { cross };
             let cross_rule = cross.is_some();
             let mut probe = |x: f64, must_refuse: bool, what: &str| {
                 if integer && x.abs() > 9.0e18 {

@@ -60,6 +60,7 @@ use serde::{Deserialize, Serialize};
 
 use super::channels::{self, PhaseCurrents};
 use super::control::VectorController;
+use super::error::ElectricError;
 use super::friction::{FrictionParams, FrictionState};
 use super::params::DriveParams;
 use super::park::{AbFrame, DqFrame, inverse_park, park};
@@ -326,7 +327,22 @@ impl ElectricBench {
     /// Validates the parameters and builds the bench.
     pub fn new(params: ElectricParams) -> Result<Self, SimError> {
         params.geometry.validate("bench.params.geometry")?;
-        params.drive.validate().map_err(|e| SimError::invalid("bench.params.drive", e.to_string()))?;
+        // Each part of the drive checked on its own, so that a refusal names the field.
+        let d = &params.drive;
+        let parts: [(&str, Result<(), ElectricError>); 4] = [
+            ("motor", d.motor.validate()),
+            ("transmission", d.transmission.validate()),
+            ("friction", d.friction.validate()),
+            ("control", d.control.validate()),
+        ];
+        for (part, r) in parts {
+            r.map_err(|ElectricError::InvalidParameter { name, value }| {
+                SimError::invalid(
+                    format!("bench.params.drive.{part}.{name}"),
+                    format!("out of its physical range (non-finite, negative, zero or misordered), got {value}"),
+                )
+            })?;
+        }
         let pos = [
             ("platform_mass_kg", params.platform_mass_kg),
             ("platform_inertia_kg_m2[0]", params.platform_inertia_kg_m2[0]),
