@@ -293,6 +293,8 @@ mod tests {
             run_phase_rad: Some(std::f64::consts::FRAC_PI_2),
             baseline_phase_rad: Some(0.0),
             coherence: Some(0.9),
+            baseline_band_lower: None,
+            baseline_band_upper: None,
         };
         let text = write_uff58(3, "cmd_z", &[("z".into(), vec![p(1.0), p(2.0), p(3.0)])]);
         let lines: Vec<&str> = text.lines().collect();

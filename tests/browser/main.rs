@@ -216,6 +216,7 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     s.screenshot(&out.join("run.png"));
     check_notes_search_and_report(&s, &server.base, &out);
     check_library_and_compare(&s, &server.base, &out);
+    check_baseline_band(&s, &server.base, &out);
 
     // 5c. An invalid field shows the API's message next to it.
     s.goto(&format!("{}/#/new", server.base));
@@ -529,6 +530,67 @@ fn check_library_and_compare(s: &Session, base: &str, out: &Path) {
     assert_eq!(charts.as_array().unwrap().len(), api.as_array().unwrap().len(), "{charts}");
     assert!(charts.as_array().unwrap().iter().all(|c| c[0] == 3 && c[1].as_str().unwrap().starts_with("|H| (")), "{charts}");
     s.screenshot(&out.join("compare.png"));
+}
+
+/// Issue 20 point 1: a run judged against a specimen's several baselines shows their band on
+/// every magnitude plot (one legend entry, a readout of its two edges); a run against one
+/// baseline has none.
+fn check_baseline_band(s: &Session, base: &str, out: &Path) {
+    let client = reqwest::blocking::Client::new();
+    let post = |path: &str, body: Value| -> Value {
+        let r = client.post(format!("{base}{path}")).json(&body).send().unwrap();
+        assert!(r.status().is_success(), "{path}: {}", r.status());
+        r.json().unwrap()
+    };
+    let wait_run = |id: i64| -> i64 {
+        let t = Instant::now();
+        loop {
+            let (_, j) = get(base, &format!("/api/jobs/{id}"));
+            if j["state"] == "succeeded" {
+                return j["run_id"].as_i64().unwrap();
+            }
+            assert!(!["failed", "cancelled"].contains(&j["state"].as_str().unwrap_or("")) && t.elapsed().as_secs() < 300, "{j}");
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    };
+    let sp = post("/api/specimens", json!({"name": "band specimen", "mass_kg": 20.5, "cog_m": [0, 0, 0.03]}));
+    let mut rigid = config1();
+    rigid["payload"]["loose_parts"] = json!([]);
+    let bases: Vec<i64> = [21u64, 22]
+        .iter()
+        .map(|seed| {
+            rigid["seed"] = json!(seed);
+            wait_run(post("/api/jobs", json!({"job": rigid, "specimen_id": sp["id"]}))["id"].as_i64().unwrap())
+        })
+        .collect();
+    for b in &bases {
+        post(&format!("/api/specimens/{}/baselines", sp["id"]), json!({"run_id": b}));
+    }
+    let run = wait_run(
+        post("/api/jobs", json!({"job": config1(), "specimen_id": sp["id"], "baseline": {"kind": "specimen_baseline"}}))["id"]
+            .as_i64()
+            .unwrap(),
+    );
+    s.goto(&format!("{base}/#/runs/{run}"));
+    s.wait("the spectra", 60, || s.try_find("#spectra .spectrum .panel.mag"));
+    let (_, spectra) = get(base, &format!("/api/runs/{run}/spectra"));
+    let n = spectra.as_array().unwrap().len();
+    let banded = s.wait("the band on every magnitude plot", 30, || {
+        let k = s.find_all(".spectrum .panel.mag.banded").len();
+        (k == n).then_some(k)
+    });
+    assert!(banded >= 6, "{banded}");
+    let legend = s.text(&s.find(".spectrum .panel.mag.banded .u-legend"));
+    assert!(legend.contains("baselines' band (mean |H| ± k σ)") && !legend.contains("band low"), "{legend}");
+    // The band's series hold the API's edges.
+    let top = s.exec("return window.hexbenchCharts.spectra[0].series[3].label", json!([]));
+    assert_eq!(top, "baselines' band (mean |H| ± k σ)");
+    s.screenshot(&out.join("run-baseline-band.png"));
+    // Against one baseline: no band.
+    s.goto(&format!("{base}/#/runs/{}", bases[0]));
+    s.wait("a rigid run's spectra", 60, || s.try_find("#spectra .spectrum .panel.mag"));
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert_eq!(s.find_all(".spectrum .panel.mag.banded").len(), 0);
 }
 
 /// A regression while it runs (issue 20): state and progress, cases filling in without a reload,

@@ -296,6 +296,68 @@ fn a_positioning_job_reports_its_errors() {
     assert!(pos["settling_time_s"].as_f64().is_some_and(|t| t < 1.5), "{pos}");
 }
 
+/// Issue 20: against several stored baselines a run's spectra carry the baselines' band (mean
+/// -+ k sigma, per point, on every channel), around their mean; against one baseline or the
+/// rigid twin there is none.
+#[test]
+fn several_baselines_give_each_spectrum_their_band() {
+    let s = start(&[], &[]);
+    let sp: Value = s.post("/api/specimens", &json!({"name": "P+B rigid", "mass_kg": 20.5, "cog_m": [0, 0, 0.03]})).json().unwrap();
+    let run_of = |job: Value, baseline: Value| {
+        let r = s.post("/api/jobs", &json!({"job": job, "specimen_id": sp["id"], "baseline": baseline}));
+        assert_eq!(r.status(), 201);
+        let j = s.wait(r.json::<Value>().unwrap()["id"].as_i64().unwrap(), 120);
+        assert_eq!(j["state"], "succeeded", "{j}");
+        j["run_id"].as_i64().unwrap()
+    };
+    let twin = json!({"kind": "rigid_twin"});
+    // Two rigid runs on other noise seeds: the specimen's baselines.
+    let bases: Vec<i64> = [11u64, 12]
+        .iter()
+        .map(|seed| {
+            let mut job = case(0)["job"].clone();
+            job["seed"] = json!(seed);
+            run_of(job, twin.clone())
+        })
+        .collect();
+    for b in &bases {
+        assert_eq!(s.post(&format!("/api/specimens/{}/baselines", sp["id"]), &json!({"run_id": b})).status(), 200);
+    }
+    let loose = run_of(case(1)["job"].clone(), json!({"kind": "specimen_baseline"}));
+    assert_eq!(s.get_json(&format!("/api/runs/{loose}"))["baseline"]["run_ids"], json!(bases));
+    let spectra = s.get_json(&format!("/api/runs/{loose}/spectra"));
+    let channels = spectra.as_array().unwrap_or_else(|| panic!("{spectra}"));
+    assert!(channels.len() >= 6, "{}", channels.len());
+    for c in channels {
+        let (name, points) = (c["channel"].as_str().unwrap(), c["points"].as_array().unwrap());
+        let banded: Vec<&Value> = points.iter().filter(|p| p["baseline_band_lower"].is_number()).collect();
+        assert!(banded.len() * 10 >= points.len() * 9, "{name}: {} of {} points have the band", banded.len(), points.len());
+        // The band is of the baselines' magnitudes (mean |H| -+ k sigma); `baseline_magnitude`
+        // is |mean H|, at most their mean |H|: below the band's top always, and inside the
+        // band where the baselines agree in phase (the driven z).
+        let mut inside = 0;
+        for p in &banded {
+            let (lo, mean, hi) = (
+                p["baseline_band_lower"].as_f64().unwrap(),
+                p["baseline_magnitude"].as_f64().unwrap(),
+                p["baseline_band_upper"].as_f64().unwrap(),
+            );
+            assert!(lo < hi && mean <= hi * (1.0 + 1e-12), "{name}: {p}");
+            inside += usize::from(lo <= mean);
+        }
+        if name == "z" {
+            assert!(inside * 10 >= banded.len() * 9, "z: |mean H| inside the band at {inside} of {} points", banded.len());
+        }
+    }
+    // One baseline (the run itself as the reference) and the rigid twin: no band.
+    for run in [bases[0], loose] {
+        let one = s.get_json(&format!("/api/runs/{run}/spectra"));
+        let any_band =
+            one.as_array().unwrap().iter().flat_map(|c| c["points"].as_array().unwrap()).any(|p| !p["baseline_band_lower"].is_null());
+        assert_eq!(any_band, run == loose, "run {run}");
+    }
+}
+
 #[test]
 fn config0_passes_and_listing_filters_and_paginates() {
     let s = start(&[], &[]);

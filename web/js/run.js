@@ -176,7 +176,7 @@ export async function runPage(page, id) {
   root.append(h('section', { 'aria-labelledby': 'spectra-h' }, h('h2', { id: 'spectra-h' }, 'Spectra (FRF per DOF and per leg: magnitude, phase, coherence)'),
     h('div.toolbar', h('label', { for: 'sp-mode' }, 'Show'), mode, h('label', xlog, 'log frequency'), h('label', ylog, 'log magnitude'),
       h('label', showPhase, 'phase'), h('label', showCoh, 'coherence'), spReset),
-    h('p.legend-note', 'Solid blue: this run; dashed grey: its baseline; orange: run / baseline (right axis). Red dashed lines: findings. ',
+    h('p.legend-note', 'Solid blue: this run; dashed grey: its baseline (the mean of several, with their band shaded: mean |H| ± k σ); orange: run / baseline (right axis). Red dashed lines: findings. ',
       'Drag across any panel to zoom every spectrum, double-click to reset; the legend under each chart reads out the values at the cursor.'), spGrid));
   const spCharts = [];
   // The charts, for the browser test (zoom linking, axis labels).
@@ -202,6 +202,15 @@ export async function runPage(page, id) {
       const base = { label: 'baseline', stroke: '#8a93a0', width: 1.5, dash: [5, 3], value: val(unit) };
       const ratio = { label: 'ratio run / baseline', stroke: COLORS[3], width: 1.2, value: val('') };
       let series, data, y2;
+      // Against several baselines: the band of their magnitudes (mean |H| -+ k sigma), drawn
+      // filled behind the curves (bandDrawer); its top series carries the legend and readout.
+      const banded = mode.value !== 'ratio' && pts.some((p) => typeof p.baseline_band_upper === 'number');
+      const bandSeries = [
+        { label: 'baselines\' band (mean |H| ± k σ)', stroke: '#8a93a0', width: 0, paths: () => null, points: { show: false },
+          value: (u, v, si, i) => (i === null || i === undefined || v === null ? '—' : `${readout(u.data[si + 1][i])} … ${readout(v, unit)}`) },
+        { label: 'band low', stroke: '#8a93a0', width: 0, paths: () => null, points: { show: false } },
+      ];
+      const bandData = [pts.map((p) => pos(p.baseline_band_upper ?? null)), pts.map((p) => pos(p.baseline_band_lower ?? null))];
       if (mode.value === 'ratio') {
         series = [ratio]; data = [x, pts.map((p) => pos(p.ratio_magnitude))];
       } else if (mode.value === 'both') {
@@ -211,6 +220,10 @@ export async function runPage(page, id) {
         data = [x, pts.map((p) => pos(p.run_magnitude)), pts.map((p) => pos(p.baseline_magnitude)), pts.map((p) => pos(p.ratio_magnitude))];
         y2 = { label: 'ratio', log: ylog.checked };
       }
+      if (banded) {
+        series.splice(2, 0, ...bandSeries);
+        data.splice(3, 0, ...bandData);
+      }
       const box = chartBox(`${ch.channel}${ch.reference ? ` over ${ch.reference}` : ''}${unit ? ` (${unit})` : ''}`, `sp-${ch.channel}`);
       box.classList.add('spectrum');
       box.dataset.channel = ch.channel;
@@ -219,7 +232,15 @@ export async function runPage(page, id) {
       const ylabel = mode.value === 'ratio' ? '|H run / H baseline|' : `|H| (${unit || 'no unit'})`;
       // Every finding is marked on every channel: a rattle often shows on more than its own DOF.
       const mag = h('div.panel.mag'); box.append(mag);
-      spCharts.push(lineChart(mag, { series, data, xlog: xlog.checked, ylog: ylog.checked, height: 200, markers, xlabel: showPhase.checked || showCoh.checked ? '' : 'frequency (Hz)', xunit: 'Hz', ylabel, sync: 'spectra', group: spGroup, y2 }));
+      const magChart = lineChart(mag, { series, data, xlog: xlog.checked, ylog: ylog.checked, height: 200, markers, xlabel: showPhase.checked || showCoh.checked ? '' : 'frequency (Hz)', xunit: 'Hz', ylabel, sync: 'spectra', group: spGroup, y2,
+        draw: banded ? bandDrawer([[3, 4, '#8a93a0']]) : undefined });
+      if (banded) {
+        mag.classList.add('banded');
+        // The band is one entry in the legend: its low edge's row is hidden.
+        const rows = magChart.root.querySelectorAll('.u-legend .u-series');
+        if (rows[4]) rows[4].style.display = 'none';
+      }
+      spCharts.push(magChart);
       const hasPhase = pts.some((p) => p.run_phase_rad !== null && p.run_phase_rad !== undefined);
       if (showPhase.checked && hasPhase) {
         const ph = h('div.panel.phase'); box.append(ph);

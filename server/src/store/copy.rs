@@ -125,6 +125,8 @@ const SCHEMA: [Table; 12] = [
             ("run_phase_rad", Float),
             ("baseline_phase_rad", Float),
             ("coherence", Float),
+            ("baseline_band_lower", Float),
+            ("baseline_band_upper", Float),
         ],
     ),
     (

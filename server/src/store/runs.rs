@@ -166,7 +166,7 @@ async fn insert_spectra(tx: &mut AnyConnection, run_id: i64, a: &Analysis, pg: b
     for c in &a.channels {
         let phase = a.phases.iter().find(|p| p.name == c.name);
         let at = |v: Option<&Vec<f64>>, i: usize| v.and_then(|v| v.get(i)).copied().filter(|x| x.is_finite());
-        type Point = (usize, [f64; 4], [Option<f64>; 3]);
+        type Point = (usize, [f64; 4], [Option<f64>; 5]);
         let points: Vec<Point> = a
             .freq_hz
             .iter()
@@ -177,6 +177,8 @@ async fn insert_spectra(tx: &mut AnyConnection, run_id: i64, a: &Analysis, pg: b
                     at(phase.map(|p| &p.run_phase_rad), i),
                     at(phase.map(|p| &p.baseline_phase_rad), i),
                     at(phase.map(|p| &p.coherence), i),
+                    at(c.band_lower.as_ref(), i),
+                    at(c.band_upper.as_ref(), i),
                 ];
                 p.iter().all(|v| v.is_finite()).then_some((i, p, extra))
             })
@@ -184,16 +186,18 @@ async fn insert_spectra(tx: &mut AnyConnection, run_id: i64, a: &Analysis, pg: b
         let sql = if pg {
             // The same JSON, read by PostgreSQL: a number's text back to float8 is exact.
             "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
-             run_phase_rad, baseline_phase_rad, coherence) \
+             run_phase_rad, baseline_phase_rad, coherence, baseline_band_lower, baseline_band_upper) \
              SELECT $1, $2, (value->>0)::bigint, (value->1->>0)::float8, (value->1->>1)::float8, (value->1->>2)::float8, \
-             (value->1->>3)::float8, (value->2->>0)::float8, (value->2->>1)::float8, (value->2->>2)::float8 \
+             (value->1->>3)::float8, (value->2->>0)::float8, (value->2->>1)::float8, (value->2->>2)::float8, \
+             (value->2->>3)::float8, (value->2->>4)::float8 \
              FROM jsonb_array_elements($3::jsonb)"
         } else {
             "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
-             run_phase_rad, baseline_phase_rad, coherence) \
+             run_phase_rad, baseline_phase_rad, coherence, baseline_band_lower, baseline_band_upper) \
              SELECT $1, $2, json_extract(value, '$[0]'), json_extract(value, '$[1][0]'), json_extract(value, '$[1][1]'), \
              json_extract(value, '$[1][2]'), json_extract(value, '$[1][3]'), json_extract(value, '$[2][0]'), \
-             json_extract(value, '$[2][1]'), json_extract(value, '$[2][2]') FROM json_each($3)"
+             json_extract(value, '$[2][1]'), json_extract(value, '$[2][2]'), json_extract(value, '$[2][3]'), \
+             json_extract(value, '$[2][4]') FROM json_each($3)"
         };
         sqlx::query(sql).bind(run_id).bind(&c.name).bind(to_json(&points)?).execute(&mut *tx).await?;
     }
@@ -346,13 +350,19 @@ pub struct SpectrumPoint {
     pub baseline_phase_rad: Option<f64>,
     /// The run's segment-averaged coherence with the reference, 0..=1 (docs/SERVICE.md).
     pub coherence: Option<f64>,
+    /// Against several baselines (a specimen's): the lower edge of the band of their
+    /// magnitudes, mean |FRF| minus `band_k_sigma` standard deviations (null against one
+    /// baseline). `baseline_magnitude` is |mean FRF|, at most their mean |FRF|.
+    pub baseline_band_lower: Option<f64>,
+    /// The upper edge of the baselines' band, mean plus `band_k_sigma` standard deviations.
+    pub baseline_band_upper: Option<f64>,
 }
 
 /// A run's spectra: channel -> points.
 pub async fn spectra(pool: &AnyPool, run_id: i64, channel: Option<&str>) -> sqlx::Result<Vec<(String, Vec<SpectrumPoint>)>> {
     let rows = sqlx::query(
-        "SELECT channel, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, run_phase_rad, baseline_phase_rad, coherence \
-         FROM spectra \
+        "SELECT channel, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, run_phase_rad, baseline_phase_rad, coherence, \
+         baseline_band_lower, baseline_band_upper FROM spectra \
          WHERE run_id = $1 AND ($2 IS NULL OR channel = $3) ORDER BY channel, idx",
     )
     .bind(run_id)
@@ -371,6 +381,8 @@ pub async fn spectra(pool: &AnyPool, run_id: i64, channel: Option<&str>) -> sqlx
             run_phase_rad: r.try_get("run_phase_rad")?,
             baseline_phase_rad: r.try_get("baseline_phase_rad")?,
             coherence: r.try_get("coherence")?,
+            baseline_band_lower: r.try_get("baseline_band_lower")?,
+            baseline_band_upper: r.try_get("baseline_band_upper")?,
         };
         match out.last_mut() {
             Some((c, v)) if *c == ch => v.push(p),
