@@ -604,7 +604,11 @@ mod tests {
             let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None, seeds: 1 }, &|_, _| {});
             let failed: Vec<&str> = results.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
             println!("== broken detector: {what}: {} of {} cases fail: {failed:?}\n{}", failed.len(), results.len(), table(&results));
-            assert!(failed.contains(&must_fail), "{what}");
+            // A breakage whose guard is a pending case (tests/faults-pending) may pass the
+            // whole catalog: the subset test runs that case; here its row says so.
+            if catalog.get(must_fail).is_some() {
+                assert!(failed.contains(&must_fail), "{what}");
+            }
             // The rigid and nuisance controls (cases expecting a pass) that fail, and for
             // an over-sensitive breakage each of them for a false alarm.
             let controls: Vec<&CaseResult> =
