@@ -23,6 +23,7 @@ pub mod compare;
 pub mod control;
 pub mod csv;
 pub mod decimate;
+pub mod drift;
 pub mod error;
 mod finite;
 pub mod hilbert;

@@ -591,6 +591,19 @@ fn check_baseline_band(s: &Session, base: &str, out: &Path) {
     s.wait("a rigid run's spectra", 60, || s.try_find("#spectra .spectrum .panel.mag"));
     std::thread::sleep(std::time::Duration::from_millis(300));
     assert_eq!(s.find_all(".spectrum .panel.mag.banded").len(), 0);
+    // The specimen page: the drift of each run against the baselines, charted and in the
+    // history table, as the API gives it.
+    s.goto(&format!("{base}/#/specimens/{}", sp["id"]));
+    s.wait("the drift chart", 60, || s.try_find("#drift-chart canvas"));
+    let title = s.text(&s.find("#drift-chart h3"));
+    assert!(title.contains("Drift against the baselines (z") && title.contains(&format!("#{}", bases[0])), "{title}");
+    let (_, drift) = get(base, &format!("/api/specimens/{}/drift", sp["id"]));
+    let cells: Vec<String> = s.find_all("#history td.drift").iter().map(|e| s.text(e)).collect();
+    assert_eq!(cells.len(), 3, "{cells:?}");
+    let loose = drift["runs"].as_array().unwrap().iter().find(|r| r["run_id"] == run).unwrap().clone();
+    let want = format!("{:.2} / {:.2}", loose["median_abs_db"].as_f64().unwrap(), loose["p95_abs_db"].as_f64().unwrap());
+    assert!(cells.contains(&want), "{want} not in {cells:?}");
+    s.screenshot(&out.join("specimen-drift.png"));
 }
 
 /// A regression while it runs (issue 20): state and progress, cases filling in without a reload,

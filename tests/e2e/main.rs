@@ -356,6 +356,45 @@ fn several_baselines_give_each_spectrum_their_band() {
             one.as_array().unwrap().iter().flat_map(|c| c["points"].as_array().unwrap()).any(|p| !p["baseline_band_lower"].is_null());
         assert_eq!(any_band, run == loose, "run {run}");
     }
+
+    // Drift against the baselines (issue 20 point 4): the specimen 20 % heavier moves its z
+    // FRF more than the baselines differ from their own mean; the loose part shows in the
+    // 95th percentile more than in the median.
+    let mut heavy = case(0)["job"].clone();
+    heavy["seed"] = json!(13);
+    heavy["payload"]["mass_kg"] = json!(heavy["payload"]["mass_kg"].as_f64().unwrap() * 1.2);
+    let heavy = run_of(heavy, twin.clone());
+    let d = s.get_json(&format!("/api/specimens/{}/drift", sp["id"]));
+    assert_eq!((d["channel"].as_str(), d["baseline_run_ids"].clone()), (Some("z"), json!(bases)), "{d}");
+    let of = |run: i64| d["runs"].as_array().unwrap().iter().find(|r| r["run_id"] == run).cloned().unwrap_or_else(|| panic!("{run}: {d}"));
+    let num = |r: &Value, k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k}: {r}"));
+    for b in &bases {
+        let r = of(*b);
+        assert!(r["baseline"] == true && num(&r, "median_abs_db") < 0.5 && r["points"].as_u64().unwrap() > 100, "{r}");
+    }
+    // Measured: the baselines 0.011 dB median / 0.039 dB p95 from their mean, the heavier
+    // specimen 0.085 / 0.355 (mean +0.13 dB), the loose part 0.036 / 0.336.
+    let (h, l, b0) = (of(heavy), of(loose), of(bases[0]));
+    assert!(num(&h, "median_abs_db") > 4.0 * num(&b0, "median_abs_db"), "{h}\n{d}");
+    assert!(num(&h, "p95_abs_db") > 4.0 * num(&b0, "p95_abs_db") && num(&h, "mean_db") > 0.0, "{h}\n{d}");
+    assert!(num(&l, "p95_abs_db") > 4.0 * num(&b0, "p95_abs_db") && num(&l, "p95_abs_db") > 3.0 * num(&l, "median_abs_db"), "{l}");
+    assert_eq!(d["runs"].as_array().unwrap().len(), 4, "{d}");
+    // Another channel; refusals that name what is wrong.
+    assert_eq!(s.get_json(&format!("/api/specimens/{}/drift?channel=leg_1", sp["id"]))["channel"], "leg_1");
+    for (path, status, field) in [
+        (format!("/api/specimens/{}/drift?channel=nope", sp["id"]), 422, "channel"),
+        (format!("/api/specimens/{}/drift?chanel=z", sp["id"]), 400, "chanel"),
+        ("/api/specimens/999/drift".to_owned(), 404, ""),
+    ] {
+        let r = s.get(&path);
+        assert_eq!(r.status(), status, "{path}");
+        let body: Value = r.json().unwrap();
+        assert!(body.to_string().contains(field), "{path}: {body}");
+    }
+    let bare: Value = s.post("/api/specimens", &json!({"name": "no baselines", "mass_kg": 20.0})).json().unwrap();
+    let r = s.get(&format!("/api/specimens/{}/drift", bare["id"]));
+    assert_eq!(r.status(), 409);
+    assert!(r.text().unwrap().contains("no baselines"));
 }
 
 #[test]

@@ -98,8 +98,34 @@ export async function specimenPage(page, id) {
   });
   u.setScale('x', { min: Math.min(...xs) - 60, max: Math.max(...xs) + 60 });
   page.onLeave(() => { u.hexbenchStop(); u.destroy(); });
+
+  // Drift of every run against the baselines' mean level (dB): a trend before any finding.
+  const drift = new Map();
+  if ((base.run_ids || []).length) {
+    let d = null;
+    try { d = await api(`/api/specimens/${id}/drift`); } catch (e) { root.append(errorBox(e, 'drift')); }
+    const pts = d ? d.runs.filter((r) => r.median_abs_db !== null) : [];
+    for (const r of d ? d.runs : []) drift.set(r.run_id, r);
+    if (pts.length) {
+      const dbox = chartBox(`Drift against the baselines (${d.channel}, |FRF| in dB; baselines: ${d.baseline_run_ids.map((r) => `#${r}`).join(', ')})`, 'drift-chart');
+      root.append(dbox);
+      const dx = pts.map((r) => r.created_at_ms / 1000);
+      const du = lineChart(dbox, {
+        series: [{ label: 'median |change| (dB)', stroke: COLORS[0], width: 1.5, points: { show: true, size: 7, fill: COLORS[0] } },
+          { label: '95th percentile |change| (dB)', stroke: COLORS[3], width: 1, dash: [5, 3], points: { show: true, size: 6 } },
+          { label: 'mean change (dB)', stroke: COLORS[2], width: 1, points: { show: true, size: 5 } }],
+        data: [dx, pts.map((r) => r.median_abs_db), pts.map((r) => r.p95_abs_db), pts.map((r) => r.mean_db)], height: 220, xtime: true, xlabel: 'run stored', ylabel: 'dB',
+      });
+      du.setScale('x', { min: Math.min(...dx) - 60, max: Math.max(...dx) + 60 });
+      page.onLeave(() => { du.hexbenchStop(); du.destroy(); });
+    }
+  }
+  const driftCell = (runId) => {
+    const r = drift.get(runId);
+    return r && r.median_abs_db !== null ? `${r.median_abs_db.toFixed(2)} / ${r.p95_abs_db.toFixed(2)}` : '—';
+  };
   root.append(h('div.table-wrap', h('table', { id: 'history' },
-    h('thead', h('tr', ['Run', 'Finished', 'Verdict', 'Peaks (Hz)', 'Baseline', ''].map((c) => h('th', { scope: 'col' }, c)))),
+    h('thead', h('tr', ['Run', 'Finished', 'Verdict', 'Peaks (Hz)', 'Drift (dB, median / p95)', 'Baseline', ''].map((c) => h('th', { scope: 'col' }, c)))),
     h('tbody', done.map((j, k) => {
       const prev = k > 0 ? found[k - 1].map((f) => f.frequency_hz) : [];
       const peaks = found[k].map((f) => {
@@ -107,7 +133,7 @@ export async function specimenPage(page, id) {
         return h('span', { title: isNew && k > 0 ? 'appeared in this run' : '' }, `${f.frequency_hz.toFixed(2)}${isNew && k > 0 ? ' (new)' : ''} `);
       });
       return h('tr', h('td', h('a', { href: `#/runs/${j.run_id}` }, `#${j.run_id}`)), h('td', fmt.time(j.finished_at_ms)), h('td', badge(j.verdict)),
-        h('td', peaks.length ? peaks : '—'), h('td.is-base', baseIds.has(j.run_id) ? 'yes' : ''),
+        h('td', peaks.length ? peaks : '—'), h('td.drift', driftCell(j.run_id)), h('td.is-base', baseIds.has(j.run_id) ? 'yes' : ''),
         h('td', h('a.button.small', { href: `#/new?from=${j.id}` }, 'New from this'), ' ',
           baseIds.size && !baseIds.has(j.run_id) ? h('a.button.small', { href: `#/compare?a=${j.run_id}&b=${[...baseIds][0]}` }, 'Compare with baseline') : null, ' ',
           baseIds.has(j.run_id) ? null : h('button.small.make-base', { type: 'button', onclick: async (ev) => {

@@ -48,6 +48,7 @@ pub(crate) fn router() -> Router<AppState> {
         super::specimens::list_baselines,
         super::specimens::add_baseline,
         super::specimens::remove_baseline,
+        super::specimens::drift,
         super::specimens::benches,
         super::specimens::bench,
         super::link::create_bench,

@@ -18,6 +18,7 @@ pub(crate) fn router() -> Router<AppState> {
         .route("/api/specimens/{id}", get(get_one))
         .route("/api/specimens/{id}/baselines", get(list_baselines).post(add_baseline))
         .route("/api/specimens/{id}/baselines/{run_id}", delete(remove_baseline))
+        .route("/api/specimens/{id}/drift", get(drift))
         .route("/api/benches", get(benches).post(super::link::create_bench))
         .route("/api/benches/{id}", get(bench))
 }
@@ -127,6 +128,101 @@ async fn add_baseline(
     }
     store::add_baseline(&s.pool, id, b.run_id).await?;
     Ok(Json(Baselines { specimen_id: id, run_ids: store::baselines(&s.pool, id).await? }))
+}
+
+/// One run's drift against its specimen's baselines, in dB (`hexbench_analysis::drift`).
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct RunDrift {
+    /// The run.
+    pub run_id: i64,
+    /// Its job.
+    pub job_id: i64,
+    /// When it was stored, ms since the epoch.
+    pub created_at_ms: i64,
+    /// Its verdict.
+    pub verdict: Option<String>,
+    /// Whether it is one of the baselines.
+    pub baseline: bool,
+    /// Mean level change of the channel's |FRF|, dB (positive: it responds more); null when
+    /// it shares too few points with the baselines (no spectra, another band).
+    pub mean_db: Option<f64>,
+    /// Median absolute change, dB: the typical distance, robust to one resonance that moved.
+    pub median_abs_db: Option<f64>,
+    /// 95th percentile of the absolute change, dB: the largest local changes.
+    pub p95_abs_db: Option<f64>,
+    /// Points compared.
+    pub points: usize,
+}
+
+/// The drift of a specimen's runs against its baselines.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct SpecimenDrift {
+    /// Specimen.
+    pub specimen_id: i64,
+    /// The channel compared (the baselines' driven DOF by default).
+    pub channel: String,
+    /// The baselines whose mean (in dB) is the reference.
+    pub baseline_run_ids: Vec<i64>,
+    /// Every run of the specimen, oldest first (at most 1000).
+    pub runs: Vec<RunDrift>,
+}
+
+/// The drift of each of a specimen's runs against its baselines: the change of one channel's
+/// |FRF| (default: the baselines' driven DOF), in dB, against the baselines' mean level, over
+/// the band they share. A trend before any finding: wear, a mount settling, a bench that
+/// changed. 409 when the specimen has no baselines.
+#[utoipa::path(get, path = "/api/specimens/{id}/drift", tag = "specimens",
+    params(("id" = i64, Path), ("channel" = Option<String>, Query, description = "channel to compare (default: the baselines' driven DOF, e.g. `z`)")),
+    responses((status = 200, body = SpecimenDrift), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+async fn drift(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Json<SpecimenDrift>> {
+    use hexbench_analysis::drift::{drift_db, reference_curve};
+    let q = query_map(q)?;
+    only_params(&q, &["channel"])?;
+    let id = parse_id(&id, "specimen")?;
+    store::specimen(&s.pool, id).await?.ok_or(ApiError::NotFound { what: "specimen" })?;
+    let bases = store::baselines(&s.pool, id).await?;
+    let Some(first) = bases.first() else {
+        return Err(ApiError::Conflict {
+            field: Some("baselines".into()),
+            message: format!("specimen {id} has no baselines: mark a run as its baseline first"),
+        });
+    };
+    let channel = match q.get("channel") {
+        Some(c) => c.clone(),
+        None => store::run_reference(&s.pool, *first).await?.map_or_else(|| "z".to_owned(), |r| r.trim_start_matches("cmd_").to_owned()),
+    };
+    let curve_of = async |run_id: i64| -> ApiResult<Vec<(f64, f64)>> {
+        let rows = store::spectra(&s.pool, run_id, Some(&channel)).await?;
+        Ok(rows.into_iter().next().map(|(_, pts)| pts.iter().map(|p| (p.freq_hz, p.run_magnitude)).collect()).unwrap_or_default())
+    };
+    let mut refs = Vec::new();
+    for b in &bases {
+        let c = curve_of(*b).await?;
+        if !c.is_empty() {
+            refs.push(c);
+        }
+    }
+    if refs.is_empty() {
+        return Err(ApiError::invalid("channel", format!("the specimen's baselines have no spectra of channel `{channel}`")));
+    }
+    let reference = reference_curve(&refs);
+    let mut runs = Vec::new();
+    for r in store::specimen_runs(&s.pool, id, 1000).await? {
+        let d = drift_db(&curve_of(r.id).await?, &reference);
+        runs.push(RunDrift {
+            run_id: r.id,
+            job_id: r.job_id,
+            created_at_ms: r.created_at_ms,
+            verdict: r.verdict.clone(),
+            baseline: bases.contains(&r.id),
+            mean_db: d.map(|d| d.mean_db),
+            median_abs_db: d.map(|d| d.median_abs_db),
+            p95_abs_db: d.map(|d| d.p95_abs_db),
+            points: d.map_or(0, |d| d.points),
+        });
+    }
+    Ok(Json(SpecimenDrift { specimen_id: id, channel, baseline_run_ids: bases, runs }))
 }
 
 /// Unmark a baseline run.

@@ -40,7 +40,9 @@ pub use jobs::{
     JobEnd, JobFilter, JobRow, NewJob, cancel_queued, delete_queued, fail_job, finish_job, insert_job, interrupt_running, job, job_counts,
     jobs, queued_jobs, recover_interrupted, start_job, store_size, update_labels,
 };
-pub use runs::{Blob, RunRecord, RunRow, SpectrumPoint, encode_channels, recording, run, run_channels, run_reference, spectra, store_run};
+pub use runs::{
+    Blob, RunRecord, RunRow, SpectrumPoint, encode_channels, recording, run, run_channels, run_reference, specimen_runs, spectra, store_run,
+};
 pub use specimens::{Specimen, add_baseline, baselines, insert_specimen, remove_baseline, specimen, specimens};
 
 /// Milliseconds since the Unix epoch.

@@ -272,6 +272,18 @@ pub async fn run(pool: &AnyPool, id: i64) -> sqlx::Result<Option<RunRow>> {
     sqlx::query("SELECT * FROM runs WHERE id = $1").bind(id).fetch_optional(pool).await?.as_ref().map(run_of).transpose()
 }
 
+/// The runs of a specimen, oldest first, at most `limit`.
+pub async fn specimen_runs(pool: &AnyPool, specimen_id: i64, limit: i64) -> sqlx::Result<Vec<RunRow>> {
+    sqlx::query("SELECT * FROM runs WHERE specimen_id = $1 ORDER BY id LIMIT $2")
+        .bind(specimen_id)
+        .bind(limit)
+        .fetch_all(pool)
+        .await?
+        .iter()
+        .map(run_of)
+        .collect()
+}
+
 /// A run's stored channels, decoded: (kind, name, unit, samples).
 pub async fn run_channels(pool: &AnyPool, id: i64) -> anyhow::Result<Vec<(String, String, String, Vec<f64>)>> {
     let rows = sqlx::query("SELECT kind, name, unit, data FROM channels WHERE run_id = $1 ORDER BY idx").bind(id).fetch_all(pool).await?;
