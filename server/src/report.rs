@@ -179,19 +179,27 @@ struct Trace<'a> {
     ys: Vec<f64>,
 }
 
-/// One panel as SVG: `traces` over `xs` (linear frequency axis), y on a log or linear axis
-/// fitted to the data, vertical markers at `markers` (frequency, label), a legend.
-fn plot_svg(title: &str, ylabel: &str, xs: &[f64], traces: &[Trace<'_>], markers: &[(f64, String)], ylog: bool) -> String {
+/// A shaded band of a plot: its lower and upper edge over the plot's `xs`.
+struct Band<'a> {
+    label: &'a str,
+    colour: &'a str,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+/// One panel as SVG: `traces` over `xs` (linear frequency axis), behind them the shaded
+/// `band` if any, y on a log or linear axis fitted to the data, vertical markers at `markers`
+/// (frequency, label), a legend.
+fn plot_svg(title: &str, ylabel: &str, xs: &[f64], traces: &[Trace<'_>], band: Option<&Band<'_>>, markers: &[(f64, String)], ylog: bool) -> String {
     let (w, h) = (680.0, 230.0);
     let (ml, mr, mt, mb) = (64.0, 12.0, 24.0, 38.0);
     let (pw, ph) = (w - ml - mr, h - mt - mb);
     let usable = |y: f64| y.is_finite() && (!ylog || y > 0.0);
     let (mut ylo, mut yhi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for t in traces {
-        for &y in t.ys.iter().filter(|y| usable(**y)) {
-            ylo = ylo.min(y);
-            yhi = yhi.max(y);
-        }
+    let band_ys = band.into_iter().flat_map(|b| b.lower.iter().chain(&b.upper));
+    for &y in traces.iter().flat_map(|t| t.ys.iter()).chain(band_ys).filter(|y| usable(**y)) {
+        ylo = ylo.min(y);
+        yhi = yhi.max(y);
     }
     let (xlo, xhi) = (xs.first().copied().unwrap_or(0.0), xs.last().copied().unwrap_or(1.0));
     let mut s = format!(
@@ -267,6 +275,28 @@ fn plot_svg(title: &str, ylabel: &str, xs: &[f64], traces: &[Trace<'_>], markers
             esc(label)
         );
     }
+    if let Some(b) = band {
+        // One closed polygon per stretch where both edges are drawable: along the top, back
+        // along the bottom.
+        let ok: Vec<bool> = b.lower.iter().zip(&b.upper).map(|(l, u)| usable(*l) && usable(*u)).collect();
+        let mut i = 0;
+        while i < xs.len() {
+            if !ok.get(i).copied().unwrap_or(false) {
+                i += 1;
+                continue;
+            }
+            let j = (i..xs.len()).find(|k| !ok.get(*k).copied().unwrap_or(false)).unwrap_or(xs.len());
+            let mut d = String::new();
+            for k in i..j {
+                let _ = write!(d, "{}{:.1},{:.1} ", if k == i { "M" } else { "L" }, px(xs[k]), py(b.upper[k]));
+            }
+            for k in (i..j).rev() {
+                let _ = write!(d, "L{:.1},{:.1} ", px(xs[k]), py(b.lower[k]));
+            }
+            let _ = writeln!(s, "<path class=\"baseline-band\" d=\"{}Z\" fill=\"{}\" fill-opacity=\"0.3\" stroke=\"none\"/>", d, b.colour);
+            i = j;
+        }
+    }
     for t in traces {
         let mut d = String::new();
         let mut pen_down = false;
@@ -283,6 +313,16 @@ fn plot_svg(title: &str, ylabel: &str, xs: &[f64], traces: &[Trace<'_>], markers
     }
     // Legend, top right above the frame (the traces never cross it).
     let mut lx = ml + pw;
+    if let Some(b) = band {
+        lx -= 7.0 * b.label.chars().count() as f64 + 26.0;
+        let _ = writeln!(
+            s,
+            "<rect x=\"{lx:.1}\" y=\"6\" width=\"18\" height=\"10\" fill=\"{}\" fill-opacity=\"0.3\"/><text x=\"{:.1}\" y=\"15\">{}</text>",
+            b.colour,
+            lx + 22.0,
+            esc(b.label)
+        );
+    }
     for t in traces.iter().rev() {
         let tw = 7.0 * t.label.chars().count() as f64 + 26.0;
         lx -= tw;
@@ -312,7 +352,7 @@ fn spectra_section(input: &ReportInput<'_>, out: &mut String) {
         return;
     }
     out.push_str(
-        "<p class=\"note\">FRF of each channel against its reference, run (solid) and baseline (dashed), and their ratio; dashed red lines mark the findings.</p>\n",
+        "<p class=\"note\">FRF of each channel against its reference, run (solid) and baseline (dashed; against several baselines their mean, with the band of their magnitudes, mean |H| &#177; k&#963;, shaded), and their ratio; dashed red lines mark the findings.</p>\n",
     );
     for p in shown {
         let xs: Vec<f64> = p.points.iter().map(|q| q.freq_hz).collect();
@@ -324,6 +364,13 @@ fn spectra_section(input: &ReportInput<'_>, out: &mut String) {
         ];
         let ratio =
             [Trace { label: "run / baseline", colour: "#2a7d3f", dashed: false, ys: p.points.iter().map(|q| q.ratio_magnitude).collect() }];
+        // Against several baselines: their band (mean |H| -+ k sigma).
+        let band = p.points.iter().any(|q| q.baseline_band_upper.is_some()).then(|| Band {
+            label: "baselines' band",
+            colour: "#7f8a96",
+            lower: p.points.iter().map(|q| q.baseline_band_lower.unwrap_or(f64::NAN)).collect(),
+            upper: p.points.iter().map(|q| q.baseline_band_upper.unwrap_or(f64::NAN)).collect(),
+        });
         let _ = writeln!(
             out,
             "<figure class=\"panel\" data-channel=\"{}\">{}{}<figcaption>{} : |H| in {}; ratio |H run / H baseline|</figcaption></figure>",
@@ -333,10 +380,11 @@ fn spectra_section(input: &ReportInput<'_>, out: &mut String) {
                 &format!("|H| ({})", if unit.is_empty() { "no unit" } else { &unit }),
                 &xs,
                 &mag,
+                band.as_ref(),
                 &markers,
                 true
             ),
-            plot_svg(&format!("{title}, ratio"), "|H run / H baseline|", &xs, &ratio, &markers, false),
+            plot_svg(&format!("{title}, ratio"), "|H run / H baseline|", &xs, &ratio, None, &markers, false),
             esc(&p.channel),
             esc(if unit.is_empty() { "no unit" } else { &unit }),
         );
@@ -595,16 +643,34 @@ mod tests {
 
     #[test]
     fn a_plot_without_data_says_so_and_a_plot_with_data_draws_paths() {
-        let none = plot_svg("t", "y", &[], &[], &[], true);
+        let none = plot_svg("t", "y", &[], &[], None, &[], true);
         assert!(none.contains("no data"));
         let xs = [1.0, 2.0, 3.0];
         let t = [Trace { label: "run", colour: "#000", dashed: false, ys: vec![1.0, 0.0, 4.0] }];
-        let s = plot_svg("t<", "y", &xs, &t, &[(2.0, "1".into()), (9.0, "off".into())], true);
+        let s = plot_svg("t<", "y", &xs, &t, None, &[(2.0, "1".into()), (9.0, "off".into())], true);
         assert!(s.contains("t&lt;"));
         // The zero is not drawable on a log axis: the path lifts its pen there.
         let path = s.lines().find(|l| l.starts_with("<path")).unwrap();
         assert_eq!(path.matches('M').count(), 2, "{path}");
         assert_eq!(s.matches("finding-marker").count(), 1, "the marker outside the axis is left out");
+        assert!(!s.contains("baseline-band"));
+    }
+
+    /// A band is one closed polygon per stretch where both edges are drawable (along the top,
+    /// back along the bottom), with its legend entry; the axis takes its edges in.
+    #[test]
+    fn a_band_is_shaded_behind_the_traces() {
+        let xs = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let t = [Trace { label: "run", colour: "#000", dashed: false, ys: vec![1.0; 5] }];
+        let b = Band { label: "baselines' band", colour: "#888", lower: vec![0.5, 0.5, f64::NAN, 0.5, 0.5], upper: vec![100.0; 5] };
+        let s = plot_svg("t", "y", &xs, &t, Some(&b), &[], true);
+        let bands: Vec<&str> = s.lines().filter(|l| l.contains("class=\"baseline-band\"")).collect();
+        assert_eq!(bands.len(), 2, "two stretches around the missing point: {s}");
+        assert!(bands.iter().all(|l| l.matches('M').count() == 1 && l.matches('L').count() == 3 && l.contains("Z\"")), "{bands:?}");
+        assert!(s.contains("baselines&#39; band") || s.contains("baselines' band"), "legend: {s}");
+        // The band comes before the traces (drawn behind them), and 100 is on the axis.
+        assert!(s.find("baseline-band").unwrap() < s.find("stroke-width=\"1.3\"").unwrap());
+        assert!(s.contains(">100<"), "{s}");
     }
 
     #[test]

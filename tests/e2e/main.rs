@@ -355,6 +355,9 @@ fn several_baselines_give_each_spectrum_their_band() {
         let any_band =
             one.as_array().unwrap().iter().flat_map(|c| c["points"].as_array().unwrap()).any(|p| !p["baseline_band_lower"].is_null());
         assert_eq!(any_band, run == loose, "run {run}");
+        // The printable report shades it too.
+        let report = s.get(&format!("/api/runs/{run}/report")).text().unwrap();
+        assert_eq!(report.contains("class=\"baseline-band\""), run == loose, "report of run {run}");
     }
 
     // Drift against the baselines (issue 20 point 4): the specimen 20 % heavier moves its z
