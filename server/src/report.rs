@@ -190,7 +190,15 @@ struct Band<'a> {
 /// One panel as SVG: `traces` over `xs` (linear frequency axis), behind them the shaded
 /// `band` if any, y on a log or linear axis fitted to the data, vertical markers at `markers`
 /// (frequency, label), a legend.
-fn plot_svg(title: &str, ylabel: &str, xs: &[f64], traces: &[Trace<'_>], band: Option<&Band<'_>>, markers: &[(f64, String)], ylog: bool) -> String {
+fn plot_svg(
+    title: &str,
+    ylabel: &str,
+    xs: &[f64],
+    traces: &[Trace<'_>],
+    band: Option<&Band<'_>>,
+    markers: &[(f64, String)],
+    ylog: bool,
+) -> String {
     let (w, h) = (680.0, 230.0);
     let (ml, mr, mt, mb) = (64.0, 12.0, 24.0, 38.0);
     let (pw, ph) = (w - ml - mr, h - mt - mb);
