@@ -139,8 +139,11 @@ async fn metrics(State(s): State<AppState>) -> ApiResult<Response> {
     Ok(([(header::CONTENT_TYPE, crate::metrics::CONTENT_TYPE)], out).into_response())
 }
 
+/// The document, built once (about 15 ms: the bench parameters' ranges are probed from the
+/// benches) and served from memory after.
 async fn openapi() -> Json<serde_json::Value> {
-    Json(super::openapi::document())
+    static DOC: std::sync::OnceLock<serde_json::Value> = std::sync::OnceLock::new();
+    Json(DOC.get_or_init(super::openapi::document).clone())
 }
 
 async fn docs() -> Html<&'static str> {
