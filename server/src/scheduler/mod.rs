@@ -735,8 +735,11 @@ impl Scheduler {
                     return;
                 }
                 Ok(Some(j)) => match store::fail_job(&self.inner.pool, e.id, self.holder(), &format!("internal error: {reason}")).await {
-                    Ok(_) => {
-                        self.inner.metrics.finished(j.kind, JobState::Failed, 0.0);
+                    Ok(failed) => {
+                        // Counted only when this write ended it (not when it ended meanwhile).
+                        if failed {
+                            self.inner.metrics.finished(j.kind, JobState::Failed, 0.0);
+                        }
                         continue; // read it back and announce it
                     }
                     Err(err) => tracing::error!(job = e.id, error = %err, "cannot record the job's failure; retrying"),
