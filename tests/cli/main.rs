@@ -198,6 +198,21 @@ fn catalog_show_prints_a_built_in_job_from_any_folder() {
     assert_eq!(String::from_utf8_lossy(&list.stdout).lines().count(), n);
 }
 
+/// A reader that closes the pipe before the output comes (`hexbench study --print-spec |
+/// head -0`) ends the command quietly with exit code 0; `println!` had panicked ("failed
+/// printing to stdout: Broken pipe").
+#[test]
+fn a_closed_stdout_ends_the_output_quietly() {
+    use std::process::Stdio;
+    for args in [&["study", "--print-spec"][..], &["catalog", "show", "seed001-config1"][..]] {
+        let mut child = Command::new(hexbench()).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert!(o.status.success(), "{args:?}: {:?} {err}", o.status);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
 /// `regress` prints each case's line as the case finishes (here: an invalid case at once,
 /// while a real one still runs), and without a folder runs the built-in catalog from any
 /// folder.

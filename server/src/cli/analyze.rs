@@ -22,7 +22,7 @@ pub fn analyze(recording: &Path, baselines: &[PathBuf], pneumatic_model: bool) -
     let verdict = Detector::new(DetectConfig::default())
         .detect(&run, &bases, model.as_ref().map(|m| m as &dyn BenchModel))
         .map_err(|e| CliError::Input(format!("{}: {e}", recording.display())))?;
-    println!("{}", serde_json::to_string_pretty(&verdict).map_err(|e| CliError::Other(e.into()))?);
+    super::write_stdout(&serde_json::to_string_pretty(&verdict).map_err(|e| CliError::Other(e.into()))?);
     Ok(())
 }
 

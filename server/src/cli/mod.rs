@@ -166,6 +166,15 @@ impl CliError {
     }
 }
 
+/// Writes `text` (and a newline if it has none) to stdout. A reader that stops early (`| head`)
+/// ends the output quietly: `println!` would panic on the closed pipe.
+pub(crate) fn write_stdout(text: &str) {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|_| if text.ends_with('\n') { Ok(()) } else { out.write_all(b"\n") });
+    let _ = out.flush();
+}
+
 /// Reads a file as text, as an input error naming the path.
 pub(crate) fn read_text(path: &std::path::Path) -> Result<String, CliError> {
     std::fs::read_to_string(path).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))

@@ -85,7 +85,7 @@ pub fn run(file: &Path, out: Option<&Path>, baseline: Option<&Path>, report: Opt
         None => BaselineInfo { kind: "recording", seed: None, path: baseline.map(|p| p.display().to_string()) },
     });
     summary.verdict = VerdictField::Inline(analysis.verdict.clone());
-    println!("{}", serde_json::to_string_pretty(&summary).context("serialising the summary")?);
+    super::write_stdout(&serde_json::to_string_pretty(&summary).context("serialising the summary")?);
     Ok(())
 }
 
@@ -116,6 +116,6 @@ fn print_positioning(job: &ValidJob, o: &Outcome, out: Option<&Path>) -> Result<
     summary.timing = None;
     // Printed through a JSON value, whose keys are sorted, as this summary always was.
     let value = serde_json::to_value(&summary).context("serialising the summary")?;
-    println!("{}", serde_json::to_string_pretty(&value).context("serialising the summary")?);
+    super::write_stdout(&serde_json::to_string_pretty(&value).context("serialising the summary")?);
     Ok(())
 }

@@ -45,7 +45,7 @@ pub fn study(args: StudyArgs) -> Result<(), CliError> {
     };
     if args.print_spec {
         let text = serde_json::to_string_pretty(&spec).map_err(|e| CliError::Other(e.into()))?;
-        println!("{text}");
+        super::write_stdout(&text);
         return Ok(());
     }
     if args.draws == 0 {
@@ -94,7 +94,7 @@ pub fn study(args: StudyArgs) -> Result<(), CliError> {
     };
     let detect = hexbench_analysis::DetectConfig::default();
     let report = study::run_study(&spec, args.seed, n, threads, &detect, &progress);
-    print!("{}", study::table(&report));
+    super::write_stdout(&study::table(&report));
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Other(e.into()))?;
         std::fs::write(path, text).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;
