@@ -206,7 +206,14 @@ impl<'c, 'b> Context<'c, 'b> {
         };
         let comp = |k: usize| Component { c: lf.channels[k].c0, std_err: lf.channels[k].c0_std_err };
         let rw = ResonantWrench { force: [comp(0), comp(1), comp(2)], moment: [comp(3), comp(4), comp(5)] };
-        Ok(locate(&rw, &LocateLimits { platform_radius_m: platform.radius_m, min_force_sigma: self.cfg.coefficient_sigma }))
+        Ok(locate(
+            &rw,
+            &LocateLimits {
+                platform_radius_m: platform.radius_m,
+                min_force_sigma: self.cfg.coefficient_sigma,
+                std_err_floor_m: self.cfg.location_floor_m,
+            },
+        ))
     }
 
     /// The part's own wrench as apparent-mass differences per DOF, with fit weights: the

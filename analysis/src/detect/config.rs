@@ -19,6 +19,10 @@ fn default_frf_headroom() -> f64 {
     1.25
 }
 
+fn default_location_floor_m() -> f64 {
+    0.002
+}
+
 /// Detection thresholds and settings (all with documented defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DetectConfig {
@@ -92,6 +96,13 @@ pub struct DetectConfig {
     pub band_k_sigma: f64,
     /// Significance `|c|/std_err` for a DOF, leg or location coefficient (default 3).
     pub coefficient_sigma: f64,
+    /// Systematic error of the wrench location, in m (default 0.002): added in quadrature to
+    /// the offset's statistical standard error, so a centre part whose offset comes out a
+    /// fraction of a millimetre off zero with a tighter interval still reads `centre` (the
+    /// location model's own bias: the catalog's median offset error is 2 mm; on the compliant
+    /// default bench a 15 Hz centre part read 0.75 +- 0.57 mm, "offset").
+    #[serde(default = "default_location_floor_m")]
+    pub location_floor_m: f64,
     /// Relative RMS command difference above which excitations differ (default 1e-6).
     pub excitation_tolerance: f64,
     /// Harmonic ratio (harmonics 2+3 over fundamental, run minus baseline) above which a
@@ -179,6 +190,7 @@ impl Default for DetectConfig {
             band_k_sigma: 3.0,
             repeatability_floor_rel: 0.01,
             coefficient_sigma: 3.0,
+            location_floor_m: default_location_floor_m(),
             excitation_tolerance: 1e-6,
             nonlinear_threshold: 0.05,
             onset_power_ratio: 30.0,
@@ -206,6 +218,7 @@ mod tests {
         let mut v = serde_json::to_value(DetectConfig::default()).unwrap();
         v.as_object_mut().unwrap().remove("onset_change");
         v.as_object_mut().unwrap().remove("frf_headroom");
+        v.as_object_mut().unwrap().remove("location_floor_m");
         let back: DetectConfig = serde_json::from_value(v).unwrap();
         assert_eq!(back, DetectConfig::default());
         let partial: ChangePointConfig = serde_json::from_str(r#"{"min_llr": 30.0}"#).unwrap();

@@ -46,6 +46,9 @@ pub(super) struct LocateLimits {
     pub platform_radius_m: f64,
     /// The least significance `|F| / std_err(F)` of the resonant force to locate anything.
     pub min_force_sigma: f64,
+    /// The location's systematic error, in m, added in quadrature to the offset's standard
+    /// error (`DetectConfig::location_floor_m`).
+    pub std_err_floor_m: f64,
 }
 
 /// The least-squares place `(x, y)` in m from the 12 real inputs `v` (re, im of
@@ -85,7 +88,8 @@ fn solve_xy(v: &[f64; 12], w: &[f64; 3]) -> Option<Vector2<f64>> {
 ///   horizontal (its line of action does not cross the platform's plane at a definite point:
 ///   the sweep axis cannot locate it), or when the whole 95 % interval lies off the platform.
 /// - `centre` when the offset's 95 % interval `offset +- 1.96 std_err` includes zero, else
-///   `offset`; the offset is never above the platform's radius.
+///   `offset`; the offset is never above the platform's radius. `std_err` is the statistical
+///   one and `limits.std_err_floor_m` in quadrature.
 pub(super) fn locate(rw: &ResonantWrench, limits: &LocateLimits) -> Location {
     let force_sigma = rw.force.iter().map(|c| significance(c).powi(2)).sum::<f64>().sqrt();
     if force_sigma < limits.min_force_sigma {
@@ -119,7 +123,7 @@ pub(super) fn locate(rw: &ResonantWrench, limits: &LocateLimits) -> Location {
     let bound = limits.platform_radius_m;
     // Radial and tangential variances (the tangential one is the azimuth's, times off^2).
     let (u, t) = if off > 0.0 { (r / off, Vector2::new(-r.y, r.x) / off) } else { (Vector2::new(1.0, 0.0), Vector2::new(0.0, 1.0)) };
-    let off_se = (u.transpose() * cov * u)[(0, 0)].max(0.0).sqrt();
+    let off_se = ((u.transpose() * cov * u)[(0, 0)].max(0.0) + limits.std_err_floor_m.powi(2)).sqrt();
     let az_se_deg = if off > 0.0 { ((t.transpose() * cov * t)[(0, 0)].max(0.0).sqrt() / off).to_degrees() } else { 180.0 };
     if !off_se.is_finite() || off - Z95 * off_se > bound {
         return Location::unknown(format!(
@@ -181,7 +185,7 @@ mod tests {
         ResonantWrench { force: f.map(|c| Component { c, std_err: se_f }), moment: m.map(|c| Component { c, std_err: se_m }) }
     }
 
-    const LIMITS: LocateLimits = LocateLimits { platform_radius_m: 0.15, min_force_sigma: 3.0 };
+    const LIMITS: LocateLimits = LocateLimits { platform_radius_m: 0.15, min_force_sigma: 3.0, std_err_floor_m: 0.0 };
 
     #[test]
     fn a_vertical_point_force_at_r_gives_r_back() {
@@ -225,6 +229,29 @@ mod tests {
         // Offset 0.008 m: 0.008 - 0.0069 > 0, off centre, though well inside any fixed radius.
         let rw = wrench_at([0.008, 0.0, 0.0], [Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), fz], 1e-9, 0.01);
         assert_eq!(locate(&rw, &LIMITS).region, Region::Offset);
+    }
+
+    #[test]
+    fn the_systematic_floor_widens_a_tight_interval_around_a_small_offset() {
+        // Offset 0.75 mm with std err 0.29 mm: statistically off centre (0.75 - 0.57 > 0).
+        // With a 2 mm floor the std err is sqrt(0.29^2 + 2^2) = 2.02 mm: 0.75 - 3.96 < 0.
+        let fz = Complex64::new(2.0, 0.0);
+        let rw = wrench_at(
+            [0.00075, 0.0, 0.0],
+            [Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), fz],
+            1e-9,
+            0.00029 * 2.0 * std::f64::consts::SQRT_2,
+        );
+        let tight = locate(&rw, &LIMITS);
+        assert_eq!(tight.region, Region::Offset, "{tight:?}");
+        let floored = locate(&rw, &LocateLimits { std_err_floor_m: 0.002, ..LIMITS });
+        assert_eq!(floored.region, Region::Centre, "{floored:?}");
+        let se = floored.offset_std_err_m.unwrap();
+        let stat = tight.offset_std_err_m.unwrap();
+        assert!((se - (stat * stat + 0.002f64.powi(2)).sqrt()).abs() < 1e-12, "{se} {stat}");
+        // A part 0.1 m out stays offset: the floor is far below its offset.
+        let rw = wrench_at([0.1, 0.0, 0.0], [Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), fz], 1e-9, 0.01);
+        assert_eq!(locate(&rw, &LocateLimits { std_err_floor_m: 0.002, ..LIMITS }).region, Region::Offset);
     }
 
     #[test]
