@@ -198,6 +198,10 @@ pub struct StudySpec {
     pub baseline: BaselineDist,
     /// The benches.
     pub benches: Benches,
+    /// The pneumatic bench's parameter preset (`null`: the default bench, `seed001-fig5`;
+    /// `"damped-servo"` runs the same draws on the stiff, damped servo).
+    #[serde(default)]
+    pub pneumatic_preset: Option<hexbench_sim::pneumatic::PneumaticPreset>,
 }
 
 impl Default for StudySpec {
@@ -275,6 +279,7 @@ impl Default for StudySpec {
                 payload_mass_rel: r(-0.02, 0.02),
             },
             benches: Benches { pneumatic, electric },
+            pneumatic_preset: None,
         }
     }
 }
