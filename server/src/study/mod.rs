@@ -330,11 +330,11 @@ fn draw_once(spec: &StudySpec, rng: &mut ChaCha8Rng) -> (JobSpec, Option<(JobSpe
     }
     let noise = if chance(rng, spec.noise.one_x_fraction) { 1.0 } else { uniform(rng, spec.noise.scale) };
     let seed = rng.random::<u64>();
-    let mut bench_json = serde_json::json!({"model": bench});
-    if let (0, Some(preset)) = (bench_i, spec.pneumatic_preset) {
-        bench_json["preset"] = preset.name().into();
-    }
-    let bench_spec: BenchSpec = serde_json::from_value(bench_json).unwrap_or_else(|_| unreachable_bench());
+    let bench_spec: BenchSpec = if bench_i == 0 {
+        spec.pneumatic_bench_spec().unwrap_or_else(|_| unreachable_bench())
+    } else {
+        serde_json::from_value(serde_json::json!({"model": bench})).unwrap_or_else(|_| unreachable_bench())
+    };
     let job = JobSpec {
         version: hexbench_sim::job::JOB_SPEC_VERSION,
         bench: bench_spec.clone(),

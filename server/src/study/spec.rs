@@ -198,10 +198,11 @@ pub struct StudySpec {
     pub baseline: BaselineDist,
     /// The benches.
     pub benches: Benches,
-    /// The pneumatic bench's parameter preset (`null`: the default bench, `seed001-fig5`;
-    /// `"damped-servo"` runs the same draws on the stiff, damped servo).
+    /// The pneumatic bench of every pneumatic draw, as a job's `bench` without its `model`
+    /// (`null`: the default bench, `seed001-fig5`; `{"preset": "damped-servo"}` runs the same
+    /// draws on the stiff, damped servo; `{"params": {"spring": {...}}}` on a changed one).
     #[serde(default)]
-    pub pneumatic_preset: Option<hexbench_sim::pneumatic::PneumaticPreset>,
+    pub pneumatic_bench: Option<serde_json::Value>,
 }
 
 impl Default for StudySpec {
@@ -279,7 +280,7 @@ impl Default for StudySpec {
                 payload_mass_rel: r(-0.02, 0.02),
             },
             benches: Benches { pneumatic, electric },
-            pneumatic_preset: None,
+            pneumatic_bench: None,
         }
     }
 }
@@ -303,8 +304,25 @@ impl StudySpec {
         Ok(spec)
     }
 
+    /// The bench spec of the pneumatic draws (`{"model": "pneumatic"}` with
+    /// `pneumatic_bench` laid over it), checked as a job's bench is.
+    pub fn pneumatic_bench_spec(&self) -> Result<hexbench_sim::BenchSpec, (String, String)> {
+        let mut v = serde_json::json!({"model": "pneumatic"});
+        if let Some(over) = &self.pneumatic_bench {
+            if !over.is_object() || over.get("model").is_some() {
+                return Err(("pneumatic_bench".into(), "must be an object without `model` (it is the pneumatic bench's)".into()));
+            }
+            hexbench_sim::overlay(&mut v, over.clone());
+        }
+        let spec: hexbench_sim::BenchSpec =
+            serde_path_to_error::deserialize(v).map_err(|e| (format!("pneumatic_bench.{}", e.path()), e.inner().to_string()))?;
+        spec.build().map_err(|e| ("pneumatic_bench".to_string(), e.to_string()))?;
+        Ok(spec)
+    }
+
     /// The first value out of its range, as `(field path, reason)`.
     pub fn validate(&self) -> Result<(), (String, String)> {
+        self.pneumatic_bench_spec()?;
         let fraction = |field: &str, v: f64| {
             if v.is_finite() && (0.0..=1.0).contains(&v) {
                 Ok(())
@@ -474,6 +492,30 @@ mod tests {
         assert!(e.starts_with("spec.rigid_fraction: must be a fraction"), "{e}");
         let e = StudySpec::from_overrides(r#"{"benches": {"electric": {"part_freq_hz": {"min": 5, "max": 13}}}}"#).unwrap_err();
         assert!(e.starts_with("spec.benches.electric.part_freq_hz: must lie inside"), "{e}");
+        let e = StudySpec::from_overrides(r#"{"pneumatic_bench": {"preset": "stiff"}}"#).unwrap_err();
+        assert!(e.starts_with("spec.pneumatic_bench") && e.contains("stiff"), "{e}");
+        let e = StudySpec::from_overrides(r#"{"pneumatic_bench": {"params": {"substeps": 0}}}"#).unwrap_err();
+        assert!(e.starts_with("spec.pneumatic_bench") && e.contains("substeps"), "{e}");
+        let e = StudySpec::from_overrides(r#"{"pneumatic_bench": {"model": "electric"}}"#).unwrap_err();
+        assert!(e.starts_with("spec.pneumatic_bench: must be an object without `model`"), "{e}");
+    }
+
+    #[test]
+    fn the_pneumatic_bench_can_be_a_preset_or_changed_parameters() {
+        use hexbench_sim::BenchSpec;
+        use hexbench_sim::pneumatic::{PneumaticParams, PneumaticPreset};
+        let params = |s: &StudySpec| match s.pneumatic_bench_spec().unwrap() {
+            BenchSpec::Pneumatic { params, .. } => params,
+            BenchSpec::Electric { .. } => unreachable!(),
+        };
+        assert_eq!(params(&StudySpec::default()), PneumaticParams::default());
+        let servo = StudySpec::from_overrides(r#"{"pneumatic_bench": {"preset": "damped-servo"}}"#).unwrap();
+        assert_eq!(params(&servo), PneumaticPreset::DampedServo.params());
+        let soft = StudySpec::from_overrides(
+            r#"{"pneumatic_bench": {"params": {"spring": {"stiffness": [5000, 5000, 10000, 1000, 1000, 100]}}}}"#,
+        )
+        .unwrap();
+        assert_eq!(params(&soft).spring.stiffness[3], 1000.0);
     }
 
     #[test]
