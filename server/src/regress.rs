@@ -510,7 +510,7 @@ mod tests {
             (
                 "control-loss guard off",
                 DetectConfig { control_loss: hexbench_analysis::ControlLossConfig { ratio: 0.0, ..d().control_loss }, ..d() },
-                "sweep-x",
+                "sweep-x-damped-servo",
                 "",
             ),
             // No tail rule: a mis-scaled 6 Hz part's tails at 10x noise become two more findings.
@@ -568,8 +568,8 @@ mod tests {
             "mass-0100g",
             "threshold-30g",
             "rattle-gap-1.5mm",
-            "sweep-x",
-            "rigid-sweep-x",
+            "sweep-x-damped-servo",
+            "rigid-sweep-x-damped-servo",
             "noise10x-config3-tails",
             "two-parts-6-7-damped",
         ];

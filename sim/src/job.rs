@@ -426,21 +426,22 @@ mod tests {
     #[test]
     fn a_preset_sets_its_params_and_explicit_params_override_it() {
         assert_eq!(pneumatic(r#"{"model": "pneumatic"}"#), PneumaticParams::default());
-        assert_eq!(pneumatic(r#"{"model": "pneumatic", "preset": "damped-servo"}"#), PneumaticParams::default());
-        let fig5 = PneumaticPreset::Seed001Fig5.params();
-        assert_eq!(pneumatic(r#"{"model": "pneumatic", "preset": "seed001-fig5"}"#), fig5);
+        assert_eq!(pneumatic(r#"{"model": "pneumatic", "preset": "seed001-fig5"}"#), PneumaticParams::default());
+        let servo = PneumaticPreset::DampedServo.params();
+        assert_ne!(servo, PneumaticParams::default());
+        assert_eq!(pneumatic(r#"{"model": "pneumatic", "preset": "damped-servo"}"#), servo);
         // An explicit value wins; its siblings keep the preset's values, not the defaults.
         let p = pneumatic(
-            r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"position_damping": 0.5}, "spring": {"preload_n": 2000}}}"#,
+            r#"{"model": "pneumatic", "preset": "damped-servo", "params": {"control": {"position_damping": 0.5}, "spring": {"preload_n": 2000}}}"#,
         );
         assert_eq!(p.control.position_damping, 0.5);
-        assert_eq!(p.control.position_bandwidth_hz, 2.0);
+        assert_eq!(p.control.position_bandwidth_hz, 8.0);
         assert_eq!(p.spring.preload_n, 2000.0);
-        assert_eq!(p.spring.stiffness, fig5.spring.stiffness);
+        assert_eq!(p.spring.stiffness, servo.spring.stiffness);
         // An array replaces as a whole.
-        let p = pneumatic(r#"{"model": "pneumatic", "preset": "seed001-fig5", "params": {"spring": {"stiffness": [1, 2, 3, 4, 5, 6]}}}"#);
+        let p = pneumatic(r#"{"model": "pneumatic", "preset": "damped-servo", "params": {"spring": {"stiffness": [1, 2, 3, 4, 5, 6]}}}"#);
         assert_eq!(p.spring.stiffness, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
-        assert_eq!(p.muscle_damping_n_s_per_m, 0.0);
+        assert_eq!(p.muscle_damping_n_s_per_m, 100.0);
     }
 
     #[test]

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct CentreSpring {
     /// Diagonal of `K` for (x, y, z, roll, pitch, yaw), in N/m and N m/rad (default:
+    /// `[5000, 5000, 10000, 3000, 3000, 100]`; the pneumatic `damped-servo` preset:
     /// `[5000, 5000, 30000, 300, 300, 100]`).
     pub stiffness: [f64; 6],
     /// Cubic stiffening `k3` per DOF, in N/m^3 and N m/rad^3 (default: all `0`, linear).
@@ -21,7 +22,7 @@ pub struct CentreSpring {
 
 impl Default for CentreSpring {
     fn default() -> Self {
-        Self { stiffness: [5000.0, 5000.0, 30000.0, 300.0, 300.0, 100.0], cubic_stiffness: [0.0; 6], preload_n: 2100.0 }
+        Self { stiffness: [5000.0, 5000.0, 10000.0, 3000.0, 3000.0, 100.0], cubic_stiffness: [0.0; 6], preload_n: 2100.0 }
     }
 }
 

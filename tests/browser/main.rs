@@ -196,22 +196,27 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     );
     assert!(heat.as_u64().unwrap() > 20, "spectrogram colours: {heat}");
     // The default colour scale shows the part: where the sweep's ridge crosses the finding's
-    // frequency it dips against its trend, and nowhere far from it.
+    // frequency it departs from its trend, and nowhere far from it.
     let ridge = s.exec("return document.getElementById('spectrogram').hexbenchRidge", json!([]));
     let f0 = freqs[0];
-    let (mut near, mut far) = (f64::INFINITY, Vec::new());
+    let (mut near, mut far) = (0.0f64, Vec::new());
     for r in ridge.as_array().expect("the default scale is the ridge scale") {
         let (f, d) = (r["freq_hz"].as_f64().unwrap(), r["dev_db"].as_f64().unwrap());
         if (f - f0).abs() <= 0.6 {
-            near = near.min(d);
+            near = near.max(d.abs());
         } else if (2.0..16.0).contains(&f) && (f - f0).abs() > 3.0 {
             far.push(d.abs());
         }
     }
     far.sort_by(f64::total_cmp);
     let far95 = far[far.len() * 95 / 100];
-    eprintln!("spectrogram ridge: {near:.2} dB at the finding, p95 |deviation| {far95:.3} dB away from it");
-    assert!(near < -1.0 && far95 < 0.3, "the part's dip on the ridge: {near:.2} dB; elsewhere p95 {far95:.3} dB");
+    eprintln!("spectrogram ridge: largest |deviation| {near:.2} dB at the finding, p95 {far95:.3} dB away from it");
+    // The part's peak and anti-resonance (the default bench) or its dip (a stiff servo).
+    // Measured: 0.96 dB at the finding, p95 0.060 dB away from it (the stiff servo's dip: 1.2 dB).
+    assert!(
+        near > 0.5 && near > 8.0 * far95 && far95 < 0.3,
+        "the part's signature on the ridge: {near:.2} dB; elsewhere p95 {far95:.3} dB"
+    );
     check_run_page(&s, &server.base, &out);
     s.screenshot(&out.join("run.png"));
     check_notes_search_and_report(&s, &server.base, &out);
@@ -406,10 +411,11 @@ fn check_run_page(s: &Session, base: &str, out: &Path) {
         json!([]),
     );
     assert_eq!(wz["label"], "|H| (N/m)", "{wz}");
-    // The axis fits the data (no whole decades of empty plot).
+    // The axis fits the data (no whole decades of empty plot): padded by 6 % of the data's
+    // decades on each side (`fitRange`), under a third of a decade here (3.8 decades: x 1.69).
     let (ymin, ymax, dmin, dmax) =
         (wz["ymin"].as_f64().unwrap(), wz["ymax"].as_f64().unwrap(), wz["dmin"].as_f64().unwrap(), wz["dmax"].as_f64().unwrap());
-    assert!(ymin <= dmin && ymax >= dmax && dmin / ymin < 1.6 && ymax / dmax < 1.6, "wrench_z axis {ymin}..{ymax} for data {dmin}..{dmax}");
+    assert!(ymin <= dmin && ymax >= dmax && dmin / ymin < 2.0 && ymax / dmax < 2.0, "wrench_z axis {ymin}..{ymax} for data {dmin}..{dmax}");
     // Zooming one panel zooms every spectrum panel (magnitude, phase, coherence); the cursor reads out every trace.
     // (uPlot applies a scale change in a microtask: read it back after a moment.)
     let zoom = s.exec(

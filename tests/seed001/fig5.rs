@@ -1,7 +1,7 @@
 //! Seed 001's Fig. 5, measured: the FFT of the measured z of configs 1-3 against config 0's,
 //! and the peak the paper calls "the Stewart platform oscillates more due to resonance at
 //! eigenfrequencies of mass B". Shared by `tests/seed001` (which asserts it on the
-//! `seed001-fig5` preset) and `examples/fig5.rs` (which prints it for any bench and draws the
+//! default bench, the `seed001-fig5` preset) and `examples/fig5.rs` (which prints it for any bench and draws the
 //! picture). A plain rustfft spectrum, no analysis crate: this pins the simulator.
 
 #![allow(dead_code)] // each user takes the part it needs

@@ -3,9 +3,10 @@
 //! estimated from it is within 2 % of 11, 11 and 6 Hz. A plain rustfft spectrum, no
 //! analysis crate: this pins the simulator.
 //!
-//! On the default bench (`damped-servo`) that signature is a dip at the part's frequency; on
-//! the `seed001-fig5` preset it is the paper's Fig. 5 peak, asserted below with its sign and
-//! place (issue 23; the numbers and the picture: `examples/fig5.rs`, README "Seed 001's Fig. 5").
+//! On the default bench (the `seed001-fig5` preset) it is the paper's Fig. 5 peak, asserted
+//! below with its sign and place (issue 23; the numbers and the picture: `examples/fig5.rs`,
+//! README "Seed 001's Fig. 5"). On the stiff `damped-servo` preset (the default before issue
+//! 23) it is a dip at the part's frequency with a small peak below it, also asserted.
 
 use std::sync::OnceLock;
 
@@ -15,8 +16,20 @@ use rustfft::num_complex::Complex64;
 mod fig5;
 use fig5::{case, smooth, spectrum};
 
+/// The bench of the dip checks: the stiff, damped servo.
+fn servo() -> serde_json::Value {
+    serde_json::json!({"model": "pneumatic", "preset": "damped-servo"})
+}
+
+/// A catalog case's job on the `damped-servo` preset.
+fn servo_case(name: &str) -> JobSpec {
+    let mut v = serde_json::to_value(case(name)).unwrap();
+    v["bench"] = servo();
+    serde_json::from_value(v).unwrap()
+}
+
 fn run(name: &str) -> RunOutput {
-    case(name).validate().unwrap().run(&mut |_| true).unwrap()
+    servo_case(name).validate().unwrap().run(&mut |_| true).unwrap()
 }
 
 struct Spectra {
@@ -128,12 +141,12 @@ fn check(name: &str, expect_hz: f64) -> (f64, f64) {
 }
 
 #[test]
-fn config1_centre_11_hz() {
+fn damped_servo_config1_centre_11_hz() {
     check("seed001-config1", 11.0);
 }
 
 #[test]
-fn config2_corner_11_hz_also_in_pitch() {
+fn damped_servo_config2_corner_11_hz_also_in_pitch() {
     check("seed001-config2", 11.0);
     // The part at +x moves in z: its reaction is a pitch moment. The pitch response per unit
     // z command changes against config 0 most at the part's frequency.
@@ -158,7 +171,7 @@ fn config2_corner_11_hz_also_in_pitch() {
 }
 
 #[test]
-fn config3_centre_6_hz() {
+fn damped_servo_config3_centre_6_hz() {
     check("seed001-config3", 6.0);
 }
 
@@ -166,7 +179,7 @@ fn config3_centre_6_hz() {
 #[test]
 fn halving_the_step_moves_the_config1_peak_by_less_than_a_tenth_of_a_percent() {
     let with_substeps = |name: &str, substeps: usize| {
-        let mut v = serde_json::to_value(case(name)).unwrap();
+        let mut v = serde_json::to_value(servo_case(name)).unwrap();
         v["bench"]["params"] = serde_json::json!({"substeps": substeps});
         let job: JobSpec = serde_json::from_value(v).unwrap();
         let out = job.validate().unwrap().run(&mut |_| true).unwrap();
@@ -187,19 +200,20 @@ fn halving_the_step_moves_the_config1_peak_by_less_than_a_tenth_of_a_percent() {
 }
 
 // ---------------------------------------------------------------------------------------
-// Issue 23: seed 001's Fig. 5 as the paper describes it, on the compliant `seed001-fig5`
-// preset: "the Stewart platform oscillates more due to resonance at eigenfrequencies of mass
+// Issue 23: seed 001's Fig. 5 as the paper describes it, on the default bench (the compliant
+// `seed001-fig5` preset): "the Stewart platform oscillates more due to resonance at eigenfrequencies of mass
 // B (6, 11 Hz)". The part is a tuned absorber on a platform whose closed-loop z mode lies well
 // below f_B: an anti-resonance just below f_B and the upper coupled mode, the paper's peak, a
 // few per cent above it.
 
 /// How far the paper's peak must stand above the ripple of `|R|` (the part's own far field
-/// outside 0.6..1.4 f_B plus the noise). Measured: 5.1 (config 1), 5.2 (config 2), 3.9 (config 3).
+/// outside 0.6..1.4 f_B plus the noise). Measured on the default bench: 4.6 (config 1), 4.6
+/// (config 2), 3.2 (config 3).
 const PEAK_OVER_RIPPLE: f64 = 3.0;
 
 fn fig5_runs() -> &'static fig5::Fig5 {
     static F: OnceLock<fig5::Fig5> = OnceLock::new();
-    F.get_or_init(|| fig5::Fig5::run(&serde_json::json!({"model": "pneumatic", "preset": "seed001-fig5"})))
+    F.get_or_init(|| fig5::Fig5::run(&serde_json::json!({"model": "pneumatic"})))
 }
 
 /// The paper's peak of config `c`: a rise of `|R|` above 1 within 10 % of f_B, above f_B
@@ -209,7 +223,7 @@ fn paper_peak(c: usize) -> fig5::Signature {
     let f_b = fig5::F_B_HZ[c];
     let s = fig5_runs().signature(c);
     println!(
-        "seed001-fig5 config {c}: peak {:+.2} % at {:.2} Hz, dip {:+.2} % at {:.2} Hz, |R(f_B)| - 1 {:+.2} %, ripple {:.2} %, \
+        "default bench config {c}: peak {:+.2} % at {:.2} Hz, dip {:+.2} % at {:.2} Hz, |R(f_B)| - 1 {:+.2} %, ripple {:.2} %, \
          peak/ripple {:.1}; highest |R| in {:?} Hz: {:+.2} % at {:.2} Hz",
         s.peak * 100.0,
         s.peak_hz,
@@ -232,12 +246,12 @@ fn paper_peak(c: usize) -> fig5::Signature {
 }
 
 #[test]
-fn fig5_preset_config1_peak_above_11_hz() {
+fn default_bench_config1_peak_above_11_hz() {
     paper_peak(1);
 }
 
 #[test]
-fn fig5_preset_config2_peak_above_11_hz_weaker_than_config1() {
+fn default_bench_config2_peak_above_11_hz_weaker_than_config1() {
     let (one, two) = (paper_peak(1), paper_peak(2));
     assert!(
         two.peak < one.peak,
@@ -248,20 +262,20 @@ fn fig5_preset_config2_peak_above_11_hz_weaker_than_config1() {
 }
 
 #[test]
-fn fig5_preset_config3_peak_near_6_hz() {
+fn default_bench_config3_peak_near_6_hz() {
     let s = paper_peak(3);
     assert!((s.peak_hz - 6.0).abs() < 0.6, "config 3's peak at {} Hz", s.peak_hz);
 }
 
 #[test]
-fn fig5_preset_config0_shows_no_peak() {
+fn default_bench_config0_shows_no_peak() {
     // Config 0 against itself with other noise: what remains at 6 and 11 Hz is noise, far
     // below the weakest part's peak.
     let weakest = (1..4).map(|c| fig5_runs().signature(c).peak).fold(f64::INFINITY, f64::min);
     for f_b in [6.0, 11.0] {
         let t = fig5_runs().twin(f_b);
         println!(
-            "seed001-fig5 config 0 twin at {f_b} Hz: largest {:+.2} % at {:.2} Hz, ripple {:.2} %",
+            "default bench config 0 twin at {f_b} Hz: largest {:+.2} % at {:.2} Hz, ripple {:.2} %",
             t.peak * 100.0,
             t.peak_hz,
             t.ripple * 100.0

@@ -680,7 +680,7 @@ pub fn job_spec_schemas() -> Map<String, Value> {
         if model == "pneumatic" {
             let names: Vec<&str> = hexbench_sim::pneumatic::PneumaticPreset::ALL.iter().map(|p| p.name()).collect();
             props["preset"] = json!({"type": "string", "enum": names,
-                "description": "A named parameter set (README, bench presets); `params` override its values. Default: damped-servo."});
+                "description": "A named parameter set (README, bench presets); `params` override its values. Default: seed001-fig5 (the same as no preset)."});
         }
         m.insert(
             name.into(),

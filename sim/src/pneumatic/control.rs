@@ -32,9 +32,10 @@ use crate::trajectory::Setpoint;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PneumaticControl {
-    /// Bandwidth `w / 2 pi` of the position loop, in Hz (default: `8`).
+    /// Bandwidth `w / 2 pi` of the position loop, in Hz (default: `2`; the `damped-servo`
+    /// preset: `8`).
     pub position_bandwidth_hz: f64,
-    /// Damping ratio of the position loop (default: `0.7`).
+    /// Damping ratio of the position loop (default: `0.5`; `damped-servo`: `0.7`).
     pub position_damping: f64,
     /// Corner frequency `w_i / 2 pi` of the integral action, in Hz (default: `0.5`).
     pub integral_corner_hz: f64,
@@ -42,9 +43,9 @@ pub struct PneumaticControl {
     /// (default: `60`).
     pub velocity_filter_hz: f64,
     /// Pressure PID proportional gain: commanded pressure rate per pressure error, in 1/s
-    /// (default: `500`).
+    /// (default: `300`; `damped-servo`: `500`).
     pub pressure_kp_per_s: f64,
-    /// Pressure integral gain, in 1/s^2 (default: `5000`).
+    /// Pressure integral gain, in 1/s^2 (default: `2000`; `damped-servo`: `5000`).
     pub pressure_ki_per_s2: f64,
     /// Lowest pressure the position controller may ask for (gauge), in Pa (default: `0.2e5`).
     pub min_pressure_pa: f64,
@@ -58,12 +59,12 @@ pub struct PneumaticControl {
 impl Default for PneumaticControl {
     fn default() -> Self {
         Self {
-            position_bandwidth_hz: 8.0,
-            position_damping: 0.7,
+            position_bandwidth_hz: 2.0,
+            position_damping: 0.5,
             integral_corner_hz: 0.5,
             velocity_filter_hz: 60.0,
-            pressure_kp_per_s: 500.0,
-            pressure_ki_per_s2: 5000.0,
+            pressure_kp_per_s: 300.0,
+            pressure_ki_per_s2: 2000.0,
             min_pressure_pa: 0.2e5,
             max_pressure_pa: 6.0e5,
             feed_forward: true,

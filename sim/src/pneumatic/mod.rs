@@ -7,7 +7,7 @@
 //! | [`valve`] | ISO 6358 flow, spool, polytropic chamber, the valve look-up table | |
 //! | [`control`] | position controller (feed-forward + pose PID) and pressure controllers | Fig. 4 |
 //! | [`channels`](mod@channels) | the recorded channels and the row layout | |
-//! | [`preset`] | named parameter sets ([`PneumaticPreset`]): `damped-servo` (the default), `seed001-fig5` | Fig. 5 |
+//! | [`preset`] | named parameter sets ([`PneumaticPreset`]): `seed001-fig5` (the default), `damped-servo` | Fig. 5 |
 //! | this module | [`PneumaticParams`], [`PneumaticBench`]: plant derivative, sensors, the `Plant` the shared loop drives | |
 //!
 //! # Integration scheme
@@ -90,8 +90,9 @@ pub struct PneumaticParams {
     pub muscle: MuscleGeometry,
     /// Muscle force model (seed 001 eq. 15).
     pub force: MuscleForce,
-    /// Viscous damping of each muscle along its leg, in N s/m (default: `100`; fluidic
-    /// muscles have internal friction the seed does not model).
+    /// Viscous damping of each muscle along its leg, in N s/m (default: `0`, as the seed
+    /// models the muscle; the `damped-servo` preset: `100`, the internal friction of real
+    /// fluidic muscles).
     pub muscle_damping_n_s_per_m: f64,
     /// Valves and air supply.
     pub valve: ValveParams,
@@ -122,7 +123,7 @@ impl Default for PneumaticParams {
             platform_cog_m: [0.0, 0.0, 0.01],
             muscle: MuscleGeometry::default(),
             force: MuscleForce::default(),
-            muscle_damping_n_s_per_m: 100.0,
+            muscle_damping_n_s_per_m: 0.0,
             valve: ValveParams::default(),
             spring: CentreSpring::default(),
             control: PneumaticControl::default(),
@@ -558,11 +559,13 @@ mod tests {
         }
         let z = &out.channel("true_z").unwrap().samples;
         assert!((z[0] - 0.4).abs() < 1e-12 && (z[z.len() - 1] - 0.4).abs() < 1e-6);
-        // With the bench's own sensor noise it stays within a few micrometres.
+        // With the bench's own sensor noise it stays within a few tens of micrometres (the
+        // default's 2 Hz position loop lets the noise move it: 24 um here; the 8 Hz loop of
+        // `damped-servo`, under 20 um).
         let out = hold(1.0, 5.0);
         let z = &out.channel("true_z").unwrap().samples;
         let dev = z.iter().map(|v| (v - 0.4).abs()).fold(0.0, f64::max);
-        assert!(dev < 2e-5, "z wandered by {dev:e} m under noise");
+        assert!(dev < 4e-5, "z wandered by {dev:e} m under noise");
     }
 
     #[test]
@@ -606,7 +609,8 @@ mod tests {
         let nominal = nominal(&bench);
         let model = bench.control_model(&nominal);
         let legs = bench.hexapod().leg_lengths(&bench.hexapod().neutral_pose());
-        let ctl = PneumaticControl::default();
+        // The `damped-servo` gains (kp 500/s, ki 5000/s^2), which the numbers below use.
+        let ctl = crate::pneumatic::PneumaticPreset::DampedServo.params().control;
         let p_d = Vector6::repeat(2.5e5);
         let demand = PressureDemand { set_pa: p_d, feed_forward_pa: p_d, legs_m: legs };
         // On the set point, legs at rest: no flow asked, every valve closed.
