@@ -64,6 +64,8 @@ pub struct Drift {
     pub valve_conductance_rel: f64,
     /// Relative change of the payload mass.
     pub payload_mass_rel: f64,
+    /// Muscle damping gained, in N s/m (pneumatic; after the relative change).
+    pub muscle_damping_added_n_s_per_m: f64,
 }
 
 /// One drawn loose part: what the detector should find.
@@ -354,11 +356,14 @@ fn draw_once(spec: &StudySpec, rng: &mut ChaCha8Rng) -> (JobSpec, Option<(JobSpe
             air_temperature_k: if pneumatic { uniform(rng, b.air_temperature_k) } else { 0.0 },
             valve_conductance_rel: if pneumatic { uniform(rng, b.valve_conductance_rel) } else { 0.0 },
             payload_mass_rel: uniform(rng, b.payload_mass_rel),
+            // Drawn last: the other drifts of a draw stay what they were before this one.
+            muscle_damping_added_n_s_per_m: if pneumatic { uniform(rng, b.muscle_damping_added_n_s_per_m) } else { 0.0 },
         };
         let mut base = job.rigid_twin(pipeline::twin_seed(seed));
         base.payload.mass_kg *= 1.0 + drift.payload_mass_rel;
         if let BenchSpec::Pneumatic { params, .. } = &mut base.bench {
-            params.muscle_damping_n_s_per_m *= 1.0 + drift.muscle_damping_rel;
+            params.muscle_damping_n_s_per_m =
+                params.muscle_damping_n_s_per_m * (1.0 + drift.muscle_damping_rel) + drift.muscle_damping_added_n_s_per_m;
             params.valve.supply_pressure_pa *= 1.0 + drift.supply_pressure_rel;
             params.valve.temperature_k += drift.air_temperature_k;
             params.valve.sonic_conductance_m3_s_pa *= 1.0 + drift.valve_conductance_rel;

@@ -156,6 +156,9 @@ pub struct BaselineDist {
     pub valve_conductance_rel: Range,
     /// Relative drift of the payload mass (both benches).
     pub payload_mass_rel: Range,
+    /// Muscle damping the stored baseline's bench gained, in N s/m, added after the relative
+    /// drift (pneumatic): a bench with no muscle damping (the default) drifts too.
+    pub muscle_damping_added_n_s_per_m: Range,
 }
 
 /// Both benches.
@@ -274,6 +277,7 @@ impl Default for StudySpec {
             baseline: BaselineDist {
                 stored_fraction: 0.5,
                 muscle_damping_rel: r(-0.2, 0.2),
+                muscle_damping_added_n_s_per_m: r(0.0, 20.0),
                 supply_pressure_rel: r(-0.05, 0.05),
                 air_temperature_k: r(-10.0, 10.0),
                 valve_conductance_rel: r(-0.1, 0.1),
@@ -377,6 +381,7 @@ impl StudySpec {
         drift("baseline.air_temperature_k", b.air_temperature_k)?;
         drift("baseline.valve_conductance_rel", b.valve_conductance_rel)?;
         drift("baseline.payload_mass_rel", b.payload_mass_rel)?;
+        range("baseline.muscle_damping_added_n_s_per_m", b.muscle_damping_added_n_s_per_m, false)?;
         for (rel, lo) in [
             ("muscle_damping_rel", b.muscle_damping_rel.min),
             ("supply_pressure_rel", b.supply_pressure_rel.min),
