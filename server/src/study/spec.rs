@@ -309,7 +309,7 @@ impl StudySpec {
     }
 
     /// The bench spec of the pneumatic draws (`{"model": "pneumatic"}` with
-    /// `pneumatic_bench` laid over it), checked as a job's bench is.
+    /// `pneumatic_bench` laid over it); [`StudySpec::validate`] also builds the bench.
     pub fn pneumatic_bench_spec(&self) -> Result<hexbench_sim::BenchSpec, (String, String)> {
         let mut v = serde_json::json!({"model": "pneumatic"});
         if let Some(over) = &self.pneumatic_bench {
@@ -318,15 +318,12 @@ impl StudySpec {
             }
             hexbench_sim::overlay(&mut v, over.clone());
         }
-        let spec: hexbench_sim::BenchSpec =
-            serde_path_to_error::deserialize(v).map_err(|e| (format!("pneumatic_bench.{}", e.path()), e.inner().to_string()))?;
-        spec.build().map_err(|e| ("pneumatic_bench".to_string(), e.to_string()))?;
-        Ok(spec)
+        serde_path_to_error::deserialize(v).map_err(|e| (format!("pneumatic_bench.{}", e.path()), e.inner().to_string()))
     }
 
     /// The first value out of its range, as `(field path, reason)`.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        self.pneumatic_bench_spec()?;
+        self.pneumatic_bench_spec()?.build().map_err(|e| ("pneumatic_bench".to_string(), e.to_string()))?;
         let fraction = |field: &str, v: f64| {
             if v.is_finite() && (0.0..=1.0).contains(&v) {
                 Ok(())
