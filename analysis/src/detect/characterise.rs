@@ -360,7 +360,7 @@ fn half_power_check(
 ) -> (Option<f64>, Option<String>) {
     let (fn_hz, zeta, window) = (fit.frequency_hz, fit.damping_ratio, fit.window.clone());
     let ys = sd.y(vanished);
-    let mag: Vec<f64> = window.clone().map(|j| (ys[j] - cf.b0).norm()).collect();
+    let mag = resonance_magnitude(&ys[window.clone()], &freq[window.clone()], fn_hz, cf);
     let wf: Vec<f64> = freq[window].to_vec();
     let local_peak = (0..mag.len())
         .filter(|&k| (wf[k] - fn_hz).abs() <= 0.5 * zeta * fn_hz + 2.0 * cfg.grid_step_rel * fn_hz)
@@ -373,6 +373,23 @@ fn half_power_check(
         .filter(|h| (h - zeta).abs() > 0.3 * zeta)
         .map(|h| format!("half-power damping {h:.4} differs from fitted {zeta:.4} (noisy or distorted peak)"));
     (hp, warning)
+}
+
+/// The resonance's own magnitude in a fit window: `|y - b0|` with the coefficient's variation
+/// across the window, `|c0 + c1 t| / |c0|` (`t = (f - fn) / fn`), divided out. The bench's
+/// response changes through the part's band (on a compliant platform, its coupled modes), so
+/// the coefficient's slope would skew the peak and its half-power band would not be the
+/// resonance's. Where `|c0 + c1 t|` falls below a tenth of `|c0|` the point is left as it is.
+fn resonance_magnitude(ys: &[Complex64], freq: &[f64], fn_hz: f64, cf: &crate::resonance::ChannelFit) -> Vec<f64> {
+    let c0 = cf.c0.norm();
+    ys.iter()
+        .zip(freq)
+        .map(|(y, f)| {
+            let c = (cf.c0 + cf.c1 * ((f - fn_hz) / fn_hz)).norm();
+            let m = (y - cf.b0).norm();
+            if c > 0.1 * c0 { m * c0 / c } else { m }
+        })
+        .collect()
 }
 
 /// The warning of a fit the linear resonance model does not fit.
@@ -426,6 +443,42 @@ mod tests {
             snr: 20.0,
             residual: 0.0,
             residual_ratio: 1.0,
+        }
+    }
+
+    #[test]
+    fn the_coefficient_slope_is_divided_out_of_the_half_power_band() {
+        // y = b0 + (c0 + c1 t) D(f) at 11 Hz, zeta 0.02, with a steep slope c1 = 20 c0 (the
+        // coefficient changes by +-80 % across the half-power band): the plain |y - b0| is
+        // skewed, its half-power damping more than 30 % off (the warning's threshold); divided
+        // by |c0 + c1 t| / |c0| it is |c0 D|, whose half-power damping is zeta.
+        let (fn_hz, zeta) = (11.0, 0.02);
+        let cf = ChannelFit {
+            c0: Complex64::new(0.5, 0.1),
+            c1: Complex64::new(10.0, 2.0),
+            b0: Complex64::new(0.3, -0.2),
+            c0_std_err: 0.01,
+            explained: 0.0,
+        };
+        let freq: Vec<f64> = (0..400).map(|k| 10.0 + k as f64 * 0.005).collect();
+        let ys: Vec<Complex64> = freq
+            .iter()
+            .map(|&f| cf.b0 + (cf.c0 + cf.c1 * ((f - fn_hz) / fn_hz)) * crate::resonance::resonance_shape(f, fn_hz, zeta))
+            .collect();
+        let band = |mag: &[f64]| {
+            let k = (0..mag.len()).max_by(|&a, &b| mag[a].total_cmp(&mag[b])).unwrap();
+            crate::peaks::half_power_band(&freq, mag, k).unwrap().damping_ratio
+        };
+        let plain: Vec<f64> = ys.iter().map(|y| (y - cf.b0).norm()).collect();
+        let fixed = resonance_magnitude(&ys, &freq, fn_hz, &cf);
+        let (z_plain, z_fixed) = (band(&plain), band(&fixed));
+        assert!((z_plain - zeta).abs() > 0.3 * zeta, "plain {z_plain}");
+        assert!((z_fixed - zeta).abs() < 0.02 * zeta, "fixed {z_fixed}");
+        // Pointwise, except where |c0 + c1 t| < |c0| / 10 (left as it is).
+        for (m, f) in fixed.iter().zip(&freq) {
+            if (cf.c0 + cf.c1 * ((f - fn_hz) / fn_hz)).norm() > 0.1 * cf.c0.norm() {
+                assert!((m - cf.c0.norm() * crate::resonance::resonance_shape(*f, fn_hz, zeta).norm()).abs() < 1e-9, "{f} Hz");
+            }
         }
     }
 
