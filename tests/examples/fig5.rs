@@ -1,14 +1,14 @@
 //! Seed 001's Fig. 5 on any pneumatic bench: runs configs 0-3 (and config 0's twin, other
 //! noise), prints the z signature of each part against config 0 (the numbers tests/seed001
-//! asserts on the `seed001-fig5` preset) and optionally draws the figure: the FFT magnitude of
-//! the measured z of each configuration against config 0's, 0-18 Hz, four panels, as the
-//! paper's Fig. 5. The SVG is written by this program.
+//! asserts on the default bench, the `seed001-fig5` preset) and optionally draws the figure:
+//! the FFT magnitude of the measured z of each configuration against config 0's, 0-18 Hz, four
+//! panels, as the paper's Fig. 5. The SVG is written by this program.
 //!
 //! ```sh
 //! cargo run --release -p hexbench-tests --example fig5 -- --svg docs/fig5.svg
-//! cargo run --release -p hexbench-tests --example fig5 -- --bench '{"model": "pneumatic"}' --svg docs/fig5-damped-servo.svg
+//! cargo run --release -p hexbench-tests --example fig5 -- --bench '{"model": "pneumatic", "preset": "damped-servo"}' --svg docs/fig5-damped-servo.svg
 //! cargo run --release -p hexbench-tests --example fig5 -- \
-//!     --bench '{"model": "pneumatic", "preset": "seed001-fig5", "params": {"control": {"position_damping": 0.7}}}'
+//!     --bench '{"model": "pneumatic", "params": {"control": {"position_damping": 0.7}}}'
 //! ```
 //! `--bench` is a bench spec as a job takes it (default: `{"model": "pneumatic", "preset":
 //! "seed001-fig5"}`); `--table` prints one Markdown row per config instead of the prose;
