@@ -8,7 +8,7 @@
 //! | `hexbench_http_request_duration_seconds` | histogram | `method`, `route` |
 //! | `hexbench_jobs_submitted_total` | counter | `kind` (`simulation`, `regression`) |
 //! | `hexbench_jobs_rejected_queue_full_total` | counter | `kind` |
-//! | `hexbench_jobs_finished_total` | counter | `kind`, `outcome` (`succeeded`, `failed`, `cancelled`) |
+//! | `hexbench_jobs_finished_total` | counter | `kind` (`simulation`, `regression`, `regression_case`: one per case job), `outcome` (`succeeded`, `failed`, `cancelled`) |
 //! | `hexbench_job_duration_seconds` | histogram | `kind`, `outcome` |
 //! | `hexbench_queue_depth`, `hexbench_queue_capacity` | gauge | |
 //! | `hexbench_jobs_running` | gauge | |
@@ -157,6 +157,12 @@ fn kind_name(kind: JobKind) -> String {
     serde_json::to_value(kind).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default()
 }
 
+/// The `kind` label of a job that ended: its kind, or `regression_case` for a regression's case
+/// job (the regression's own job is `regression`).
+pub fn job_kind(job: &crate::store::JobRow) -> String {
+    if job.parent_job_id.is_some() { "regression_case".into() } else { kind_name(job.kind) }
+}
+
 /// What the service's state is at a scrape (sampled by the `/metrics` handler).
 #[derive(Debug, Clone, Default)]
 pub struct Snapshot {
@@ -197,9 +203,9 @@ impl Metrics {
     }
 
     /// Counts a job attempt that ended in `outcome` after `seconds` (a job cancelled while
-    /// queued ran for 0 s).
-    pub fn finished(&self, kind: JobKind, outcome: JobState, seconds: f64) {
-        let labels = OutcomeLabels { kind: kind_name(kind), outcome: outcome.name() };
+    /// queued ran for 0 s), labelled with [`job_kind`].
+    pub fn finished(&self, kind: &str, outcome: JobState, seconds: f64) {
+        let labels = OutcomeLabels { kind: kind.to_owned(), outcome: outcome.name() };
         self.finished.get_or_create(&labels).inc();
         self.job_seconds.get_or_create(&labels).observe(seconds);
     }
@@ -233,7 +239,7 @@ mod tests {
         let m = Metrics::default();
         m.request("GET", "/api/jobs/{id}", 404, 0.002);
         m.submitted(JobKind::Simulation);
-        m.finished(JobKind::Simulation, JobState::Succeeded, 3.0);
+        m.finished("simulation", JobState::Succeeded, 3.0);
         let out = m.encode(&Snapshot { slots: 2, slots_busy: 1, ..Snapshot::default() }).unwrap();
         for needle in [
             "# TYPE hexbench_http_requests counter",

@@ -634,9 +634,17 @@ fn check_regression_pages(s: &Session, base: &str, out: &Path) {
     assert!(first.contains("of 6 cases done"), "{first}");
     assert!(["queued", "running", "succeeded"].iter().any(|st| first.contains(st)), "no state shown: {first}");
     let t = Instant::now();
+    // The case jobs running are named while the regression runs (each case is a job of its own).
+    let mut running_seen = None;
     s.wait("every case in the table, live", 400, || {
+        if running_seen.is_none() {
+            let v = s.exec("const p = document.querySelector('#regression-running'); return p ? p.textContent : null", json!([]));
+            running_seen = v.as_str().map(str::to_owned);
+        }
         (s.find_all("#cases tbody tr").len() == 6 && s.text(&s.find("#regression-state")).contains("succeeded")).then_some(())
     });
+    let running_seen = running_seen.expect("the page never named a running case job");
+    assert!(running_seen.starts_with("Running now: ") && cases.iter().any(|c| running_seen.contains(c)), "{running_seen}");
     eprintln!("regression of 6 cases finished on the page after {:.1} s", t.elapsed().as_secs_f64());
     assert_eq!(s.exec("return window.__noReload || null", json!([])), "regression", "the page was reloaded");
     let done = s.text(&s.find("#regression-state"));

@@ -114,7 +114,9 @@ fn a_confirmed_finding_becomes_a_signature_that_later_runs_match() {
 }
 
 /// Issue 8 acceptance: running catalog cases as a service job stores a result per case,
-/// readable over the API, with the software version; the job shows in /api/jobs.
+/// readable over the API, with the software version; the job shows in /api/jobs. Issue 21: the
+/// regression fans out into one case job per case (listed with `parent_job_id`, not among the
+/// jobs of their own), and each case result names the job that ran it.
 #[test]
 fn a_regression_job_stores_a_result_per_case() {
     let s = start(&["--sim-benches", "2"], &[]);
@@ -162,6 +164,25 @@ fn a_regression_job_stores_a_result_per_case() {
     assert!((c3["found_freq_hz"][0].as_f64().unwrap() - 6.0).abs() < 0.1 && c3["time_s"].as_f64().unwrap() > 0.0, "{c3}");
     assert_eq!(c3["expected_freq_hz"], json!([6.0]));
     assert!(!c3["why"].as_str().unwrap().is_empty() && c3["message"] == "");
+    // The case jobs: one per case, in order, each the job of its case's result.
+    let kids = s.get_json(&format!("/api/jobs?parent_job_id={job_id}"));
+    let mut kids: Vec<Value> = kids["items"].as_array().unwrap().clone();
+    kids.reverse(); // newest first
+    assert_eq!(kids.len(), 2);
+    for (k, c) in kids.iter().zip(cases) {
+        assert_eq!(
+            (k["kind"].as_str(), k["parent_job_id"].as_i64(), k["state"].as_str()),
+            (Some("regression"), Some(job_id), Some("succeeded")),
+            "{k}"
+        );
+        assert_eq!((k["name"].as_str(), k["priority"].as_i64()), (c["case"].as_str(), Some(5)), "{k}");
+        assert_eq!(k["verdict"], c["found_verdict"], "{k}");
+        assert_eq!(c["job_id"], k["id"], "{c}");
+        assert_eq!(k["spec"]["regression_id"], id);
+    }
+    let own = s.get_json("/api/jobs?limit=500");
+    assert!(own["items"].as_array().unwrap().iter().all(|j| j["parent_job_id"].is_null()), "{own}");
+    assert_eq!(status_field(s.get("/api/jobs?parent_job_id=x")), (400, json!("parent_job_id")));
 
     let list = s.get_json("/api/regressions");
     assert_eq!(list["items"][0]["id"], id);
@@ -185,6 +206,26 @@ fn a_regression_job_stores_a_result_per_case() {
     assert_eq!(s.wait(jid, 120)["state"], "cancelled");
     let reg = s.get_json(&format!("/api/regressions/{}", r["id"]));
     assert!(reg["cases"].as_array().unwrap().len() < 3, "{reg}");
+}
+
+/// A regression needs a place in the queue for each of its case jobs: more cases than the
+/// queue holds is refused with the reason (422, field `cases`), and a queue without room for
+/// them now answers 429; the queue then still takes a job of its own.
+#[test]
+fn a_regression_needs_queue_room_for_every_case() {
+    let s = start(&["--queue-capacity", "3", "--sim-benches", "1"], &[]);
+    let four = json!({"cases": ["seed001-config0", "seed001-config1", "seed001-config2", "seed001-config3"]});
+    let r = s.post("/api/regressions", &four);
+    assert_eq!(r.status(), 422);
+    let body: Value = r.json().unwrap();
+    assert_eq!(body["field"], "cases");
+    assert!(body["message"].as_str().unwrap().contains("queue"), "{body}");
+    // Three cases fill the queue (one runs, two wait); another regression of three does not fit.
+    let three = json!({"cases": ["seed001-config0", "seed001-config1", "seed001-config2"]});
+    let first: Value = s.post("/api/regressions", &three).json().unwrap();
+    assert_eq!(s.post("/api/regressions", &three).status(), 429);
+    assert_eq!(s.wait(first["job_id"].as_i64().unwrap(), 300)["state"], "succeeded");
+    assert_eq!(s.post("/api/regressions", &three).status(), 201);
 }
 
 /// `--catalog-dir` replaces the embedded catalog.
@@ -237,9 +278,20 @@ fn an_interrupted_regression_resumes_after_a_restart() {
     let (child, base) = spawn(&db, &["--sim-benches", "1"], &[]);
     let s = Server { child, base, db, _dir: Some(dir) };
     let j = s.wait(job_id, 300);
-    assert_eq!((j["state"].as_str(), j["attempts"].as_i64(), j["interruptions"].as_i64()), (Some("succeeded"), Some(2), Some(1)), "{j}");
+    assert_eq!(j["state"], "succeeded", "{j}");
     let reg = s.get_json(&format!("/api/regressions/{id}"));
     let got: Vec<&str> = reg["cases"].as_array().unwrap().iter().map(|c| c["case"].as_str().unwrap()).collect();
     assert_eq!(got, names, "each case once, in order");
     assert_eq!(reg["cases_passed"], 3);
+    // The case job the kill interrupted (if one was running) ran again from its start; none
+    // ran twice otherwise.
+    let kids = s.get_json(&format!("/api/jobs?parent_job_id={job_id}"));
+    let kids = kids["items"].as_array().unwrap();
+    assert_eq!(kids.len(), 3);
+    let interrupted: i64 = kids.iter().map(|k| k["interruptions"].as_i64().unwrap()).sum();
+    assert!(interrupted <= 1, "{kids:?}");
+    for k in kids {
+        assert_eq!(k["state"], "succeeded", "{k}");
+        assert_eq!(k["attempts"].as_i64().unwrap(), 1 + k["interruptions"].as_i64().unwrap(), "{k}");
+    }
 }

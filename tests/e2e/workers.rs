@@ -108,6 +108,65 @@ fn three_workers_share_one_database_and_a_killed_workers_job_finishes_elsewhere(
     w.clear();
 }
 
+/// A regression fans out into case jobs (issue 21): submitted through one instance, its cases
+/// are claimed by all three workers, each case runs once and its result names the job and the
+/// worker that ran it, the regression's own job (run by no worker) ends with its last case on
+/// whichever worker that was, and a cancel through any instance stops the cases left.
+#[test]
+fn a_regressions_cases_spread_over_three_workers() {
+    if !pg_or_skip() {
+        return;
+    }
+    let db = super::common::fresh_pg_database();
+    let w = [instance(&db, "w1"), instance(&db, "w2"), instance(&db, "w3")];
+    let names = [
+        "seed001-config0",
+        "seed001-config1",
+        "seed001-config2",
+        "seed001-config3",
+        "rigid-light",
+        "rigid-heavy",
+        "freq-09hz",
+        "freq-13hz",
+        "mass-1000g",
+    ];
+    let r: Value = w[0].post("/api/regressions", &serde_json::json!({ "cases": names })).json().unwrap();
+    let (id, job_id) = (r["id"].as_i64().unwrap(), r["job_id"].as_i64().unwrap());
+    let parent = w[2].wait(job_id, 600);
+    assert_eq!((parent["state"].as_str(), parent["progress"].as_f64()), (Some("succeeded"), Some(1.0)), "{parent}");
+    assert!(parent["worker_id"].is_null(), "run by no worker: {parent}");
+    let reg = w[1].get_json(&format!("/api/regressions/{id}"));
+    let cases = reg["cases"].as_array().unwrap();
+    let got: Vec<&str> = cases.iter().map(|c| c["case"].as_str().unwrap()).collect();
+    assert_eq!(got, names, "each case once, in order: {reg}");
+    assert_eq!(reg["cases_passed"].as_i64(), Some(names.len() as i64), "{reg}");
+    let kids = w[1].get_json(&format!("/api/jobs?parent_job_id={job_id}&limit=100"));
+    let kids = kids["items"].as_array().unwrap();
+    assert_eq!(kids.len(), names.len());
+    for c in cases {
+        let k = kids.iter().find(|k| k["id"] == c["job_id"]).unwrap_or_else(|| panic!("no case job for {c}"));
+        assert_eq!((k["state"].as_str(), k["attempts"].as_i64()), (Some("succeeded"), Some(1)), "ran once: {k}");
+        assert_eq!(c["worker_id"], k["worker_id"], "{c}");
+    }
+    let by = |name: &str| kids.iter().filter(|k| k["worker_id"] == name).count();
+    eprintln!("cases run by w1 {}, w2 {}, w3 {}", by("w1"), by("w2"), by("w3"));
+    assert!(["w1", "w2", "w3"].iter().all(|n| by(n) >= 1), "{kids:?}");
+
+    // A cancel through another instance than the ones running its cases.
+    let r: Value = w[0].post("/api/regressions", &serde_json::json!({ "cases": names })).json().unwrap();
+    let job_id = r["job_id"].as_i64().unwrap();
+    wait_for("the regression runs", 120, || w[2].get_json(&format!("/api/jobs/{job_id}"))["state"] == "running");
+    assert_eq!(w[2].post(&format!("/api/jobs/{job_id}/cancel"), &serde_json::json!({})).status(), 202);
+    let j = w[1].wait(job_id, 120);
+    assert_eq!((j["state"].as_str(), j["end_reason"].as_str()), (Some("cancelled"), Some("cancel")), "{j}");
+    let kids = w[1].get_json(&format!("/api/jobs?parent_job_id={job_id}&limit=100"));
+    let kids = kids["items"].as_array().unwrap();
+    assert!(kids.iter().all(|k| ["succeeded", "cancelled"].contains(&k["state"].as_str().unwrap())), "{kids:?}");
+    assert!(kids.iter().filter(|k| k["state"] == "cancelled").count() >= names.len() - 3, "{kids:?}");
+    // No case job is left to any worker.
+    wait_for("the workers idle", 30, || w.iter().all(|s| s.get_json("/healthz")["running"] == 0));
+}
+
 /// `hexbench store copy` moves a SQLite file's runs into PostgreSQL: the run, its channels
 /// (full-rate CSV), spectra and findings read back the same from a service on the copy, and
 /// new jobs there get fresh ids.

@@ -74,6 +74,8 @@ export async function regressionPage(page, id) {
   const detail = h('div', { id: 'case-history' });
   root.append(head, tableBox, detail);
   let eta = null;
+  // The case jobs running now (a regression fans out into one job per case: any worker takes them).
+  let runningCases = [];
   function render() {
     const done = r.cases_done ?? (r.cases || []).length;
     const running = !FINAL.has(r.state);
@@ -81,11 +83,15 @@ export async function regressionPage(page, id) {
       h('p', badge(r.state), ' ', h('progress', { id: 'regression-progress', max: r.cases_total || 1, value: done, 'aria-label': 'cases done' }),
         ` ${done} of ${r.cases_total} cases done`, running && eta != null ? `, about ${fmt.eta(eta)} left` : '',
         ' · job ', h('a', { href: '#/jobs' }, `#${r.job_id}`)),
+      running && runningCases.length ? h('p', { id: 'regression-running' }, 'Running now: ',
+        runningCases.map((j, i) => [i ? ', ' : '', h('strong', j.name || `job #${j.id}`), j.worker_id ? ` on ${j.worker_id}` : ''])) : null,
       h('p', { id: 'regression-figures' }, `${r.software_version}, ${fmt.time(r.created_at_ms)}: ${r.cases_passed} of ${done} finished cases passed`,
         running ? ` (${r.cases_total - done} still to run)` : '', `; detection ${pct(r.detection_rate)}, false alarms ${pct(r.false_alarm_rate)}, median frequency error ${pct(r.median_freq_error)}.`));
-    const rows = (r.cases || []).map((c) => h('tr', { 'data-case': c.case }, h('td.wrap', { title: c.why || '' }, c.case), h('td', badge(c.pass ? 'pass' : 'fail')), h('td', c.expected_verdict), h('td', c.found_verdict),
+    // Which worker ran each case: shown where the store records it (PostgreSQL, several workers).
+    const workers = (r.cases || []).some((c) => c.worker_id);
+    const rows = (r.cases || []).map((c) => h('tr', { 'data-case': c.case, 'data-job': c.job_id ?? '' }, h('td.wrap', { title: c.why || '' }, c.case), h('td', badge(c.pass ? 'pass' : 'fail')), h('td', c.expected_verdict), h('td', c.found_verdict),
       h('td', (c.expected_freq_hz || []).map((f) => f.toFixed(2)).join(', ') || '—'), h('td', (c.found_freq_hz || []).map((f) => f.toFixed(2)).join(', ') || '—'),
-      h('td', pct(c.freq_error)), h('td', fmt.num(c.time_s, 1)),
+      h('td', pct(c.freq_error)), h('td', fmt.num(c.time_s, 1)), workers ? h('td', c.worker_id || '—') : null,
       h('td', h('button.small', { type: 'button', onclick: () => history(c.case) }, 'History'), ' ',
         c.run_id ? h('a.button.small', { href: `#/runs/${c.run_id}` }, 'Open run') : null, ' ',
         cases.has(c.case) ? h('a.button.small', { href: `#/new?case=${encodeURIComponent(c.case)}` }, 'New job from case') : null)));
@@ -94,7 +100,7 @@ export async function regressionPage(page, id) {
       return;
     }
     tableBox.replaceChildren(h('table', { id: 'cases' },
-      h('thead', h('tr', ['Case', 'Result', 'Expected', 'Found', 'Expected (Hz)', 'Found (Hz)', 'Freq. error', 'Time (s)', ''].map((c) => h('th', { scope: 'col' }, c)))),
+      h('thead', h('tr', ['Case', 'Result', 'Expected', 'Found', 'Expected (Hz)', 'Found (Hz)', 'Freq. error', 'Time (s)', workers ? 'Worker' : null, ''].filter((c) => c !== null).map((c) => h('th', { scope: 'col' }, c)))),
       h('tbody', rows)));
   }
   render();
@@ -102,7 +108,11 @@ export async function regressionPage(page, id) {
   const refresh = () => {
     if (pending) return;
     pending = setTimeout(async () => {
-      try { const n = await api(`/api/regressions/${id}`); if (page.current()) { r = n; render(); if (FINAL.has(r.state)) stop(); } } catch { /* the banner says when the server is down */ }
+      try {
+        const [n, kids] = await Promise.all([api(`/api/regressions/${id}`), api(`/api/jobs?parent_job_id=${r.job_id}&state=running&limit=100`)]);
+        runningCases = (kids && kids.items) || [];
+        if (page.current()) { r = n; render(); if (FINAL.has(r.state)) stop(); }
+      } catch { /* the banner says when the server is down */ }
       pending = null;
     }, 300);
   };

@@ -210,16 +210,18 @@ pub struct JobPage {
     pub offset: i64,
 }
 
-/// List jobs, newest first, filtered by state, specimen and verdict.
+/// List jobs, newest first, filtered by state, specimen and verdict. A regression's case jobs
+/// are listed with `parent_job_id`, not among the jobs of their own.
 #[utoipa::path(get, path = "/api/jobs", tag = "jobs",
     params(("state" = Option<String>, Query, description = "queued|running|succeeded|failed|cancelled|interrupted"),
            ("specimen_id" = Option<i64>, Query), ("verdict" = Option<String>, Query, description = "pass|loose_part"),
            ("q" = Option<String>, Query, description = "only jobs whose name, notes or operator contain this text (1..=100 characters, case-insensitive for ASCII)"),
+           ("parent_job_id" = Option<i64>, Query, description = "only the case jobs of this regression's job; without it, only jobs of their own (a regression's case jobs are left out)"),
            ("limit" = Option<i64>, Query, description = "1..=500, default 50"), ("offset" = Option<i64>, Query)),
     responses((status = 200, body = JobPage), (status = 400, body = ErrorBody)))]
 async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<JobPage>> {
     let q = query_map(q)?;
-    only_params(&q, &["state", "specimen_id", "verdict", "q", "limit", "offset"])?;
+    only_params(&q, &["state", "specimen_id", "verdict", "q", "parent_job_id", "limit", "offset"])?;
     let text = match q.get("q") {
         Some(t) if t.is_empty() || t.chars().count() > 100 => return Err(ApiError::bad("q", "must have 1..=100 characters")),
         other => other.cloned(),
@@ -240,7 +242,12 @@ async fn list(State(s): State<AppState>, q: QueryMap) -> ApiResult<Json<JobPage>
         Some(v) => Some(v.parse::<i64>().map_err(|_| ApiError::bad("specimen_id", "must be an integer"))?),
         None => None,
     };
-    let (mut items, total) = store::jobs(&s.pool, &JobFilter { state, specimen_id, verdict, text }, limit, offset).await?;
+    let parent_job_id = match q.get("parent_job_id") {
+        Some(v) => Some(v.parse::<i64>().map_err(|_| ApiError::bad("parent_job_id", "must be an integer"))?),
+        None => None,
+    };
+    let filter = JobFilter { state, specimen_id, verdict, text, parent_job_id };
+    let (mut items, total) = store::jobs(&s.pool, &filter, limit, offset).await?;
     for j in &mut items {
         live(&s, j);
     }

@@ -69,7 +69,10 @@ pub struct Created {
     pub job_id: i64,
 }
 
-/// Submit a regression run: a job of kind `regression`, queued and scheduled like every job.
+/// Submit a regression run: a job of kind `regression`, which fans out into one case job per
+/// case (kind `regression`, `parent_job_id` the regression's job), queued and scheduled like
+/// every job: any worker with a simulator slot takes them. The queue must have room for every
+/// case job (429 when it has not now; 422 when it never could).
 #[utoipa::path(post, path = "/api/regressions", tag = "regressions", request_body = CreateRegression,
     responses((status = 201, body = Created), (status = 400, body = ErrorBody), (status = 401, body = ErrorBody),
               (status = 422, body = ErrorBody), (status = 429, body = ErrorBody), (status = 503, body = ErrorBody)))]
@@ -109,6 +112,17 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
             v
         }
     };
+    if chosen.len() > s.sched.capacity() {
+        return Err(ApiError::invalid(
+            "cases",
+            format!(
+                "{} cases are {} case jobs, more than the job queue holds ({}: `--queue-capacity`); run fewer cases at a time",
+                chosen.len(),
+                chosen.len(),
+                s.sched.capacity()
+            ),
+        ));
+    }
     let names: Vec<&str> = chosen.iter().map(|c| c.name.as_str()).collect();
     let snapshot: Vec<serde_json::Value> = chosen.iter().map(|c| serde_json::json!({"name": c.name, "text": c.text})).collect();
     let new = NewJob {

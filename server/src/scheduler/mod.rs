@@ -7,7 +7,8 @@
 //! controller over the bench link ([`crate::link`]); the baseline and the analysis are the same.
 //!
 //! `mod.rs` holds the queue, the slots and the workers; `test_job.rs` runs one test (driver,
-//! baseline, the pipeline, the run stored); `regression.rs` runs a regression's cases.
+//! baseline, the pipeline, the run stored); `regression.rs` runs a regression's case jobs (a
+//! regression fans out into one job per case, which any worker's simulator slot takes).
 
 mod regression;
 pub mod relay;
@@ -164,7 +165,7 @@ struct Inner {
     validated: Mutex<HashMap<i64, ValidJob>>,
     events: broadcast::Sender<JobEvent>,
     metrics: Metrics,
-    /// Simulated bench slots: also the number of cases a regression job runs in parallel.
+    /// Simulated bench slots (a regression's case jobs take them like any simulation job).
     sim_slots: usize,
     slots: Mutex<Slots>,
     /// Set by a graceful shutdown: no job is taken or started any more.
@@ -259,6 +260,7 @@ impl Scheduler {
                 if resuming + failed > 0 {
                     tracing::warn!(resuming, failed, "jobs whose worker died or restarted");
                 }
+                s.recover_regressions().await?;
                 let workers = slots.max(1) + c.owned_benches.len();
                 for _ in 0..workers {
                     let w = s.clone();
@@ -281,13 +283,14 @@ impl Scheduler {
         if resuming + failed > 0 {
             tracing::warn!(resuming, failed, "jobs interrupted by a restart or shutdown");
         }
-        let queued = store::queued_jobs(&inner.pool).await?;
-        inner.queue.lock().unwrap_or_else(|e| e.into_inner()).extend(queued.into_iter().map(|(id, priority, bench_id)| Entry {
+        let s = Self { inner };
+        s.recover_regressions().await?;
+        let queued = store::queued_jobs(&s.inner.pool).await?;
+        s.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).extend(queued.into_iter().map(|(id, priority, bench_id)| Entry {
             priority,
             id,
             bench_id,
         }));
-        let s = Self { inner };
         // Workers for the simulator pool plus one per physical bench (up to 16); `pick` keeps
         // each resource to its slots.
         for _ in 0..slots.max(1) + PHYSICAL_WORKERS {
@@ -335,6 +338,11 @@ impl Scheduler {
                 }
                 Ok(_) => {}
                 Err(e) => tracing::error!(error = %e, "cannot recover the jobs of expired leases"),
+            }
+            // A case job failed for good above, or a worker died between a case's end and its
+            // regression's: the regressions follow their case jobs.
+            if let Err(e) = self.recover_regressions().await {
+                tracing::error!(error = %e, "cannot bring the regressions up to date with their case jobs");
             }
             self.count_waiting().await;
         }
@@ -524,9 +532,13 @@ impl Scheduler {
 
     /// Queues a new job, or refuses when the queue is full. `valid` is the job spec as the
     /// submission validated it (a simulation job); the worker runs it without validating again.
+    /// A regression queues one case job per case instead of itself, and needs room for them all.
     pub async fn submit(&self, job: store::NewJob, valid: Option<ValidJob>) -> Result<store::JobRow, SubmitError> {
         if self.is_draining() {
             return Err(SubmitError::Draining);
+        }
+        if let Some((cases, _)) = &job.regression_cases {
+            return self.submit_regression(job.clone(), *cases).await;
         }
         // Reserve a place first so concurrent submissions cannot overshoot the capacity.
         {
@@ -573,11 +585,60 @@ impl Scheduler {
         Ok(row)
     }
 
+    /// Queues a regression: its job and one case job per case, in one transaction; refused
+    /// when the queue has no room for `cases` more jobs (the queue may overshoot its capacity
+    /// by a regression that raced another submission for the last places).
+    async fn submit_regression(&self, job: store::NewJob, cases: usize) -> Result<store::JobRow, SubmitError> {
+        if self.inner.claiming.is_some() {
+            // The shared queue as it stands now, not as last counted.
+            self.count_waiting().await;
+        }
+        if self.queue_len() + cases > self.inner.capacity {
+            self.inner.metrics.rejected_full(job.kind);
+            return Err(SubmitError::Full);
+        }
+        let row = store::insert_job(&self.inner.pool, &job).await.map_err(SubmitError::Db)?;
+        let children = store::jobs::case_jobs(&self.inner.pool, row.id).await.map_err(SubmitError::Db)?;
+        if self.inner.claiming.is_some() {
+            self.inner.waiting.fetch_add(children.len(), Ordering::Relaxed);
+        } else {
+            self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).extend(children.iter().map(|&(id, priority, bench_id, _)| Entry {
+                priority,
+                id,
+                bench_id,
+            }));
+        }
+        self.inner.metrics.submitted(job.kind);
+        self.state_event(&row);
+        self.inner.notify.notify_waiters();
+        Ok(row)
+    }
+
+    /// Cancels a regression's job: each of its case jobs (queued ones at once, running ones
+    /// within a control cycle); the regression ends `cancelled` with the last of them.
+    async fn cancel_regression(&self, parent: &store::JobRow) -> Result<CancelOutcome, sqlx::Error> {
+        if parent.state.is_terminal() {
+            return Ok(CancelOutcome::Final(parent.state));
+        }
+        let mut stopping = false;
+        for (id, _, _, state) in store::jobs::case_jobs(&self.inner.pool, parent.id).await? {
+            if !state.is_terminal() {
+                stopping |= Box::pin(self.cancel(id)).await? == CancelOutcome::Stopping;
+            }
+        }
+        self.settle_parent(parent.id).await;
+        Ok(if stopping { CancelOutcome::Stopping } else { CancelOutcome::Cancelled })
+    }
+
     /// Cancels a job.
     pub async fn cancel(&self, id: i64) -> Result<CancelOutcome, sqlx::Error> {
         if let Some(l) = self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).get(&id) {
             l.cancel.store(true, Ordering::Relaxed);
             return Ok(CancelOutcome::Stopping);
+        }
+        let row = store::job(&self.inner.pool, id).await?;
+        if let Some(parent) = row.as_ref().filter(|j| j.kind == JobKind::Regression && j.parent_job_id.is_none()) {
+            return self.cancel_regression(parent).await;
         }
         if store::cancel_queued(&self.inner.pool, id).await? {
             self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).retain(|e| e.id != id);
@@ -587,8 +648,11 @@ impl Scheduler {
                 self.count_waiting().await;
             }
             if let Some(j) = store::job(&self.inner.pool, id).await? {
-                self.inner.metrics.finished(j.kind, JobState::Cancelled, 0.0);
+                self.inner.metrics.finished(&crate::metrics::job_kind(&j), JobState::Cancelled, 0.0);
                 self.state_event(&j);
+                if let Some(parent) = j.parent_job_id {
+                    self.settle_parent(parent).await;
+                }
             }
             return Ok(CancelOutcome::Cancelled);
         }
@@ -714,6 +778,9 @@ impl Scheduler {
                 Ok(None) => return,
                 Ok(Some(j)) if j.state.is_terminal() => {
                     self.state_event(&j);
+                    if let Some(parent) = j.parent_job_id {
+                        self.settle_parent(parent).await;
+                    }
                     return;
                 }
                 // Recovered after this worker's lease ran out, and running on another: not ours.
@@ -738,7 +805,7 @@ impl Scheduler {
                     Ok(failed) => {
                         // Counted only when this write ended it (not when it ended meanwhile).
                         if failed {
-                            self.inner.metrics.finished(j.kind, JobState::Failed, 0.0);
+                            self.inner.metrics.finished(&crate::metrics::job_kind(&j), JobState::Failed, 0.0);
                         }
                         continue; // read it back and announce it
                     }
@@ -767,7 +834,8 @@ impl Scheduler {
         live.flags.bench_id.store(job.bench_id as u64, Ordering::Relaxed);
         let result = match job.kind {
             JobKind::Simulation => self.execute_test(&job, valid, &live).await,
-            JobKind::Regression => self.execute_regression(&job, &live).await,
+            JobKind::Regression if job.parent_job_id.is_some() => self.execute_case(&job, &live).await,
+            JobKind::Regression => Err(anyhow::anyhow!("a regression's own job is not run by a worker: its case jobs are")),
         };
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
         let seconds = live.started.elapsed().as_secs_f64();
@@ -789,9 +857,12 @@ impl Scheduler {
                 Err(db) => return Err(e.context(format!("recording the failure: {db}"))),
             }
         }
-        self.inner.metrics.finished(job.kind, outcome, seconds);
+        self.inner.metrics.finished(&crate::metrics::job_kind(&job), outcome, seconds);
         if let Some(j) = store::job(pool, id).await? {
             self.state_event(&j);
+        }
+        if let Some(parent) = job.parent_job_id {
+            self.settle_parent(parent).await;
         }
         Ok(())
     }

@@ -1,75 +1,103 @@
-//! A regression job on a worker: the cases of its snapshot, run with the same runner as
-//! `hexbench regress`, each result stored as it finishes.
+//! A regression on the workers: it fans out into one job per case (inserted with it), which any
+//! worker with a simulator slot takes, on any instance sharing the database. A case job runs its
+//! case with the runner of `hexbench regress` and stores the result with its own end, in one
+//! transaction; the regression's own job is run by no worker: it follows its case jobs
+//! ([`store::jobs::settle_parent`]) and ends with the last of them.
 
 use std::sync::atomic::Ordering;
 
-use super::{JobEvent, Live, Scheduler};
-use crate::job::{EndReason, JobState};
-use crate::regress::{CaseResult, CaseText, RunOptions, run_case_texts};
-use crate::store::{self, regressions};
+use anyhow::Context;
 
-/// One case of a regression's snapshot.
-#[derive(Debug, serde::Deserialize)]
-struct CaseSnapshot {
-    name: String,
-    text: String,
-}
+use super::{Live, Scheduler};
+use crate::job::{EndReason, JobState};
+use crate::regress::{CaseText, RunOptions, run_case_text};
+use crate::store::{self, jobs::CaseJobSpec, regressions};
 
 impl Scheduler {
-    /// Runs a regression job: the cases of its snapshot not yet stored (all of them, unless a
-    /// restart interrupted it), up to `slots` in parallel with the same runner as
-    /// `hexbench regress`, each result stored as it finishes; progress = cases done / total.
-    pub(super) async fn execute_regression(&self, job: &store::JobRow, live: &Live) -> anyhow::Result<JobState> {
+    /// Runs a regression's case job: its case from the regression's snapshot, on this slot,
+    /// stored with the job's end. A cancel (or e-stop) stops the case within a control cycle
+    /// and stores no result for it.
+    pub(super) async fn execute_case(&self, job: &store::JobRow, live: &Live) -> anyhow::Result<JobState> {
         let pool = &self.inner.pool;
-        let reg = regressions::regression_of_job(pool, job.id)
-            .await?
-            .ok_or_else(|| anyhow::anyhow!("regression job {} has no regression", job.id))?;
-        let snapshot: Vec<CaseSnapshot> = serde_json::from_str(&regressions::regression_cases_json(pool, reg.id).await?)?;
-        let total = snapshot.len().max(1);
-        let stored: std::collections::HashSet<usize> = regressions::cases(pool, reg.id).await?.into_iter().map(|(i, _)| i).collect();
-        let todo: Vec<(usize, CaseText)> = snapshot
-            .into_iter()
-            .enumerate()
-            .filter(|(i, _)| !stored.contains(i))
-            .map(|(i, c)| (i, CaseText { name: c.name, text: c.text }))
-            .collect();
-        let mut done = stored.len();
-        live.set_progress(done as f64 / total as f64);
-        let threads = self.inner.sim_slots.min(todo.len()).max(1);
-        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<(usize, CaseResult)>();
-        let stop = live.cancel.clone();
-        let runner = tokio::task::spawn_blocking(move || {
-            let texts: Vec<CaseText> = todo.iter().map(|(_, c)| c.clone()).collect();
-            let detect = hexbench_analysis::DetectConfig::default();
-            let opts = RunOptions { detect: &detect, cancel: Some(stop.as_ref()), seeds: 1 };
-            run_case_texts(&texts, threads, opts, &|i, r| {
-                let _ = tx.send((todo[i].0, r.clone()));
-            });
-        });
-        while let Some((idx, r)) = rx.recv().await {
-            if r.cancelled {
-                continue;
-            }
-            regressions::insert_case(pool, reg.id, idx, &regressions::case_row(&r)?).await?;
-            done += 1;
-            let f = done as f64 / total as f64;
-            live.set_progress(f);
-            self.emit(JobEvent::progress(job.id, f, live.started));
+        let spec: CaseJobSpec = serde_json::from_value(job.spec.clone()).context("the spec of a regression's case job")?;
+        if let Some(parent) = job.parent_job_id {
+            // The regression runs from its first case's start.
+            self.settle_parent(parent).await;
         }
-        runner.await?;
-        let state = if live.cancel.load(Ordering::Relaxed) && done < total { JobState::Cancelled } else { JobState::Succeeded };
-        let reason = match state {
-            JobState::Cancelled if live.flags.estop.load(Ordering::Relaxed) => EndReason::Estop,
-            JobState::Cancelled => EndReason::Cancel,
-            _ => EndReason::Completed,
-        };
-        if !store::finish_job(pool, job.id, self.holder(), state, done as f64 / total as f64, reason).await? {
+        let snapshot = regressions::snapshot(&regressions::regression_cases_json(pool, spec.regression_id).await?)?;
+        let case = snapshot
+            .into_iter()
+            .nth(spec.case_idx)
+            .ok_or_else(|| anyhow::anyhow!("regression {} has no case {}", spec.regression_id, spec.case_idx))?;
+        let stop = live.cancel.clone();
+        let text = CaseText { name: case.name, text: case.text };
+        let result = tokio::task::spawn_blocking(move || {
+            let detect = hexbench_analysis::DetectConfig::default();
+            run_case_text(&text, RunOptions { detect: &detect, cancel: Some(stop.as_ref()), seeds: 1 })
+        })
+        .await?;
+        live.set_progress(1.0);
+        if result.cancelled || live.cancelled() {
+            let reason = if live.flags.estop.load(Ordering::Relaxed) { EndReason::Estop } else { EndReason::Cancel };
+            if !store::finish_job(pool, job.id, self.holder(), JobState::Cancelled, 0.0, reason).await? {
+                tracing::warn!(job = job.id, "the case job is not this worker's any more: its cancel is not recorded");
+            }
+            return Ok(JobState::Cancelled);
+        }
+        let row = regressions::case_row(&result)?;
+        if !store::jobs::finish_case_job(pool, job.id, self.holder(), &spec, &row).await? {
             tracing::warn!(
                 job = job.id,
-                "the job is not this worker's any more (interrupted, or its lease ran out): its end is not recorded"
+                "the case job is not this worker's any more (interrupted, or its lease ran out): its result is not stored"
             );
         }
-        tracing::info!(job = job.id, regression = reg.id, cases = done, %state, "regression done");
-        Ok(state)
+        tracing::info!(job = job.id, regression = spec.regression_id, case = %spec.case, pass = row.pass, "regression case done");
+        Ok(JobState::Succeeded)
+    }
+
+    /// Brings a regression's job up to date with its case jobs (see
+    /// [`store::jobs::settle_parent`]) and announces a change; an error is logged (the next
+    /// case job's end, or restart recovery, settles it again).
+    pub(super) async fn settle_parent(&self, parent: i64) {
+        match store::jobs::settle_parent(&self.inner.pool, parent).await {
+            Ok(true) => match store::job(&self.inner.pool, parent).await {
+                Ok(Some(j)) => {
+                    if j.state.is_terminal() {
+                        let seconds = match (j.started_at_ms, j.finished_at_ms) {
+                            (Some(a), Some(b)) => (b - a).max(0) as f64 / 1000.0,
+                            _ => 0.0,
+                        };
+                        self.inner.metrics.finished(&crate::metrics::job_kind(&j), j.state, seconds);
+                        tracing::info!(job = parent, state = %j.state, "regression done");
+                    }
+                    self.state_event(&j);
+                    if j.state == JobState::Running
+                        && let Some(started) = j.started_at_ms
+                    {
+                        // Its ETA from the cases done since its first case started.
+                        let elapsed_s = (store::now_ms() - started).max(0) as f64 / 1000.0;
+                        let eta_s = (j.progress > 0.01).then(|| elapsed_s * (1.0 - j.progress) / j.progress);
+                        self.emit(super::JobEvent { kind: "progress", eta_s, ..super::JobEvent::state_of(&j) });
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => tracing::warn!(job = parent, error = %e, "cannot read the regression's job back"),
+            },
+            Ok(false) => {}
+            Err(e) => tracing::warn!(job = parent, error = %e, "cannot bring the regression's job up to date with its cases"),
+        }
+    }
+
+    /// Restart recovery of the regressions: one from before regressions fanned out gets case
+    /// jobs for the cases it has no result of, and every open one is settled against its case
+    /// jobs (a worker that died between a case's end and its regression's). Returns the case
+    /// jobs created, to be queued.
+    pub(super) async fn recover_regressions(&self) -> anyhow::Result<usize> {
+        let mut created = 0;
+        for parent in store::jobs::open_parents(&self.inner.pool).await? {
+            created += store::jobs::fan_out_legacy(&self.inner.pool, parent).await?;
+            self.settle_parent(parent).await;
+        }
+        Ok(created)
     }
 }

@@ -85,6 +85,7 @@ const SCHEMA: [Table; 12] = [
             ("worker_id", Text),
             ("lease_until_ms", Int),
             ("cancel_requested_ms", Int),
+            ("parent_job_id", Int),
         ],
     ),
     (
@@ -172,6 +173,7 @@ const SCHEMA: [Table; 12] = [
             ("found_freq_hz", Text),
             ("freq_errors", Text),
             ("message", Text),
+            ("job_id", Int),
         ],
     ),
     (

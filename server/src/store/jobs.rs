@@ -8,13 +8,46 @@ use sqlx::{AnyConnection, AnyPool};
 use super::{from_json, from_name, name_of, now_ms};
 use crate::job::{BaselineChoice, EndReason, JobKind, JobState};
 
+/// The lease guard of every write that ends a running job: the job must still be held by the
+/// worker ending it (`holder`: its `--worker-id` with claiming, `""` on a single instance).
+/// A worker whose lease ran out while it ran the job (it lost the database for longer than
+/// the lease, or stalled) finds the job recovered, and perhaps claimed and running on another
+/// worker: its late result must not overwrite that (issue 21).
+macro_rules! held_by {
+    () => {
+        "COALESCE(worker_id, '') = "
+    };
+}
+
+/// `running -> failed` (end reason `error`), when `holder` still holds the job (the lease guard, `held_by!`);
+/// false when it does not (it ended meanwhile, or another worker holds it now).
+pub async fn fail_job(pool: &AnyPool, id: i64, holder: &str, error: &str) -> sqlx::Result<bool> {
+    let r = sqlx::query(concat!(
+        "UPDATE jobs SET state = 'failed', error = $1, end_reason = 'error', finished_at_ms = $2 WHERE id = $3 AND state = 'running' \
+         AND ",
+        held_by!(),
+        "$4"
+    ))
+    .bind(error)
+    .bind(now_ms())
+    .bind(id)
+    .bind(holder)
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() == 1)
+}
+
 /// A job row.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct JobRow {
     /// Id.
     pub id: i64,
-    /// `simulation` or `regression`.
+    /// `simulation` or `regression` (a regression's own job, and each of its case jobs).
     pub kind: JobKind,
+    /// A regression's case job: the regression's own job (`null`: a job of its own). A
+    /// regression fans out into one job per case, which any worker with a simulator slot takes;
+    /// the regression's job is run by no worker and ends when its last case job ends.
+    pub parent_job_id: Option<i64>,
     /// The name it was submitted with (`null`: none).
     pub name: Option<String>,
     /// Free-text notes (`null`: none).
@@ -92,6 +125,7 @@ fn job_of(r: &AnyRow) -> sqlx::Result<JobRow> {
     Ok(JobRow {
         id: r.try_get("id")?,
         kind: from_name("kind", r.try_get("kind")?)?,
+        parent_job_id: r.try_get("parent_job_id")?,
         name: r.try_get("name")?,
         notes: r.try_get("notes")?,
         operator: r.try_get("operator")?,
@@ -144,7 +178,8 @@ pub struct NewJob {
     pub operator: Option<String>,
 }
 
-/// Inserts a queued job (and, for a regression, its `regressions` row in the same transaction).
+/// Inserts a queued job (and, for a regression, its `regressions` row and one queued case job
+/// per case, in the same transaction: [`case_jobs`] lists them).
 pub async fn insert_job(pool: &AnyPool, j: &NewJob) -> sqlx::Result<JobRow> {
     let (baseline_kind, baseline_run_id) = j.baseline.columns().map_err(|e| sqlx::Error::Encode(Box::new(e)))?;
     let mut tx = pool.begin().await?;
@@ -169,10 +204,230 @@ pub async fn insert_job(pool: &AnyPool, j: &NewJob) -> sqlx::Result<JobRow> {
     .await?;
     let job = job_of(&row)?;
     if let Some((total, cases)) = &j.regression_cases {
-        super::regressions::insert_regression(&mut *tx, job.id, *total, cases, now).await?;
+        let regression_id = super::regressions::insert_regression(&mut *tx, job.id, *total, cases, now).await?;
+        let names: Vec<String> = super::regressions::snapshot_names(cases)?;
+        insert_case_jobs(&mut tx, &job, regression_id, names.iter().enumerate(), now).await?;
     }
     tx.commit().await?;
     Ok(job)
+}
+
+/// The spec of a regression's case job: which case of which regression's snapshot it runs.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseJobSpec {
+    /// The regression.
+    pub regression_id: i64,
+    /// The case's position in the regression's snapshot.
+    pub case_idx: usize,
+    /// The case's name.
+    pub case: String,
+}
+
+/// Inserts one queued case job per `(idx, name)` for the regression `regression_id` of the job
+/// `parent` (its priority and bench; named after its case).
+async fn insert_case_jobs<'a>(
+    tx: &mut AnyConnection,
+    parent: &JobRow,
+    regression_id: i64,
+    cases: impl Iterator<Item = (usize, &'a String)>,
+    now: i64,
+) -> sqlx::Result<()> {
+    for (case_idx, name) in cases {
+        let spec = CaseJobSpec { regression_id, case_idx, case: name.clone() };
+        sqlx::query(
+            "INSERT INTO jobs (kind, state, priority, spec_json, bench_id, baseline_kind, created_at_ms, name, parent_job_id) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
+        )
+        .bind(name_of(&JobKind::Regression)?)
+        .bind(name_of(&JobState::Queued)?)
+        .bind(parent.priority)
+        .bind(super::to_json(&spec)?)
+        .bind(parent.bench_id)
+        .bind("rigid_twin")
+        .bind(now)
+        .bind(name)
+        .bind(parent.id)
+        .execute(&mut *tx)
+        .await?;
+    }
+    Ok(())
+}
+
+/// The case jobs of a regression's job, by id: (id, priority, bench, state).
+pub async fn case_jobs(pool: &AnyPool, parent: i64) -> sqlx::Result<Vec<(i64, i64, i64, JobState)>> {
+    sqlx::query("SELECT id, priority, bench_id, state FROM jobs WHERE parent_job_id = $1 ORDER BY id")
+        .bind(parent)
+        .fetch_all(pool)
+        .await?
+        .iter()
+        .map(|r| Ok((r.try_get("id")?, r.try_get("priority")?, r.try_get("bench_id")?, from_name("state", r.try_get("state")?)?)))
+        .collect()
+}
+
+/// A regression's job from before regressions fanned out (or one whose case jobs were never
+/// written): its case jobs for the cases it has no result of yet. Returns how many it got
+/// (0: it had case jobs already, or every case has a result: then it ends `succeeded`).
+pub async fn fan_out_legacy(pool: &AnyPool, parent: i64) -> sqlx::Result<usize> {
+    let mut tx = pool.begin().await?;
+    let has: i64 =
+        sqlx::query("SELECT count(*) AS n FROM jobs WHERE parent_job_id = $1").bind(parent).fetch_one(&mut *tx).await?.try_get("n")?;
+    let Some(reg) = sqlx::query("SELECT id, cases_json FROM regressions WHERE job_id = $1").bind(parent).fetch_optional(&mut *tx).await?
+    else {
+        return Ok(0);
+    };
+    if has > 0 {
+        return Ok(0);
+    }
+    let regression_id: i64 = reg.try_get("id")?;
+    let names = super::regressions::snapshot_names(&reg.try_get::<String, _>("cases_json")?)?;
+    let stored: std::collections::HashSet<i64> = sqlx::query("SELECT idx FROM regression_cases WHERE regression_id = $1")
+        .bind(regression_id)
+        .fetch_all(&mut *tx)
+        .await?
+        .iter()
+        .map(|r| r.try_get("idx"))
+        .collect::<sqlx::Result<_>>()?;
+    let row = sqlx::query("SELECT jobs.*, NULL AS bench_driver FROM jobs WHERE id = $1").bind(parent).fetch_one(&mut *tx).await?;
+    let parent_row = job_of(&row)?;
+    let todo: Vec<(usize, &String)> = names.iter().enumerate().filter(|(i, _)| !stored.contains(&(*i as i64))).collect();
+    let n = todo.len();
+    if n == 0 {
+        // Every case has its result: the regression ended but for its own row.
+        sqlx::query(
+            "UPDATE jobs SET state = 'succeeded', progress = 1, end_reason = 'completed', finished_at_ms = $1 \
+             WHERE id = $2 AND state IN ('queued', 'running', 'interrupted')",
+        )
+        .bind(now_ms())
+        .bind(parent)
+        .execute(&mut *tx)
+        .await?;
+    }
+    insert_case_jobs(&mut tx, &parent_row, regression_id, todo.into_iter(), now_ms()).await?;
+    tx.commit().await?;
+    Ok(n)
+}
+
+/// The regressions' jobs not ended yet (each ends with its last case job: [`settle_parent`]).
+pub async fn open_parents(pool: &AnyPool) -> sqlx::Result<Vec<i64>> {
+    sqlx::query("SELECT id FROM jobs WHERE kind = 'regression' AND parent_job_id IS NULL AND state IN ('queued', 'running', 'interrupted') ORDER BY id")
+        .fetch_all(pool)
+        .await?
+        .iter()
+        .map(|r| r.try_get("id"))
+        .collect()
+}
+
+/// A regression's job follows its case jobs: `running` once one of them has started, with
+/// progress = case jobs ended / all; once every one has ended it ends too: `cancelled` when one
+/// was cancelled (end reason `estop` when one was e-stopped, else `cancel`), `failed` when one
+/// failed (the error names them), else `succeeded`. Any instance may call it at any time (each
+/// case job's end does, and restart recovery): it writes only a change, and only to a job not
+/// ended yet. Returns whether it wrote one.
+pub async fn settle_parent(pool: &AnyPool, parent: i64) -> sqlx::Result<bool> {
+    let rows = sqlx::query("SELECT state, end_reason, error, name FROM jobs WHERE parent_job_id = $1 ORDER BY id")
+        .bind(parent)
+        .fetch_all(pool)
+        .await?;
+    if rows.is_empty() {
+        return Ok(false);
+    }
+    let (mut ended, mut succeeded, mut started, mut cancelled, mut estop) = (0usize, 0usize, false, false, false);
+    let mut failures = Vec::new();
+    for r in &rows {
+        let state: JobState = from_name("state", r.try_get("state")?)?;
+        started |= state != JobState::Queued;
+        if !state.is_terminal() {
+            continue;
+        }
+        ended += 1;
+        match state {
+            JobState::Succeeded => succeeded += 1,
+            JobState::Cancelled => {
+                cancelled = true;
+                estop |= r.try_get::<Option<String>, _>("end_reason")?.as_deref() == Some("estop");
+            }
+            _ => failures.push(format!(
+                "{}: {}",
+                r.try_get::<Option<String>, _>("name")?.unwrap_or_default(),
+                r.try_get::<Option<String>, _>("error")?.unwrap_or_default()
+            )),
+        }
+    }
+    let total = rows.len();
+    let now = now_ms();
+    if ended < total {
+        if !started {
+            return Ok(false);
+        }
+        let progress = ended as f64 / total as f64;
+        let r = sqlx::query(
+            "UPDATE jobs SET state = 'running', progress = $1, started_at_ms = COALESCE(started_at_ms, $2), \
+             attempts = CASE WHEN attempts = 0 THEN 1 ELSE attempts END WHERE id = $3 \
+             AND (state IN ('queued', 'interrupted') OR (state = 'running' AND progress <> $1))",
+        )
+        .bind(progress)
+        .bind(now)
+        .bind(parent)
+        .execute(pool)
+        .await?;
+        return Ok(r.rows_affected() == 1);
+    }
+    let (state, reason, error) = if cancelled {
+        (JobState::Cancelled, if estop { EndReason::Estop } else { EndReason::Cancel }, None)
+    } else if !failures.is_empty() {
+        let n = failures.len();
+        (JobState::Failed, EndReason::Error, Some(format!("{n} of {total} case jobs failed: {}", failures.join("; "))))
+    } else {
+        (JobState::Succeeded, EndReason::Completed, None)
+    };
+    let r = sqlx::query(
+        "UPDATE jobs SET state = $1, progress = $2, end_reason = $3, error = $4, finished_at_ms = $5, \
+         started_at_ms = CASE WHEN $6 THEN COALESCE(started_at_ms, $5) ELSE started_at_ms END, \
+         attempts = CASE WHEN $6 AND attempts = 0 THEN 1 ELSE attempts END \
+         WHERE id = $7 AND state IN ('queued', 'running', 'interrupted')",
+    )
+    .bind(name_of(&state)?)
+    .bind(succeeded as f64 / total as f64)
+    .bind(reason.name())
+    .bind(error)
+    .bind(now)
+    .bind(started)
+    .bind(parent)
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// A regression's case job that ran to its end: its case result stored and the job
+/// `succeeded` with the case's found verdict, in one transaction, when `holder` still holds the
+/// job (the lease guard, `held_by!`); false (nothing written) when it does not.
+pub async fn finish_case_job(
+    pool: &AnyPool,
+    id: i64,
+    holder: &str,
+    spec: &CaseJobSpec,
+    case: &super::regressions::CaseRow,
+) -> sqlx::Result<bool> {
+    let mut tx = pool.begin().await?;
+    let r = sqlx::query(concat!(
+        "UPDATE jobs SET state = 'succeeded', verdict = $1, progress = 1, end_reason = 'completed', finished_at_ms = $2 \
+         WHERE id = $3 AND state = 'running' AND ",
+        held_by!(),
+        "$4"
+    ))
+    .bind(&case.found_verdict)
+    .bind(now_ms())
+    .bind(id)
+    .bind(holder)
+    .execute(&mut *tx)
+    .await?;
+    if r.rows_affected() == 0 {
+        return Ok(false);
+    }
+    super::regressions::insert_case(&mut *tx, spec.regression_id, spec.case_idx, case, id).await?;
+    tx.commit().await?;
+    Ok(true)
 }
 
 /// A job by id.
@@ -197,6 +452,8 @@ pub struct JobFilter {
     pub verdict: Option<String>,
     /// Only jobs whose name, notes or operator contain this text (case-insensitive for ASCII).
     pub text: Option<String>,
+    /// Only the case jobs of this regression's job; `None`: only jobs of their own (no case jobs).
+    pub parent_job_id: Option<i64>,
 }
 
 /// A LIKE pattern matching `text` anywhere, with `\` escaping LIKE's own `%` and `_`.
@@ -212,12 +469,13 @@ fn contains_pattern(text: &str) -> String {
     p
 }
 
-/// The `WHERE` of [`jobs`]: state $1, specimen $2, verdict $3, text pattern $4.
+/// The `WHERE` of [`jobs`]: state $1, specimen $2, verdict $3, text pattern $4, parent $5.
 macro_rules! job_filter {
     () => {
         "($1 IS NULL OR state = $1) AND ($2 IS NULL OR specimen_id = $2) AND ($3 IS NULL OR verdict = $3) \
      AND ($4 IS NULL OR lower(coalesce(name, '')) LIKE $4 ESCAPE '\\' OR lower(coalesce(notes, '')) LIKE $4 ESCAPE '\\' \
-          OR lower(coalesce(operator, '')) LIKE $4 ESCAPE '\\')"
+          OR lower(coalesce(operator, '')) LIKE $4 ESCAPE '\\') \
+     AND (($5 IS NULL AND parent_job_id IS NULL) OR parent_job_id = $5)"
     };
 }
 
@@ -253,12 +511,13 @@ pub async fn jobs(pool: &AnyPool, f: &JobFilter, limit: i64, offset: i64) -> sql
     let rows = sqlx::query(concat!(
         "SELECT jobs.*, (SELECT driver FROM benches b WHERE b.id = jobs.bench_id) AS bench_driver FROM jobs WHERE ",
         job_filter!(),
-        " ORDER BY id DESC LIMIT $5 OFFSET $6"
+        " ORDER BY id DESC LIMIT $6 OFFSET $7"
     ))
     .bind(&state)
     .bind(f.specimen_id)
     .bind(&f.verdict)
     .bind(&pattern)
+    .bind(f.parent_job_id)
     .bind(limit)
     .bind(offset)
     .fetch_all(pool)
@@ -268,17 +527,30 @@ pub async fn jobs(pool: &AnyPool, f: &JobFilter, limit: i64, offset: i64) -> sql
         .bind(f.specimen_id)
         .bind(&f.verdict)
         .bind(&pattern)
+        .bind(f.parent_job_id)
         .fetch_one(pool)
         .await?
         .try_get("n")?;
     Ok((rows.iter().map(job_of).collect::<sqlx::Result<_>>()?, total))
 }
 
+/// The jobs a worker runs: every job but a regression's own (its case jobs are run instead).
+macro_rules! worker_job {
+    () => {
+        "NOT (kind = 'regression' AND parent_job_id IS NULL)"
+    };
+}
+
 /// Ids of the jobs waiting for a slot (queued, or interrupted and waiting to resume) with their
 /// priority and bench, oldest first.
 pub async fn queued_jobs(pool: &AnyPool) -> sqlx::Result<Vec<(i64, i64, i64)>> {
-    let rows =
-        sqlx::query("SELECT id, priority, bench_id FROM jobs WHERE state IN ('queued', 'interrupted') ORDER BY id").fetch_all(pool).await?;
+    let rows = sqlx::query(concat!(
+        "SELECT id, priority, bench_id FROM jobs WHERE state IN ('queued', 'interrupted') AND ",
+        worker_job!(),
+        " ORDER BY id"
+    ))
+    .fetch_all(pool)
+    .await?;
     rows.iter().map(|r| Ok((r.try_get("id")?, r.try_get("priority")?, r.try_get("bench_id")?))).collect()
 }
 
@@ -312,19 +584,26 @@ pub async fn delete_queued(pool: &AnyPool, id: i64) -> sqlx::Result<()> {
 /// (waiting to resume, failed).
 pub async fn recover_interrupted(pool: &AnyPool) -> sqlx::Result<(u64, u64)> {
     let mut tx = pool.begin().await?;
-    sqlx::query("UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0 WHERE state = 'running'")
-        .execute(&mut *tx)
-        .await?;
-    let failed = sqlx::query(
+    sqlx::query(concat!(
+        "UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0 WHERE state = 'running' AND ",
+        worker_job!()
+    ))
+    .execute(&mut *tx)
+    .await?;
+    let failed = sqlx::query(concat!(
         "UPDATE jobs SET state = 'failed', error = 'interrupted twice (server restart or shutdown); not resumed again', \
          end_reason = 'interrupted', finished_at_ms = $1 \
-         WHERE state = 'interrupted' AND attempts >= 2",
-    )
+         WHERE state = 'interrupted' AND attempts >= 2 AND ",
+        worker_job!()
+    ))
     .bind(now_ms())
     .execute(&mut *tx)
     .await?
     .rows_affected();
-    let waiting: i64 = sqlx::query("SELECT count(*) AS n FROM jobs WHERE state = 'interrupted'").fetch_one(&mut *tx).await?.try_get("n")?;
+    let waiting: i64 = sqlx::query(concat!("SELECT count(*) AS n FROM jobs WHERE state = 'interrupted' AND ", worker_job!()))
+        .fetch_one(&mut *tx)
+        .await?
+        .try_get("n")?;
     tx.commit().await?;
     Ok((u64::try_from(waiting).unwrap_or(0), failed))
 }
@@ -368,35 +647,6 @@ pub async fn cancel_queued(pool: &AnyPool, id: i64) -> sqlx::Result<bool> {
         .bind(id)
         .execute(pool)
         .await?;
-    Ok(r.rows_affected() == 1)
-}
-
-/// The lease guard of every write that ends a running job: the job must still be held by the
-/// worker ending it (`holder`: its `--worker-id` with claiming, `""` on a single instance).
-/// A worker whose lease ran out while it ran the job (it lost the database for longer than
-/// the lease, or stalled) finds the job recovered, and perhaps claimed and running on another
-/// worker: its late result must not overwrite that (issue 21).
-macro_rules! held_by {
-    () => {
-        "COALESCE(worker_id, '') = "
-    };
-}
-
-/// `running -> failed` (end reason `error`), when `holder` still holds the job (the lease guard, `held_by!`);
-/// false when it does not (it ended meanwhile, or another worker holds it now).
-pub async fn fail_job(pool: &AnyPool, id: i64, holder: &str, error: &str) -> sqlx::Result<bool> {
-    let r = sqlx::query(concat!(
-        "UPDATE jobs SET state = 'failed', error = $1, end_reason = 'error', finished_at_ms = $2 WHERE id = $3 AND state = 'running' \
-         AND ",
-        held_by!(),
-        "$4"
-    ))
-    .bind(error)
-    .bind(now_ms())
-    .bind(id)
-    .bind(holder)
-    .execute(pool)
-    .await?;
     Ok(r.rows_affected() == 1)
 }
 
@@ -493,6 +743,7 @@ pub async fn claim_job(pool: &AnyPool, worker: &str, lease_ms: i64, what: ClaimF
         "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = $1, progress = 0, worker_id = $2, \
          lease_until_ms = $3, cancel_requested_ms = NULL \
          WHERE id = (SELECT j.id FROM jobs j WHERE j.state IN ('queued', 'interrupted') \
+             AND NOT (j.kind = 'regression' AND j.parent_job_id IS NULL) \
              AND (($4 < 0 AND j.bench_id IN (SELECT b.id FROM benches b WHERE b.driver = 'in_process')) OR j.bench_id = $4) \
              ORDER BY j.priority DESC, j.id LIMIT 1 FOR UPDATE SKIP LOCKED) \
          AND state IN ('queued', 'interrupted') \
@@ -526,19 +777,22 @@ pub async fn recover_expired(pool: &AnyPool, own: Option<&str>) -> sqlx::Result<
     let mut tx = pool.begin().await?;
     let now = now_ms();
     // A job someone asked to cancel does not resume: it ends `cancelled`, without a run.
-    sqlx::query(
+    sqlx::query(concat!(
         "UPDATE jobs SET state = 'cancelled', end_reason = 'cancel', finished_at_ms = $1, progress = 0, worker_id = NULL, \
          lease_until_ms = NULL WHERE state = 'running' AND cancel_requested_ms IS NOT NULL \
-         AND (lease_until_ms < $1 OR lease_until_ms IS NULL OR worker_id = $2)",
-    )
+         AND (lease_until_ms < $1 OR lease_until_ms IS NULL OR worker_id = $2) AND ",
+        worker_job!()
+    ))
     .bind(now)
     .bind(own)
     .execute(&mut *tx)
     .await?;
-    let ids: Vec<i64> = sqlx::query(
+    let ids: Vec<i64> = sqlx::query(concat!(
         "UPDATE jobs SET state = 'interrupted', interruptions = interruptions + 1, progress = 0, worker_id = NULL, lease_until_ms = NULL \
-         WHERE state = 'running' AND (lease_until_ms < $1 OR lease_until_ms IS NULL OR worker_id = $2) RETURNING id",
-    )
+         WHERE state = 'running' AND (lease_until_ms < $1 OR lease_until_ms IS NULL OR worker_id = $2) AND ",
+        worker_job!(),
+        " RETURNING id"
+    ))
     .bind(now)
     .bind(own)
     .fetch_all(&mut *tx)
@@ -589,12 +843,162 @@ pub async fn held_jobs(pool: &AnyPool, worker: &str) -> sqlx::Result<Vec<(i64, b
 
 /// Jobs waiting for a worker (queued or interrupted), on any instance.
 pub async fn waiting_count(pool: &AnyPool) -> sqlx::Result<i64> {
-    sqlx::query("SELECT count(*) AS n FROM jobs WHERE state IN ('queued', 'interrupted')").fetch_one(pool).await?.try_get("n")
+    sqlx::query(concat!("SELECT count(*) AS n FROM jobs WHERE state IN ('queued', 'interrupted') AND ", worker_job!()))
+        .fetch_one(pool)
+        .await?
+        .try_get("n")
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::regressions::{self, CaseRow};
+
+    async fn store_with_regression(cases: &[&str]) -> (tempfile::TempDir, AnyPool, JobRow) {
+        let dir = tempfile::tempdir().unwrap();
+        let pool = super::super::open(&super::super::Db::Sqlite(dir.path().join("s.db"))).await.unwrap();
+        let bench_id = super::super::benches::ensure_sim_bench(&pool).await.unwrap();
+        let snapshot: Vec<serde_json::Value> = cases.iter().map(|c| serde_json::json!({"name": c, "text": "{}"})).collect();
+        let job = NewJob {
+            kind: JobKind::Regression,
+            regression_cases: Some((cases.len(), serde_json::Value::Array(snapshot).to_string())),
+            spec_json: serde_json::json!({ "cases": cases }).to_string(),
+            priority: 3,
+            specimen_id: None,
+            bench_id,
+            baseline: BaselineChoice::RigidTwin,
+            name: None,
+            notes: None,
+            operator: None,
+        };
+        let parent = insert_job(&pool, &job).await.unwrap();
+        (dir, pool, parent)
+    }
+
+    fn case(name: &str, pass: bool) -> CaseRow {
+        CaseRow {
+            case: name.into(),
+            why: String::new(),
+            expected_verdict: Some("pass".into()),
+            found_verdict: Some("pass".into()),
+            pass,
+            time_s: 1.0,
+            expected_freq_hz: vec![],
+            found_freq_hz: vec![],
+            freq_error: None,
+            message: String::new(),
+            job_id: None,
+            worker_id: None,
+            freq_errors: vec![],
+        }
+    }
+
+    async fn state(pool: &AnyPool, id: i64) -> (JobState, f64, Option<EndReason>, Option<String>) {
+        let j = job(pool, id).await.unwrap().unwrap();
+        (j.state, j.progress, j.end_reason, j.error)
+    }
+
+    /// A regression's job fans out into a queued case job per case, is never a worker's job
+    /// itself, runs from its first case's start with progress = cases ended / all, and ends with
+    /// its last case job: succeeded, or cancelled / failed (naming the case) when one was.
+    #[tokio::test]
+    async fn a_regression_follows_its_case_jobs() {
+        let (_dir, pool, parent) = store_with_regression(&["a", "b", "c"]).await;
+        let kids = case_jobs(&pool, parent.id).await.unwrap();
+        assert_eq!(kids.len(), 3);
+        assert!(kids.iter().all(|k| k.1 == 3 && k.3 == JobState::Queued));
+        let waiting: Vec<i64> = queued_jobs(&pool).await.unwrap().into_iter().map(|q| q.0).collect();
+        assert_eq!(waiting, kids.iter().map(|k| k.0).collect::<Vec<_>>(), "the regression's own job waits for no worker");
+        assert_eq!(waiting_count(&pool).await.unwrap(), 3);
+        let spec: CaseJobSpec = serde_json::from_value(job(&pool, kids[1].0).await.unwrap().unwrap().spec).unwrap();
+        assert_eq!((spec.case_idx, spec.case.as_str()), (1, "b"));
+        // Nothing started: nothing to write.
+        assert!(!settle_parent(&pool, parent.id).await.unwrap());
+        assert_eq!(state(&pool, parent.id).await.0, JobState::Queued);
+        assert!(start_job(&pool, kids[0].0).await.unwrap());
+        assert!(settle_parent(&pool, parent.id).await.unwrap());
+        assert_eq!(state(&pool, parent.id).await.0, JobState::Running);
+        assert!(!settle_parent(&pool, parent.id).await.unwrap(), "no change, no write");
+        assert!(finish_case_job(&pool, kids[0].0, "", &spec_of(&pool, kids[0].0).await, &case("a", true)).await.unwrap());
+        assert!(settle_parent(&pool, parent.id).await.unwrap());
+        let (st, progress, ..) = state(&pool, parent.id).await;
+        assert_eq!(st, JobState::Running);
+        assert!((progress - 1.0 / 3.0).abs() < 1e-12);
+        // A restart leaves the regression's job alone (it is no worker's).
+        recover_interrupted(&pool).await.unwrap();
+        assert_eq!(state(&pool, parent.id).await.0, JobState::Running);
+        // The other two: one cancelled while queued, one failed.
+        assert!(cancel_queued(&pool, kids[1].0).await.unwrap());
+        assert!(start_job(&pool, kids[2].0).await.unwrap());
+        assert!(fail_job(&pool, kids[2].0, "", "disk full").await.unwrap());
+        assert!(settle_parent(&pool, parent.id).await.unwrap());
+        let (st, progress, reason, error) = state(&pool, parent.id).await;
+        assert_eq!((st, reason, error), (JobState::Cancelled, Some(EndReason::Cancel), None));
+        assert!((progress - 1.0 / 3.0).abs() < 1e-12, "succeeded / all");
+        assert!(!settle_parent(&pool, parent.id).await.unwrap(), "an ended regression stays ended");
+        let stored = regressions::cases(&pool, regressions::regression_of_job(&pool, parent.id).await.unwrap().unwrap().id).await.unwrap();
+        assert_eq!(stored.len(), 1);
+        assert_eq!((stored[0].0, stored[0].1.job_id), (0, Some(kids[0].0)));
+
+        // Without a cancel, a failed case job fails the regression and is named.
+        let (_dir, pool, parent) = store_with_regression(&["a", "b"]).await;
+        let kids = case_jobs(&pool, parent.id).await.unwrap();
+        for (k, name) in kids.iter().zip(["a", "b"]) {
+            assert!(start_job(&pool, k.0).await.unwrap());
+            if name == "a" {
+                assert!(finish_case_job(&pool, k.0, "", &spec_of(&pool, k.0).await, &case(name, false)).await.unwrap());
+            } else {
+                assert!(fail_job(&pool, k.0, "", "disk full").await.unwrap());
+            }
+        }
+        assert!(settle_parent(&pool, parent.id).await.unwrap());
+        let (st, progress, reason, error) = state(&pool, parent.id).await;
+        assert_eq!((st, reason), (JobState::Failed, Some(EndReason::Error)));
+        assert_eq!(error.as_deref(), Some("1 of 2 case jobs failed: b: disk full"));
+        assert!((progress - 0.5).abs() < 1e-12);
+        // A case that failed its expectation is a succeeded case job: all succeeded -> succeeded.
+        let (_dir, pool, parent) = store_with_regression(&["a"]).await;
+        let k = case_jobs(&pool, parent.id).await.unwrap()[0].0;
+        assert!(start_job(&pool, k).await.unwrap());
+        // The lease guard: a worker that does not hold the job stores nothing.
+        assert!(!finish_case_job(&pool, k, "someone-else", &spec_of(&pool, k).await, &case("a", false)).await.unwrap());
+        assert!(finish_case_job(&pool, k, "", &spec_of(&pool, k).await, &case("a", false)).await.unwrap());
+        assert!(settle_parent(&pool, parent.id).await.unwrap());
+        assert_eq!(state(&pool, parent.id).await, (JobState::Succeeded, 1.0, Some(EndReason::Completed), None));
+    }
+
+    async fn spec_of(pool: &AnyPool, id: i64) -> CaseJobSpec {
+        serde_json::from_value(job(pool, id).await.unwrap().unwrap().spec).unwrap()
+    }
+
+    /// A regression stored before case jobs existed (no case jobs) gets them on start-up for
+    /// the cases it has no result of; a second call adds none.
+    #[tokio::test]
+    async fn a_regression_without_case_jobs_gets_them_for_the_cases_left() {
+        let (_dir, pool, parent) = store_with_regression(&["a", "b", "c"]).await;
+        let reg = regressions::regression_of_job(&pool, parent.id).await.unwrap().unwrap();
+        regressions::insert_case(&pool, reg.id, 1, &case("b", true), parent.id).await.unwrap();
+        sqlx::query("DELETE FROM jobs WHERE parent_job_id = $1").bind(parent.id).execute(&pool).await.unwrap();
+        assert_eq!(open_parents(&pool).await.unwrap(), vec![parent.id]);
+        assert_eq!(fan_out_legacy(&pool, parent.id).await.unwrap(), 2);
+        assert_eq!(fan_out_legacy(&pool, parent.id).await.unwrap(), 0);
+        let names: Vec<String> = {
+            let mut v = Vec::new();
+            for k in case_jobs(&pool, parent.id).await.unwrap() {
+                v.push(job(&pool, k.0).await.unwrap().unwrap().name.unwrap());
+            }
+            v
+        };
+        assert_eq!(names, ["a", "c"]);
+        // Every case stored: no case job, and the regression ends.
+        let (_dir, pool, parent) = store_with_regression(&["a"]).await;
+        let reg = regressions::regression_of_job(&pool, parent.id).await.unwrap().unwrap();
+        regressions::insert_case(&pool, reg.id, 0, &case("a", true), parent.id).await.unwrap();
+        sqlx::query("DELETE FROM jobs WHERE parent_job_id = $1").bind(parent.id).execute(&pool).await.unwrap();
+        assert_eq!(fan_out_legacy(&pool, parent.id).await.unwrap(), 0);
+        assert_eq!(state(&pool, parent.id).await.0, JobState::Succeeded);
+        assert!(open_parents(&pool).await.unwrap().is_empty());
+    }
 
     /// A job row serves its baseline as the two columns clients read (`baseline_kind`,
     /// `baseline_run_id`), and its kind and state by their stored names.
@@ -603,6 +1007,7 @@ mod tests {
         let row = JobRow {
             id: 1,
             kind: JobKind::Simulation,
+            parent_job_id: None,
             name: Some("config 1".into()),
             notes: None,
             operator: None,

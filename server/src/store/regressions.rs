@@ -32,6 +32,11 @@ pub struct CaseRow {
     pub freq_error: Option<f64>,
     /// Why it failed (empty when it passed).
     pub message: String,
+    /// The case job that ran it (`null`: a regression from before they fanned out into jobs).
+    pub job_id: Option<i64>,
+    /// The worker (`--worker-id`) that ran it, on PostgreSQL (`null`: not recorded, and always on
+    /// SQLite).
+    pub worker_id: Option<String>,
     /// Each expected finding's relative error (for the median).
     #[serde(skip)]
     pub freq_errors: Vec<f64>,
@@ -51,19 +56,28 @@ fn case_of(r: &AnyRow) -> sqlx::Result<CaseRow> {
         found_freq_hz: arr("found_freq_hz")?,
         freq_error: freq_errors.iter().copied().reduce(f64::max),
         message: r.try_get("message")?,
+        job_id: r.try_get("job_id")?,
+        worker_id: r.try_get("case_worker_id")?,
         freq_errors,
     })
 }
 
-/// Stores one case's result (idempotent per position: a re-run after a restart overwrites).
-pub async fn insert_case(pool: &AnyPool, regression_id: i64, idx: usize, c: &CaseRow) -> sqlx::Result<()> {
+/// Stores one case's result, run by the case job `job_id` (idempotent per position: a re-run
+/// after a restart overwrites).
+pub(crate) async fn insert_case(
+    ex: impl sqlx::Executor<'_, Database = sqlx::Any>,
+    regression_id: i64,
+    idx: usize,
+    c: &CaseRow,
+    job_id: i64,
+) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO regression_cases (regression_id, idx, name, why, expected_verdict, found_verdict, pass, time_s, \
-         expected_freq_hz, found_freq_hz, freq_errors, message) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) \
+         expected_freq_hz, found_freq_hz, freq_errors, message, job_id) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13) \
          ON CONFLICT (regression_id, idx) DO UPDATE SET name = excluded.name, why = excluded.why, \
          expected_verdict = excluded.expected_verdict, found_verdict = excluded.found_verdict, pass = excluded.pass, \
          time_s = excluded.time_s, expected_freq_hz = excluded.expected_freq_hz, found_freq_hz = excluded.found_freq_hz, \
-         freq_errors = excluded.freq_errors, message = excluded.message",
+         freq_errors = excluded.freq_errors, message = excluded.message, job_id = excluded.job_id",
     )
     .bind(regression_id)
     .bind(idx as i64)
@@ -77,7 +91,8 @@ pub async fn insert_case(pool: &AnyPool, regression_id: i64, idx: usize, c: &Cas
     .bind(to_json(&c.found_freq_hz)?)
     .bind(to_json(&c.freq_errors)?)
     .bind(&c.message)
-    .execute(pool)
+    .bind(job_id)
+    .execute(ex)
     .await?;
     Ok(())
 }
@@ -157,8 +172,13 @@ pub async fn regression_cases_json(pool: &AnyPool, id: i64) -> sqlx::Result<Stri
 
 /// The stored case results of a regression, in run order, with their positions.
 pub async fn cases(pool: &AnyPool, regression_id: i64) -> sqlx::Result<Vec<(usize, CaseRow)>> {
-    let rows =
-        sqlx::query("SELECT * FROM regression_cases WHERE regression_id = $1 ORDER BY idx").bind(regression_id).fetch_all(pool).await?;
+    let rows = sqlx::query(
+        "SELECT c.*, j.worker_id AS case_worker_id FROM regression_cases c LEFT JOIN jobs j ON j.id = c.job_id \
+             WHERE c.regression_id = $1 ORDER BY c.idx",
+    )
+    .bind(regression_id)
+    .fetch_all(pool)
+    .await?;
     rows.iter().map(|r| Ok((r.try_get::<i64, _>("idx")? as usize, case_of(r)?))).collect()
 }
 
@@ -221,25 +241,55 @@ pub fn case_row(r: &crate::regress::CaseResult) -> sqlx::Result<CaseRow> {
         found_freq_hz: r.found.as_ref().map(|v| v.findings.iter().map(|f| f.frequency_hz).collect()).unwrap_or_default(),
         freq_error: freq_errors.iter().copied().reduce(f64::max),
         message: r.reasons.join("; "),
+        job_id: None,
+        worker_id: None,
         freq_errors,
     })
 }
 
-/// Inserts a regression's row with its case snapshot (inside the transaction that inserts its job).
+/// Inserts a regression's row with its case snapshot (inside the transaction that inserts its
+/// job); returns its id.
 pub(crate) async fn insert_regression(
     ex: impl sqlx::Executor<'_, Database = sqlx::Any>,
     job_id: i64,
     total: usize,
     cases_json: &str,
     now: i64,
-) -> sqlx::Result<()> {
-    sqlx::query("INSERT INTO regressions (job_id, software_version, cases_json, cases_total, created_at_ms) VALUES ($1, $2, $3, $4, $5)")
+) -> sqlx::Result<i64> {
+    sqlx::query(
+        "INSERT INTO regressions (job_id, software_version, cases_json, cases_total, created_at_ms) VALUES ($1, $2, $3, $4, $5) RETURNING id",
+    )
         .bind(job_id)
         .bind(crate::SOFTWARE_VERSION)
         .bind(cases_json)
         .bind(total as i64)
         .bind(now)
-        .execute(ex)
-        .await?;
-    Ok(())
+        .fetch_one(ex)
+        .await?
+        .try_get("id")
+}
+
+/// One case of a regression's snapshot (`cases_json`: `[{name, text}]`).
+#[derive(Debug, Clone, serde::Deserialize)]
+pub struct CaseSnapshot {
+    /// The case's name.
+    pub name: String,
+    /// The case file's text.
+    pub text: String,
+}
+
+/// The cases of a snapshot.
+///
+/// # Errors
+/// A snapshot that is not `[{name, text}]` (a decode error naming `cases_json`).
+pub fn snapshot(cases_json: &str) -> sqlx::Result<Vec<CaseSnapshot>> {
+    from_json("cases_json", cases_json)
+}
+
+/// The case names of a snapshot, in run order.
+///
+/// # Errors
+/// As [`snapshot`].
+pub fn snapshot_names(cases_json: &str) -> sqlx::Result<Vec<String>> {
+    Ok(snapshot(cases_json)?.into_iter().map(|c| c.name).collect())
 }
