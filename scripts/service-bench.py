@@ -20,6 +20,11 @@ It prints per round:
   at the round's start: with BENCHES jobs running at once, the cost of a running job is
   at most that divided by BENCHES.
 
+`--regression` instead submits the whole catalog as one regression per round (`POST
+/api/regressions {"cases": "all"}`: one case job per case on the bench slots) and prints its
+wall time from submission to its job's end, the cases passed, and the CPU time and memory as
+above.
+
 `--single` instead runs one job at a time (rounds of one, `--benches 1`), which measures what
 one running job costs above the idle server. It exits 1 when a job does not succeed.
 The server's log goes to the temp folder; nothing else is written.
@@ -86,15 +91,16 @@ def main():
     ap.add_argument("--idle-s", type=float, default=10.0)
     ap.add_argument("--case", default="seed001-config1")
     ap.add_argument("--single", action="store_true", help="one job at a time on one bench slot")
+    ap.add_argument("--regression", action="store_true", help="the whole catalog as one regression per round")
     a = ap.parse_args()
     if a.single:
         a.benches, a.jobs = 1, 1
-    job = json.loads(subprocess.check_output([a.bin, "catalog", "show", a.case]))
+    job = None if a.regression else json.loads(subprocess.check_output([a.bin, "catalog", "show", a.case]))
     tmp = tempfile.TemporaryDirectory(prefix="hexbench-bench-")
     log = open(os.path.join(tmp.name, "serve.log"), "w")
     srv = subprocess.Popen(
         [a.bin, "serve", "--addr", "127.0.0.1:0", "--db", os.path.join(tmp.name, "h.db"), "--sim-benches", str(a.benches),
-         "--queue-capacity", str(max(64, a.jobs))],
+         "--queue-capacity", str(1024 if a.regression else max(64, a.jobs))],
         stdout=subprocess.PIPE, stderr=log, text=True)
     try:
         line = srv.stdout.readline()
@@ -104,9 +110,31 @@ def main():
         time.sleep(0.5)
         sampler = Sampler(srv.pid)
         sampler.start()
-        print(f"{a.bin}: serve --sim-benches {a.benches}; {a.jobs} x {a.case} per round; RSS at start {rss_kb(srv.pid) / 1024:.1f} MB;"
+        what = "the whole catalog as one regression" if a.regression else f"{a.jobs} x {a.case}"
+        print(f"{a.bin}: serve --sim-benches {a.benches}; {what} per round; RSS at start {rss_kb(srv.pid) / 1024:.1f} MB;"
               f" load average {os.getloadavg()[0]:.2f}")
         failed = 0
+        if a.regression:
+            for r in range(1, a.rounds + 1):
+                idle = rss_kb(srv.pid)
+                sampler.reset()
+                cpu0 = cpu_s(srv.pid)
+                t0 = time.time()
+                created = call(base, "/api/regressions", {"cases": "all"})
+                while True:
+                    j = call(base, f"/api/jobs/{created['job_id']}")
+                    if j["state"] in ("succeeded", "failed", "cancelled"):
+                        break
+                    time.sleep(0.05)
+                wall = time.time() - t0
+                reg = call(base, f"/api/regressions/{created['id']}")
+                cpu = cpu_s(srv.pid) - cpu0
+                failed += j["state"] != "succeeded" or reg["cases_passed"] != reg["cases_total"]
+                print(f"round {r}: regression of {reg['cases_total']} cases {j['state']} in {wall:.1f} s, {reg['cases_passed']} passed;"
+                      f" CPU {cpu:.1f} s; RSS idle before {idle / 1024:.1f} MB, peak {sampler.peak / 1024:.1f} MB;"
+                      f" load average {os.getloadavg()[0]:.2f}", flush=True)
+            sampler.stop = True
+            sys.exit(1 if failed else 0)
         for r in range(1, a.rounds + 1):
             idle = rss_kb(srv.pid)
             sampler.reset()
