@@ -71,7 +71,7 @@ cargo test --workspace
 # as above: the same features, so nothing is compiled again.
 pg_t0=$(date +%s)
 HEXBENCH_TEST_STORE=postgres HEXBENCH_SCHEMATHESIS_EXAMPLES=${HEXBENCH_PG_SCHEMATHESIS_EXAMPLES:-3} \
-    cargo test --workspace --test e2e -- --skip a_full_disk_fails_the_job --skip three_workers_share --skip store_copy_moves --skip a_lost_lease --skip an_api_only --skip a_regressions_cases_spread
+    cargo test --workspace --test e2e -- --skip a_full_disk_fails_the_job --skip three_workers_share --skip store_copy_moves --skip a_lost_lease --skip an_api_only --skip a_regressions_cases_spread --skip a_studys_draws_spread
 echo "e2e on PostgreSQL: $(( $(date +%s) - pg_t0 )) s"
 # The catalog of known faults (issue 8): every case must pass on 3 seeds (its own and two
 # derived from it, issue 24); JUnit XML for CI systems.

@@ -12,6 +12,8 @@ pub enum JobKind {
     Simulation,
     /// A regression run: cases of the fault catalog, each judged against its expectation.
     Regression,
+    /// A randomized detection study: drawn cases, scored into rates with their intervals.
+    Study,
 }
 
 /// Where a job is in its life: `queued -> running -> succeeded | failed | cancelled`; a job

@@ -6,9 +6,9 @@
 //! |---|---|---|
 //! | `hexbench_http_requests_total` | counter | `method`, `route` (the matched route template, `unmatched` for 404s of the fallback), `status` |
 //! | `hexbench_http_request_duration_seconds` | histogram | `method`, `route` |
-//! | `hexbench_jobs_submitted_total` | counter | `kind` (`simulation`, `regression`) |
+//! | `hexbench_jobs_submitted_total` | counter | `kind` (`simulation`, `regression`, `study`) |
 //! | `hexbench_jobs_rejected_queue_full_total` | counter | `kind` |
-//! | `hexbench_jobs_finished_total` | counter | `kind` (`simulation`, `regression`, `regression_case`: one per case job), `outcome` (`succeeded`, `failed`, `cancelled`) |
+//! | `hexbench_jobs_finished_total` | counter | `kind` (`simulation`, `regression`, `study`, `regression_case` and `study_draw`: one per case or draw job), `outcome` (`succeeded`, `failed`, `cancelled`) |
 //! | `hexbench_job_duration_seconds` | histogram | `kind`, `outcome` |
 //! | `hexbench_queue_depth`, `hexbench_queue_capacity` | gauge | |
 //! | `hexbench_jobs_running` | gauge | |
@@ -157,10 +157,14 @@ fn kind_name(kind: JobKind) -> String {
     serde_json::to_value(kind).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default()
 }
 
-/// The `kind` label of a job that ended: its kind, or `regression_case` for a regression's case
-/// job (the regression's own job is `regression`).
+/// The `kind` label of a job that ended: its kind, or `regression_case` / `study_draw` for a
+/// regression's case job / a study's draw job (their own jobs are `regression` / `study`).
 pub fn job_kind(job: &crate::store::JobRow) -> String {
-    if job.parent_job_id.is_some() { "regression_case".into() } else { kind_name(job.kind) }
+    match (job.parent_job_id, job.kind) {
+        (Some(_), JobKind::Study) => "study_draw".into(),
+        (Some(_), _) => "regression_case".into(),
+        (None, kind) => kind_name(kind),
+    }
 }
 
 /// What the service's state is at a scrape (sampled by the `/metrics` handler).

@@ -248,15 +248,17 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     assert_eq!(invalid, "true");
 
     check_regression_pages(&s, &server.base, &out);
+    check_study_pages(&s, &server.base, &out);
 
-    // No console errors. Allowed network entries: the deliberate invalid submission (422) only.
+    // No console errors. Allowed network entries: the deliberate invalid submissions (422) only
+    // (a job's and a study's).
     let logs = s.browser_log();
     let bad_logs: Vec<&Value> = logs
         .iter()
         .filter(|l| l["level"] == "SEVERE")
         .filter(|l| {
             let msg = l["message"].as_str().unwrap_or("");
-            let expected = l["source"] == "network" && msg.contains("/api/jobs ") && msg.contains("422");
+            let expected = l["source"] == "network" && (msg.contains("/api/jobs ") || msg.contains("/api/studies ")) && msg.contains("422");
             !expected
         })
         .collect();
@@ -272,6 +274,7 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
         .find_map(|j| j["run_id"].as_i64())
         .unwrap();
     let regression_id = get(&server.base, "/api/regressions").1["items"][0]["id"].as_i64().unwrap();
+    let study_id = get(&server.base, "/api/studies").1["items"][0]["id"].as_i64().unwrap();
     for (path, ready) in [
         ("/#/jobs".to_owned(), "#jobs-table tr[data-job]"),
         ("/#/new".to_owned(), "#new-job"),
@@ -279,6 +282,8 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
         ("/#/specimens".to_owned(), "main h1"),
         ("/#/regressions".to_owned(), "main h1"),
         (format!("/#/regressions/{regression_id}"), "main h1"),
+        ("/#/studies".to_owned(), "#studies tr[data-study]"),
+        (format!("/#/studies/{study_id}"), "#study-table"),
         ("/#/signatures".to_owned(), "main h1"),
         (format!("/#/compare?a={run_id}&b={run_id}"), "main h1"),
         (format!("/api/runs/{run_id}/report"), "table.findings"),
@@ -657,6 +662,50 @@ fn check_regression_pages(s: &Session, base: &str, out: &Path) {
         v.as_str().map(str::to_owned)
     });
     assert_eq!(href, format!("#/regressions/{id}"));
+}
+
+/// A study started from its page (issues 18, 20 and 21): the form submits it, the list shows it
+/// live, and its page fills in its rates and the report as its draw jobs finish.
+fn check_study_pages(s: &Session, base: &str, out: &Path) {
+    s.goto(&format!("{base}/#/studies"));
+    let draws = s.wait("the study form", 20, || s.try_find("#f-draws"));
+    // Bad input is refused with the reason next to its field.
+    s.clear(&draws);
+    s.send_keys(&draws, "0");
+    s.click(&s.find("#new-study button[type=submit]"));
+    s.wait("the refusal next to the draws", 20, || s.try_find("[data-error-for=draws]").filter(|e| s.text(e).contains("1..=")).map(|_| ()));
+    s.clear(&draws);
+    s.send_keys(&draws, "4");
+    let seed = s.find("#f-seed");
+    s.clear(&seed);
+    s.send_keys(&seed, "2");
+    s.click(&s.find("#new-study button[type=submit]"));
+    let href = s.wait("the started study's link", 20, || {
+        let v = s.exec("const a = document.querySelector('#study-status a'); return a ? a.getAttribute('href') : null", json!([]));
+        v.as_str().map(str::to_owned)
+    });
+    let id: i64 = href.trim_start_matches("#/studies/").parse().unwrap();
+    s.wait("the new study in the list, live", 30, || s.try_find(&format!("#studies tr[data-study=\"{id}\"]")));
+    s.goto(&format!("{base}/{href}"));
+    s.wait("the study's draws, live", 300, || {
+        let head = s.text(&s.try_find("#study-state")?);
+        (head.contains("4 of 4 draws done") && head.contains("succeeded")).then_some(())
+    });
+    let table = s.text(&s.find("#study-table"));
+    assert!(table.starts_with("study: seed 2, 4 draws"), "{table}");
+    let rates = s.text(&s.find("#study-rates"));
+    assert!(rates.contains("False-alarm rate") && rates.contains("Detection rate"), "{rates}");
+    let (_, st) = get(base, &format!("/api/studies/{id}"));
+    assert_eq!(st["draws_done"], 4);
+    s.screenshot(&out.join("study.png"));
+    // The job list links the study's job to its study.
+    let job_id = st["job_id"].as_i64().unwrap();
+    s.goto(&format!("{base}/#/jobs"));
+    let link = s.wait("the study job's link", 20, || {
+        let v = s.exec(&format!("const a = document.querySelector('#jobs-table tr[data-job=\"{job_id}\"] a.study-link'); return a ? a.getAttribute('href') : null"), json!([]));
+        v.as_str().map(str::to_owned)
+    });
+    assert_eq!(link, href);
 }
 
 /// Config 1 with a short sweep (for the endpoint checks, not the verdict).

@@ -18,6 +18,7 @@ mod contract;
 mod library;
 mod lifecycle;
 mod report;
+mod studies;
 mod workers;
 use common::{bin, wait_listening};
 

@@ -167,6 +167,32 @@ fn a_regressions_cases_spread_over_three_workers() {
     wait_for("the workers idle", 30, || w.iter().all(|s| s.get_json("/healthz")["running"] == 0));
 }
 
+/// A study fans out into draw jobs (issues 18 and 21): submitted through one instance, its
+/// draws spread over all three workers, each runs once, and the report any instance serves
+/// counts every draw.
+#[test]
+fn a_studys_draws_spread_over_three_workers() {
+    if !pg_or_skip() {
+        return;
+    }
+    let db = super::common::fresh_pg_database();
+    let w = [instance(&db, "w1"), instance(&db, "w2"), instance(&db, "w3")];
+    let r: Value = w[0].post("/api/studies", &serde_json::json!({"draws": 12, "seed": 5})).json().unwrap();
+    let (id, job_id) = (r["id"].as_i64().unwrap(), r["job_id"].as_i64().unwrap());
+    let job = w[2].wait(job_id, 600);
+    assert_eq!(job["state"], "succeeded", "{job}");
+    let st = w[1].get_json(&format!("/api/studies/{id}"));
+    assert_eq!(st["draws_done"], 12, "{st}");
+    assert_eq!(st["report"]["draws"].as_i64().unwrap() + st["report"]["infeasible_draws"].as_i64().unwrap(), 12);
+    let kids = w[1].get_json(&format!("/api/jobs?parent_job_id={job_id}&limit=100"));
+    let kids = kids["items"].as_array().unwrap();
+    assert_eq!(kids.len(), 12);
+    assert!(kids.iter().all(|k| k["state"] == "succeeded" && k["attempts"] == 1), "ran once each: {kids:?}");
+    let by = |name: &str| kids.iter().filter(|k| k["worker_id"] == name).count();
+    eprintln!("draws run by w1 {}, w2 {}, w3 {}", by("w1"), by("w2"), by("w3"));
+    assert!(["w1", "w2", "w3"].iter().all(|n| by(n) >= 1), "{kids:?}");
+}
+
 /// `hexbench store copy` moves a SQLite file's runs into PostgreSQL: the run, its channels
 /// (full-rate CSV), spectra and findings read back the same from a service on the copy, and
 /// new jobs there get fresh ids.

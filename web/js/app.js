@@ -8,6 +8,7 @@ import { specimensPage, specimenPage } from './specimens.js';
 import { regressionsPage, regressionPage } from './regression.js';
 import { signaturesPage } from './signatures.js';
 import { comparePage } from './compare.js';
+import { studiesPage, studyPage } from './studies.js';
 
 const routes = [
   [/^#\/jobs$/, 'jobs', (m, p) => jobsPage(p)],
@@ -17,6 +18,8 @@ const routes = [
   [/^#\/specimens\/(\d+)$/, 'specimens', (m, p) => specimenPage(p, Number(m[1]))],
   [/^#\/regressions$/, 'regressions', (m, p) => regressionsPage(p)],
   [/^#\/regressions\/(\d+)$/, 'regressions', (m, p) => regressionPage(p, Number(m[1]))],
+  [/^#\/studies$/, 'studies', (m, p) => studiesPage(p)],
+  [/^#\/studies\/(\d+)$/, 'studies', (m, p) => studyPage(p, Number(m[1]))],
   [/^#\/signatures$/, 'signatures', (m, p) => signaturesPage(p)],
   [/^#\/compare(?:\?(.*))?$/, 'compare', (m, p) => comparePage(p, new URLSearchParams(m[1] || ''))],
 ];

@@ -27,6 +27,8 @@ export async function jobsPage(page) {
   let loading = null;
   // Regression jobs link to their regression: job id -> regression id.
   let regressionOf = new Map();
+  // Study jobs link to their study: job id -> study id.
+  let studyOf = new Map();
   async function load() {
     const text = search.value.trim();
     const q = (stateSel.value ? `&state=${stateSel.value}` : '') + (text ? `&q=${encodeURIComponent(text)}` : '');
@@ -34,6 +36,9 @@ export async function jobsPage(page) {
       const page_ = await api(`/api/jobs?limit=100${q}`);
       if (page_.items.some((j) => j.kind === 'regression' && !regressionOf.has(j.id))) {
         try { const r = await optional('/api/regressions?limit=500'); regressionOf = new Map(((r && r.items) || []).map((x) => [x.job_id, x.id])); } catch { /* the link is optional */ }
+      }
+      if (page_.items.some((j) => j.kind === 'study' && !studyOf.has(j.id))) {
+        try { const r = await optional('/api/studies?limit=500'); studyOf = new Map(((r && r.items) || []).map((x) => [x.job_id, x.id])); } catch { /* the link is optional */ }
       }
       render(page_.items, page_.total);
     } catch (e) {
@@ -63,6 +68,7 @@ export async function jobsPage(page) {
     const actions = h('td');
     if (j.run_id) actions.append(h('a.button.small', { href: `#/runs/${j.run_id}` }, 'Open run'), ' ');
     if (kind === 'regression' && regressionOf.has(j.id)) actions.append(h('a.button.small.regression-link', { href: `#/regressions/${regressionOf.get(j.id)}` }, 'Open regression'), ' ');
+    if (kind === 'study' && studyOf.has(j.id)) actions.append(h('a.button.small.study-link', { href: `#/studies/${studyOf.get(j.id)}` }, 'Open study'), ' ');
     if (j.spec && j.spec.excitation) actions.append(h('a.button.small', { href: `#/new?from=${j.id}`, title: 'A new job with this job\'s settings' }, 'New from this'), ' ');
     if (!FINAL.has(j.state)) {
       actions.append(h('button.small', { type: 'button', onclick: async (ev) => {

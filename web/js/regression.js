@@ -53,7 +53,7 @@ export async function regressionsPage(page) {
 const FINAL = new Set(['succeeded', 'failed', 'cancelled', 'interrupted']);
 
 /** Calls `f(event)` for the events of job `jobId` (over SSE), and every `pollMs` while the page is open. */
-function follow(page, jobId, f, pollMs = 4000) {
+export function follow(page, jobId, f, pollMs = 4000) {
   const es = new EventSource('/api/events');
   for (const k of ['state', 'progress']) es.addEventListener(k, (m) => { try { const e = JSON.parse(m.data); if (e.job_id === jobId) f(e); } catch { /* a malformed event: the poll catches up */ } });
   es.addEventListener('resync', () => f(null));

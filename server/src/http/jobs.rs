@@ -191,6 +191,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         name,
         notes,
         operator,
+        study: None,
     };
     let row = s.sched.submit(new, Some(valid)).await?;
     let loc = format!("/api/jobs/{}", row.id);

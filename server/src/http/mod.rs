@@ -12,6 +12,7 @@ mod regressions;
 mod runs;
 mod signatures;
 mod specimens;
+mod studies;
 mod web;
 
 use std::sync::Arc;
@@ -167,6 +168,7 @@ pub fn app(state: AppState) -> Router {
         .merge(dash::router())
         .merge(web::router())
         .merge(regressions::router())
+        .merge(studies::router())
         .merge(signatures::router())
         .fallback(not_found)
         .layer(axum::middleware::from_fn(json_errors))

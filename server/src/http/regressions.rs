@@ -136,6 +136,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         name: None,
         notes: None,
         operator: None,
+        study: None,
     };
     let job = s.sched.submit(new, None).await?;
     let reg =

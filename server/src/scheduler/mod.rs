@@ -12,6 +12,7 @@
 
 mod regression;
 pub mod relay;
+mod study;
 mod test_job;
 
 use std::cmp::Ordering as CmpOrdering;
@@ -537,8 +538,8 @@ impl Scheduler {
         if self.is_draining() {
             return Err(SubmitError::Draining);
         }
-        if let Some((cases, _)) = &job.regression_cases {
-            return self.submit_regression(job.clone(), *cases).await;
+        if let Some(children) = job.children() {
+            return self.submit_batch(job, children).await;
         }
         // Reserve a place first so concurrent submissions cannot overshoot the capacity.
         {
@@ -585,10 +586,10 @@ impl Scheduler {
         Ok(row)
     }
 
-    /// Queues a regression: its job and one case job per case, in one transaction; refused
-    /// when the queue has no room for `cases` more jobs (the queue may overshoot its capacity
-    /// by a regression that raced another submission for the last places).
-    async fn submit_regression(&self, job: store::NewJob, cases: usize) -> Result<store::JobRow, SubmitError> {
+    /// Queues a regression or a study: its job and one child job per case or draw, in one
+    /// transaction; refused when the queue has no room for `cases` more jobs (the queue may
+    /// overshoot its capacity by a batch that raced another submission for the last places).
+    async fn submit_batch(&self, job: store::NewJob, cases: usize) -> Result<store::JobRow, SubmitError> {
         if self.inner.claiming.is_some() {
             // The shared queue as it stands now, not as last counted.
             self.count_waiting().await;
@@ -614,9 +615,9 @@ impl Scheduler {
         Ok(row)
     }
 
-    /// Cancels a regression's job: each of its case jobs (queued ones at once, running ones
-    /// within a control cycle); the regression ends `cancelled` with the last of them.
-    async fn cancel_regression(&self, parent: &store::JobRow) -> Result<CancelOutcome, sqlx::Error> {
+    /// Cancels a regression's or a study's job: each of its child jobs (queued ones at once,
+    /// running ones within a control cycle); it ends `cancelled` with the last of them.
+    async fn cancel_batch(&self, parent: &store::JobRow) -> Result<CancelOutcome, sqlx::Error> {
         if parent.state.is_terminal() {
             return Ok(CancelOutcome::Final(parent.state));
         }
@@ -637,8 +638,8 @@ impl Scheduler {
             return Ok(CancelOutcome::Stopping);
         }
         let row = store::job(&self.inner.pool, id).await?;
-        if let Some(parent) = row.as_ref().filter(|j| j.kind == JobKind::Regression && j.parent_job_id.is_none()) {
-            return self.cancel_regression(parent).await;
+        if let Some(parent) = row.as_ref().filter(|j| matches!(j.kind, JobKind::Regression | JobKind::Study) && j.parent_job_id.is_none()) {
+            return self.cancel_batch(parent).await;
         }
         if store::cancel_queued(&self.inner.pool, id).await? {
             self.inner.queue.lock().unwrap_or_else(|e| e.into_inner()).retain(|e| e.id != id);
@@ -835,7 +836,9 @@ impl Scheduler {
         let result = match job.kind {
             JobKind::Simulation => self.execute_test(&job, valid, &live).await,
             JobKind::Regression if job.parent_job_id.is_some() => self.execute_case(&job, &live).await,
+            JobKind::Study if job.parent_job_id.is_some() => self.execute_draw(&job, &live).await,
             JobKind::Regression => Err(anyhow::anyhow!("a regression's own job is not run by a worker: its case jobs are")),
+            JobKind::Study => Err(anyhow::anyhow!("a study's own job is not run by a worker: its draw jobs are")),
         };
         self.inner.live.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
         let seconds = live.started.elapsed().as_secs_f64();

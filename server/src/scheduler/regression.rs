@@ -88,14 +88,16 @@ impl Scheduler {
         }
     }
 
-    /// Restart recovery of the regressions: one from before regressions fanned out gets case
+    /// Restart recovery of the regressions and studies: one from before regressions fanned out gets case
     /// jobs for the cases it has no result of, and every open one is settled against its case
     /// jobs (a worker that died between a case's end and its regression's). Returns the case
     /// jobs created, to be queued.
     pub(super) async fn recover_regressions(&self) -> anyhow::Result<usize> {
         let mut created = 0;
-        for parent in store::jobs::open_parents(&self.inner.pool).await? {
-            created += store::jobs::fan_out_legacy(&self.inner.pool, parent).await?;
+        for (parent, kind) in store::jobs::open_parents(&self.inner.pool).await? {
+            if kind == crate::job::JobKind::Regression {
+                created += store::jobs::fan_out_legacy(&self.inner.pool, parent).await?;
+            }
             self.settle_parent(parent).await;
         }
         Ok(created)

@@ -26,7 +26,7 @@ type Table = (&'static str, &'static str, &'static [(&'static str, Ty)]);
 
 /// Every table (parents first) with every column of the latest migration, and its primary key's
 /// order (a unit test holds it to the migrated SQLite schema).
-const SCHEMA: [Table; 12] = [
+const SCHEMA: [Table; 14] = [
     (
         "specimens",
         "id",
@@ -176,6 +176,20 @@ const SCHEMA: [Table; 12] = [
             ("job_id", Int),
         ],
     ),
+    (
+        "studies",
+        "id",
+        &[
+            ("id", Int),
+            ("job_id", Int),
+            ("software_version", Text),
+            ("spec_json", Text),
+            ("seed", Text),
+            ("draws_total", Int),
+            ("created_at_ms", Int),
+        ],
+    ),
+    ("study_draws", "study_id, idx", &[("study_id", Int), ("idx", Int), ("job_id", Int), ("result_json", Text), ("refused_json", Text)]),
     (
         "signatures",
         "id",

@@ -176,10 +176,32 @@ pub struct NewJob {
     pub notes: Option<String>,
     /// Who runs it (validated by the API: 1..=100 characters).
     pub operator: Option<String>,
+    /// For a study: its spec, seed and draws (stored with its `studies` row and one draw job
+    /// per draw, in the same transaction as the job).
+    pub study: Option<NewStudy>,
+}
+
+/// A new study's fields.
+#[derive(Debug, Clone)]
+pub struct NewStudy {
+    /// The study spec, every default filled in (JSON).
+    pub spec_json: String,
+    /// The seed.
+    pub seed: u64,
+    /// Draws.
+    pub draws: usize,
+}
+
+impl NewJob {
+    /// The child jobs it fans out into: a regression's cases, a study's draws.
+    pub fn children(&self) -> Option<usize> {
+        self.regression_cases.as_ref().map(|(n, _)| *n).or(self.study.as_ref().map(|s| s.draws))
+    }
 }
 
 /// Inserts a queued job (and, for a regression, its `regressions` row and one queued case job
-/// per case, in the same transaction: [`case_jobs`] lists them).
+/// per case; for a study its `studies` row and one queued draw job per draw; in the same
+/// transaction: [`case_jobs`] lists them).
 pub async fn insert_job(pool: &AnyPool, j: &NewJob) -> sqlx::Result<JobRow> {
     let (baseline_kind, baseline_run_id) = j.baseline.columns().map_err(|e| sqlx::Error::Encode(Box::new(e)))?;
     let mut tx = pool.begin().await?;
@@ -208,6 +230,14 @@ pub async fn insert_job(pool: &AnyPool, j: &NewJob) -> sqlx::Result<JobRow> {
         let names: Vec<String> = super::regressions::snapshot_names(cases)?;
         insert_case_jobs(&mut tx, &job, regression_id, names.iter().enumerate(), now).await?;
     }
+    if let Some(st) = &j.study {
+        let study_id = super::studies::insert_study(&mut *tx, job.id, &st.spec_json, st.seed, st.draws, now).await?;
+        let mut children = Vec::with_capacity(st.draws);
+        for draw_idx in 0..st.draws {
+            children.push((super::to_json(&DrawJobSpec { study_id, draw_idx })?, format!("draw {draw_idx}")));
+        }
+        insert_child_jobs(&mut tx, &job, JobKind::Study, children, now).await?;
+    }
     tx.commit().await?;
     Ok(job)
 }
@@ -224,6 +254,16 @@ pub struct CaseJobSpec {
     pub case: String,
 }
 
+/// The spec of a study's draw job: which draw of which study it runs.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrawJobSpec {
+    /// The study.
+    pub study_id: i64,
+    /// The draw's index (its random stream of the study's seed).
+    pub draw_idx: usize,
+}
+
 /// Inserts one queued case job per `(idx, name)` for the regression `regression_id` of the job
 /// `parent` (its priority and bench; named after its case).
 async fn insert_case_jobs<'a>(
@@ -233,20 +273,35 @@ async fn insert_case_jobs<'a>(
     cases: impl Iterator<Item = (usize, &'a String)>,
     now: i64,
 ) -> sqlx::Result<()> {
+    let mut children = Vec::new();
     for (case_idx, name) in cases {
-        let spec = CaseJobSpec { regression_id, case_idx, case: name.clone() };
+        children.push((super::to_json(&CaseJobSpec { regression_id, case_idx, case: name.clone() })?, name.clone()));
+    }
+    insert_child_jobs(tx, parent, JobKind::Regression, children, now).await
+}
+
+/// Inserts one queued child job of `kind` per `(spec JSON, name)` under the job `parent`
+/// (with its priority and bench).
+async fn insert_child_jobs(
+    tx: &mut AnyConnection,
+    parent: &JobRow,
+    kind: JobKind,
+    children: Vec<(String, String)>,
+    now: i64,
+) -> sqlx::Result<()> {
+    for (spec_json, name) in children {
         sqlx::query(
             "INSERT INTO jobs (kind, state, priority, spec_json, bench_id, baseline_kind, created_at_ms, name, parent_job_id) \
              VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
         )
-        .bind(name_of(&JobKind::Regression)?)
+        .bind(name_of(&kind)?)
         .bind(name_of(&JobState::Queued)?)
         .bind(parent.priority)
-        .bind(super::to_json(&spec)?)
+        .bind(&spec_json)
         .bind(parent.bench_id)
         .bind("rigid_twin")
         .bind(now)
-        .bind(name)
+        .bind(&name)
         .bind(parent.id)
         .execute(&mut *tx)
         .await?;
@@ -254,7 +309,7 @@ async fn insert_case_jobs<'a>(
     Ok(())
 }
 
-/// The case jobs of a regression's job, by id: (id, priority, bench, state).
+/// The child jobs of a regression's or a study's job, by id: (id, priority, bench, state).
 pub async fn case_jobs(pool: &AnyPool, parent: i64) -> sqlx::Result<Vec<(i64, i64, i64, JobState)>> {
     sqlx::query("SELECT id, priority, bench_id, state FROM jobs WHERE parent_job_id = $1 ORDER BY id")
         .bind(parent)
@@ -308,24 +363,28 @@ pub async fn fan_out_legacy(pool: &AnyPool, parent: i64) -> sqlx::Result<usize> 
     Ok(n)
 }
 
-/// The regressions' jobs not ended yet (each ends with its last case job: [`settle_parent`]).
-pub async fn open_parents(pool: &AnyPool) -> sqlx::Result<Vec<i64>> {
-    sqlx::query("SELECT id FROM jobs WHERE kind = 'regression' AND parent_job_id IS NULL AND state IN ('queued', 'running', 'interrupted') ORDER BY id")
-        .fetch_all(pool)
-        .await?
-        .iter()
-        .map(|r| r.try_get("id"))
-        .collect()
+/// The regressions' and studies' jobs not ended yet (each ends with its last child job:
+/// [`settle_parent`]), with their kind.
+pub async fn open_parents(pool: &AnyPool) -> sqlx::Result<Vec<(i64, JobKind)>> {
+    sqlx::query(
+        "SELECT id, kind FROM jobs WHERE kind IN ('regression', 'study') AND parent_job_id IS NULL \
+         AND state IN ('queued', 'running', 'interrupted') ORDER BY id",
+    )
+    .fetch_all(pool)
+    .await?
+    .iter()
+    .map(|r| Ok((r.try_get("id")?, from_name("kind", r.try_get("kind")?)?)))
+    .collect()
 }
 
-/// A regression's job follows its case jobs: `running` once one of them has started, with
+/// A regression's (or a study's) job follows its case (draw) jobs: `running` once one of them has started, with
 /// progress = case jobs ended / all; once every one has ended it ends too: `cancelled` when one
 /// was cancelled (end reason `estop` when one was e-stopped, else `cancel`), `failed` when one
 /// failed (the error names them), else `succeeded`. Any instance may call it at any time (each
 /// case job's end does, and restart recovery): it writes only a change, and only to a job not
 /// ended yet. Returns whether it wrote one.
 pub async fn settle_parent(pool: &AnyPool, parent: i64) -> sqlx::Result<bool> {
-    let rows = sqlx::query("SELECT state, end_reason, error, name FROM jobs WHERE parent_job_id = $1 ORDER BY id")
+    let rows = sqlx::query("SELECT kind, state, end_reason, error, name FROM jobs WHERE parent_job_id = $1 ORDER BY id")
         .bind(parent)
         .fetch_all(pool)
         .await?;
@@ -377,7 +436,8 @@ pub async fn settle_parent(pool: &AnyPool, parent: i64) -> sqlx::Result<bool> {
         (JobState::Cancelled, if estop { EndReason::Estop } else { EndReason::Cancel }, None)
     } else if !failures.is_empty() {
         let n = failures.len();
-        (JobState::Failed, EndReason::Error, Some(format!("{n} of {total} case jobs failed: {}", failures.join("; "))))
+        let what = if rows[0].try_get::<String, _>("kind")? == "study" { "draw" } else { "case" };
+        (JobState::Failed, EndReason::Error, Some(format!("{n} of {total} {what} jobs failed: {}", failures.join("; "))))
     } else {
         (JobState::Succeeded, EndReason::Completed, None)
     };
@@ -410,24 +470,52 @@ pub async fn finish_case_job(
     case: &super::regressions::CaseRow,
 ) -> sqlx::Result<bool> {
     let mut tx = pool.begin().await?;
+    if !mark_succeeded(&mut tx, id, holder, case.found_verdict.as_deref()).await? {
+        return Ok(false);
+    }
+    super::regressions::insert_case(&mut *tx, spec.regression_id, spec.case_idx, case, id).await?;
+    tx.commit().await?;
+    Ok(true)
+}
+
+/// A study's draw job that ran to its end: its result (`None`: every attempt refused) and
+/// refused attempts stored and the job `succeeded` with the draw's verdict, in one
+/// transaction, when `holder` still holds the job (the lease guard); false (nothing written)
+/// when it does not.
+pub async fn finish_draw_job(
+    pool: &AnyPool,
+    id: i64,
+    holder: &str,
+    spec: &DrawJobSpec,
+    verdict: Option<&str>,
+    result_json: Option<&str>,
+    refused_json: &str,
+) -> sqlx::Result<bool> {
+    let mut tx = pool.begin().await?;
+    if !mark_succeeded(&mut tx, id, holder, verdict).await? {
+        return Ok(false);
+    }
+    super::studies::insert_draw(&mut *tx, spec.study_id, spec.draw_idx, id, result_json, refused_json).await?;
+    tx.commit().await?;
+    Ok(true)
+}
+
+/// `running -> succeeded` with `verdict` (a child job without a run), under the lease guard;
+/// false when `holder` does not hold it.
+async fn mark_succeeded(tx: &mut AnyConnection, id: i64, holder: &str, verdict: Option<&str>) -> sqlx::Result<bool> {
     let r = sqlx::query(concat!(
         "UPDATE jobs SET state = 'succeeded', verdict = $1, progress = 1, end_reason = 'completed', finished_at_ms = $2 \
          WHERE id = $3 AND state = 'running' AND ",
         held_by!(),
         "$4"
     ))
-    .bind(&case.found_verdict)
+    .bind(verdict)
     .bind(now_ms())
     .bind(id)
     .bind(holder)
     .execute(&mut *tx)
     .await?;
-    if r.rows_affected() == 0 {
-        return Ok(false);
-    }
-    super::regressions::insert_case(&mut *tx, spec.regression_id, spec.case_idx, case, id).await?;
-    tx.commit().await?;
-    Ok(true)
+    Ok(r.rows_affected() == 1)
 }
 
 /// A job by id.
@@ -534,10 +622,11 @@ pub async fn jobs(pool: &AnyPool, f: &JobFilter, limit: i64, offset: i64) -> sql
     Ok((rows.iter().map(job_of).collect::<sqlx::Result<_>>()?, total))
 }
 
-/// The jobs a worker runs: every job but a regression's own (its case jobs are run instead).
+/// The jobs a worker runs: every job but a regression's or a study's own (their case and draw
+/// jobs are run instead).
 macro_rules! worker_job {
     () => {
-        "NOT (kind = 'regression' AND parent_job_id IS NULL)"
+        "NOT (kind IN ('regression', 'study') AND parent_job_id IS NULL)"
     };
 }
 
@@ -743,7 +832,7 @@ pub async fn claim_job(pool: &AnyPool, worker: &str, lease_ms: i64, what: ClaimF
         "UPDATE jobs SET state = 'running', attempts = attempts + 1, started_at_ms = $1, progress = 0, worker_id = $2, \
          lease_until_ms = $3, cancel_requested_ms = NULL \
          WHERE id = (SELECT j.id FROM jobs j WHERE j.state IN ('queued', 'interrupted') \
-             AND NOT (j.kind = 'regression' AND j.parent_job_id IS NULL) \
+             AND NOT (j.kind IN ('regression', 'study') AND j.parent_job_id IS NULL) \
              AND (($4 < 0 AND j.bench_id IN (SELECT b.id FROM benches b WHERE b.driver = 'in_process')) OR j.bench_id = $4) \
              ORDER BY j.priority DESC, j.id LIMIT 1 FOR UPDATE SKIP LOCKED) \
          AND state IN ('queued', 'interrupted') \
@@ -870,6 +959,7 @@ mod tests {
             name: None,
             notes: None,
             operator: None,
+            study: None,
         };
         let parent = insert_job(&pool, &job).await.unwrap();
         (dir, pool, parent)
@@ -979,7 +1069,7 @@ mod tests {
         let reg = regressions::regression_of_job(&pool, parent.id).await.unwrap().unwrap();
         regressions::insert_case(&pool, reg.id, 1, &case("b", true), parent.id).await.unwrap();
         sqlx::query("DELETE FROM jobs WHERE parent_job_id = $1").bind(parent.id).execute(&pool).await.unwrap();
-        assert_eq!(open_parents(&pool).await.unwrap(), vec![parent.id]);
+        assert_eq!(open_parents(&pool).await.unwrap(), vec![(parent.id, JobKind::Regression)]);
         assert_eq!(fan_out_legacy(&pool, parent.id).await.unwrap(), 2);
         assert_eq!(fan_out_legacy(&pool, parent.id).await.unwrap(), 0);
         let names: Vec<String> = {

@@ -11,6 +11,7 @@
 //! | `runs.rs` | `runs`, `channels` (with `codec.rs`), `spectra`; storing a finished job |
 //! | `findings.rs` | `findings` (and their stored `finding_matches`) |
 //! | `regressions.rs` | `regressions`, `regression_cases` |
+//! | `studies.rs` | `studies`, `study_draws` |
 //! | `signatures.rs` | `signatures`, `finding_matches` |
 
 pub mod benches;
@@ -22,6 +23,7 @@ pub mod regressions;
 pub mod runs;
 pub mod signatures;
 pub mod specimens;
+pub mod studies;
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -125,7 +127,7 @@ fn redact(url: &str) -> String {
 }
 
 /// Every table, parents before children (the order a copy inserts them in).
-pub const TABLES: [&str; 12] = [
+pub const TABLES: [&str; 14] = [
     "specimens",
     "benches",
     "jobs",
@@ -136,6 +138,8 @@ pub const TABLES: [&str; 12] = [
     "baselines",
     "regressions",
     "regression_cases",
+    "studies",
+    "study_draws",
     "signatures",
     "finding_matches",
 ];

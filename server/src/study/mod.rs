@@ -21,7 +21,8 @@ use hexbench_sim::payload::{DofFrequencies, LoosePart, Payload};
 use hexbench_sim::{BenchSpec, JobSpec, NoiseSpec, ValidJob};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 use crate::pipeline::{self, Baseline, InProcess};
 pub use spec::StudySpec;
@@ -33,7 +34,7 @@ use stats::{Pod, Proportion, pod, quantile};
 const STIFF_HZ: f64 = 60.0;
 
 /// Which baseline a draw is compared with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BaselineKind {
     /// The job's rigid twin.
@@ -52,7 +53,7 @@ impl BaselineKind {
 }
 
 /// The drift of a stored baseline's bench from the run's.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Drift {
     /// Relative change of the muscle damping (pneumatic).
     pub muscle_damping_rel: f64,
@@ -69,7 +70,7 @@ pub struct Drift {
 }
 
 /// One drawn loose part: what the detector should find.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PartTruth {
     /// Mass, in kg.
     pub mass_kg: f64,
@@ -78,7 +79,7 @@ pub struct PartTruth {
     /// Damping ratio.
     pub damping_ratio: f64,
     /// The loose translations (`x`, `y`, `z`, or all three).
-    pub loose_axes: Vec<&'static str>,
+    pub loose_axes: Vec<Cow<'static, str>>,
     /// Where it sits, in m.
     pub position_m: [f64; 3],
     /// When it works loose, in s (`None`: from the start).
@@ -251,8 +252,17 @@ fn draw_part(
         gap_m,
         rigid: false,
     };
-    let truth =
-        PartTruth { mass_kg, freq_hz, damping_ratio, loose_axes, position_m: position, onset_s, gap_m, crossing_s: crossing, band: None };
+    let truth = PartTruth {
+        mass_kg,
+        freq_hz,
+        damping_ratio,
+        loose_axes: loose_axes.into_iter().map(Cow::Borrowed).collect(),
+        position_m: position,
+        onset_s,
+        gap_m,
+        crossing_s: crossing,
+        band: None,
+    };
     (part, truth)
 }
 
@@ -434,7 +444,7 @@ pub fn draw(spec: &StudySpec, seed: u64, index: usize) -> Result<Draw, Vec<Strin
 }
 
 /// What became of one drawn part.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PartResult {
     /// The truth.
     #[serde(flatten)]
@@ -458,18 +468,18 @@ pub struct PartResult {
 }
 
 /// What became of one draw.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DrawResult {
     /// Index in the study.
     pub index: usize,
     /// Bench.
-    pub bench: &'static str,
+    pub bench: Cow<'static, str>,
     /// Swept DOF.
-    pub sweep_dof: &'static str,
+    pub sweep_dof: Cow<'static, str>,
     /// Sweep law.
-    pub law: &'static str,
+    pub law: Cow<'static, str>,
     /// Amplitude kind.
-    pub amplitude: &'static str,
+    pub amplitude: Cow<'static, str>,
     /// Noise factor.
     pub noise_scale: f64,
     /// Baseline kind.
@@ -504,7 +514,7 @@ fn angle_diff_deg(a: f64, b: f64) -> f64 {
 }
 
 /// How a reported location scores against the truth.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LocationScore {
     /// The true place lies inside the reported 95 % intervals.
@@ -592,10 +602,10 @@ pub fn run_draw(spec: &StudySpec, d: &Draw, detect: &DetectConfig, cancel: Optio
     let go = || !cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
     let mut result = DrawResult {
         index: d.index,
-        bench: d.bench,
-        sweep_dof: d.sweep_dof,
-        law: d.law,
-        amplitude: d.amplitude,
+        bench: d.bench.into(),
+        sweep_dof: d.sweep_dof.into(),
+        law: d.law.into(),
+        amplitude: d.amplitude.into(),
         noise_scale: d.noise_scale,
         baseline: d.baseline,
         drift: d.drift,
@@ -1107,7 +1117,7 @@ mod tests {
             mass_kg: 0.5,
             freq_hz,
             damping_ratio: 0.02,
-            loose_axes: vec!["z"],
+            loose_axes: vec!["z".into()],
             position_m,
             onset_s: None,
             gap_m: None,
