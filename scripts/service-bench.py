@@ -25,6 +25,11 @@ It prints per round:
 wall time from submission to its job's end, the cases passed, and the CPU time and memory as
 above.
 
+`--study N` instead submits a study of N draws per round (`POST /api/studies {"draws": N,
+"seed": round}`: one draw job per draw on the bench slots) and prints its wall time from
+submission to its job's end, and the CPU time and memory as above; `hexbench study --draws N
+--seed S --jobs BENCHES` is the same study in one process.
+
 `--single` instead runs one job at a time (rounds of one, `--benches 1`), which measures what
 one running job costs above the idle server. It exits 1 when a job does not succeed.
 The server's log goes to the temp folder; nothing else is written.
@@ -92,15 +97,16 @@ def main():
     ap.add_argument("--case", default="seed001-config1")
     ap.add_argument("--single", action="store_true", help="one job at a time on one bench slot")
     ap.add_argument("--regression", action="store_true", help="the whole catalog as one regression per round")
+    ap.add_argument("--study", type=int, default=0, help="a study of this many draws per round")
     a = ap.parse_args()
     if a.single:
         a.benches, a.jobs = 1, 1
-    job = None if a.regression else json.loads(subprocess.check_output([a.bin, "catalog", "show", a.case]))
+    job = None if a.regression or a.study else json.loads(subprocess.check_output([a.bin, "catalog", "show", a.case]))
     tmp = tempfile.TemporaryDirectory(prefix="hexbench-bench-")
     log = open(os.path.join(tmp.name, "serve.log"), "w")
     srv = subprocess.Popen(
         [a.bin, "serve", "--addr", "127.0.0.1:0", "--db", os.path.join(tmp.name, "h.db"), "--sim-benches", str(a.benches),
-         "--queue-capacity", str(1024 if a.regression else max(64, a.jobs))],
+         "--queue-capacity", str(max(1024, a.study) if a.regression or a.study else max(64, a.jobs))],
         stdout=subprocess.PIPE, stderr=log, text=True)
     try:
         line = srv.stdout.readline()
@@ -110,10 +116,34 @@ def main():
         time.sleep(0.5)
         sampler = Sampler(srv.pid)
         sampler.start()
-        what = "the whole catalog as one regression" if a.regression else f"{a.jobs} x {a.case}"
+        what = ("the whole catalog as one regression" if a.regression else f"a study of {a.study} draws" if a.study
+                else f"{a.jobs} x {a.case}")
         print(f"{a.bin}: serve --sim-benches {a.benches}; {what} per round; RSS at start {rss_kb(srv.pid) / 1024:.1f} MB;"
               f" load average {os.getloadavg()[0]:.2f}")
         failed = 0
+        if a.study:
+            for r in range(1, a.rounds + 1):
+                idle = rss_kb(srv.pid)
+                sampler.reset()
+                cpu0 = cpu_s(srv.pid)
+                t0 = time.time()
+                created = call(base, "/api/studies", {"draws": a.study, "seed": r})
+                while True:
+                    j = call(base, f"/api/jobs/{created['job_id']}")
+                    if j["state"] in ("succeeded", "failed", "cancelled"):
+                        break
+                    time.sleep(0.1)
+                wall = time.time() - t0
+                st = call(base, f"/api/studies/{created['id']}")
+                cpu = cpu_s(srv.pid) - cpu0
+                failed += j["state"] != "succeeded"
+                rep = st["report"]
+                print(f"round {r}: study of {st['draws_total']} draws (seed {r}) {j['state']} in {wall:.1f} s ({st['draws_done']} stored;"
+                      f" FPR {rep['false_alarms']}/{rep['rigid_runs']}, found {rep['found']}/{rep['loose_parts']});"
+                      f" CPU {cpu:.1f} s ({cpu / max(1, st['draws_total']):.2f} s per draw); RSS idle before {idle / 1024:.1f} MB,"
+                      f" peak {sampler.peak / 1024:.1f} MB; load average {os.getloadavg()[0]:.2f}", flush=True)
+            sampler.stop = True
+            sys.exit(1 if failed else 0)
         if a.regression:
             for r in range(1, a.rounds + 1):
                 idle = rss_kb(srv.pid)

@@ -389,7 +389,7 @@ fn several_baselines_give_each_spectrum_their_band() {
     // Another channel; refusals that name what is wrong.
     assert_eq!(s.get_json(&format!("/api/specimens/{}/drift?channel=leg_1", sp["id"]))["channel"], "leg_1");
     for (path, status, field) in [
-        (format!("/api/specimens/{}/drift?channel=nope", sp["id"]), 422, "channel"),
+        (format!("/api/specimens/{}/drift?channel=nope", sp["id"]), 404, "channel"),
         (format!("/api/specimens/{}/drift?chanel=z", sp["id"]), 400, "chanel"),
         ("/api/specimens/999/drift".to_owned(), 404, ""),
     ] {

@@ -172,7 +172,7 @@ pub struct SpecimenDrift {
 /// the band they share. A trend before any finding: wear, a mount settling, a bench that
 /// changed. 409 when the specimen has no baselines.
 #[utoipa::path(get, path = "/api/specimens/{id}/drift", tag = "specimens",
-    params(("id" = i64, Path), ("channel" = Option<String>, Query, description = "channel to compare (default: the baselines' driven DOF, e.g. `z`)")),
+    params(("id" = i64, Path), ("channel" = Option<String>, Query, description = "channel to compare (default: the baselines' driven DOF, e.g. `z`; a channel no baseline has: 404)")),
     responses((status = 200, body = SpecimenDrift), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
         (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
 async fn drift(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -> ApiResult<Json<SpecimenDrift>> {
@@ -204,7 +204,17 @@ async fn drift(State(s): State<AppState>, Path(id): Path<String>, q: QueryMap) -
         }
     }
     if refs.is_empty() {
-        return Err(ApiError::invalid("channel", format!("the specimen's baselines have no spectra of channel `{channel}`")));
+        // A channel asked for that no baseline has is not there (as on the run endpoints); no
+        // spectra at all (positioning runs, runs that recorded nothing) is the baselines' state.
+        if q.contains_key("channel") {
+            return Err(ApiError::NotFound { what: "channel" });
+        }
+        return Err(ApiError::Conflict {
+            field: Some("baselines".into()),
+            message: format!(
+                "specimen {id}'s baselines hold no spectra of their driven channel `{channel}` (positioning runs, or runs that recorded nothing): mark an analysed run as its baseline"
+            ),
+        });
     }
     let reference = reference_curve(&refs);
     let mut runs = Vec::new();
