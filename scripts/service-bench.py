@@ -138,10 +138,14 @@ def main():
                 cpu = cpu_s(srv.pid) - cpu0
                 failed += j["state"] != "succeeded"
                 rep = st["report"]
+                after = rss_kb(srv.pid)
+                time.sleep(a.idle_s)
+                later = rss_kb(srv.pid)
                 print(f"round {r}: study of {st['draws_total']} draws (seed {r}) {j['state']} in {wall:.1f} s ({st['draws_done']} stored;"
                       f" FPR {rep['false_alarms']}/{rep['rigid_runs']}, found {rep['found']}/{rep['loose_parts']});"
                       f" CPU {cpu:.1f} s ({cpu / max(1, st['draws_total']):.2f} s per draw); RSS idle before {idle / 1024:.1f} MB,"
-                      f" peak {sampler.peak / 1024:.1f} MB; load average {os.getloadavg()[0]:.2f}", flush=True)
+                      f" peak {sampler.peak / 1024:.1f} MB, after {after / 1024:.1f} MB, {a.idle_s:g} s later {later / 1024:.1f} MB;"
+                      f" load average {os.getloadavg()[0]:.2f}", flush=True)
             sampler.stop = True
             sys.exit(1 if failed else 0)
         if a.regression:
@@ -160,9 +164,13 @@ def main():
                 reg = call(base, f"/api/regressions/{created['id']}")
                 cpu = cpu_s(srv.pid) - cpu0
                 failed += j["state"] != "succeeded" or reg["cases_passed"] != reg["cases_total"]
+                after = rss_kb(srv.pid)
+                time.sleep(a.idle_s)
+                later = rss_kb(srv.pid)
                 print(f"round {r}: regression of {reg['cases_total']} cases {j['state']} in {wall:.1f} s, {reg['cases_passed']} passed;"
-                      f" CPU {cpu:.1f} s; RSS idle before {idle / 1024:.1f} MB, peak {sampler.peak / 1024:.1f} MB;"
-                      f" load average {os.getloadavg()[0]:.2f}", flush=True)
+                      f" CPU {cpu:.1f} s; RSS idle before {idle / 1024:.1f} MB, peak {sampler.peak / 1024:.1f} MB,"
+                      f" after {after / 1024:.1f} MB, {a.idle_s:g} s later {later / 1024:.1f} MB; load average {os.getloadavg()[0]:.2f}",
+                      flush=True)
             sampler.stop = True
             sys.exit(1 if failed else 0)
         for r in range(1, a.rounds + 1):

@@ -35,12 +35,17 @@ export async function regressionsPage(page) {
         h('td', pct(r.false_alarm_rate)), h('td', pct(r.median_freq_error))))))));
   }
   render(list.items || []);
-  // Live: any job event (a regression is a job) refreshes the list, at most every 500 ms; a poll as a fallback.
+  // Live: any job event (a regression is a job) refreshes the list.
+  refreshOnJobEvents(page, async () => { const n = await api('/api/regressions'); if (page.current()) render(n.items || []); });
+}
+
+/** Calls `reload()` after any job's event (at most every 500 ms), and every 5 s as a fallback, while the page is open. */
+export function refreshOnJobEvents(page, reload) {
   let pending = null;
   const refresh = () => {
     if (pending) return;
     pending = setTimeout(async () => {
-      try { const n = await api('/api/regressions'); if (page.current()) render(n.items || []); } catch { /* banner */ }
+      try { await reload(); } catch { /* the banner says when the server is down */ }
       pending = null;
     }, 500);
   };

@@ -3,7 +3,7 @@
 // the draws come in, and the whole report as `hexbench study` prints it.
 import { api, optional } from './api.js';
 import { h, fmt, badge, empty, errorBox, field, numberInput } from './dom.js';
-import { follow } from './regression.js';
+import { follow, refreshOnJobEvents } from './regression.js';
 
 const FINAL = new Set(['succeeded', 'failed', 'cancelled', 'interrupted']);
 
@@ -50,18 +50,8 @@ export async function studiesPage(page) {
         h('td', r.software_version), h('td', fmt.time(r.created_at_ms))))))));
   }
   render(list.items || []);
-  let pending = null;
-  const refresh = () => {
-    if (pending) return;
-    pending = setTimeout(async () => {
-      try { const n = await api('/api/studies'); if (page.current()) render(n.items || []); } catch { /* banner */ }
-      pending = null;
-    }, 500);
-  };
-  const es = new EventSource('/api/events');
-  for (const k of ['state', 'progress', 'resync']) es.addEventListener(k, refresh);
-  const timer = setInterval(refresh, 5000);
-  page.onLeave(() => { es.close(); clearInterval(timer); });
+  // Live: any job event (a study and its draws are jobs) refreshes the list.
+  refreshOnJobEvents(page, async () => { const n = await api('/api/studies'); if (page.current()) render(n.items || []); });
 }
 
 export async function studyPage(page, id) {
