@@ -72,6 +72,20 @@ fn a_small_study_keeps_its_rates() {
     for dim in ["sweep_dof", "freq_band", "noise", "baseline", "bench"] {
         assert!(v["strata"][dim].as_object().is_some_and(|m| !m.is_empty()), "stratum {dim} missing");
     }
+    // POD per sweep axis (issue 22): a fit per axis the pneumatic draws swept, over the same
+    // parts as that axis's stratum, and in the printed table.
+    let per_axis = v["pod_by_sweep_dof"].as_object().expect("pod_by_sweep_dof");
+    assert!(per_axis.contains_key("pneumatic z sweeps"), "{per_axis:?}");
+    let parts: f64 = per_axis.values().map(|p| num(p, "parts")).sum();
+    let pneumatic_parts: f64 = v["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|d| d["bench"] == "pneumatic" && !d["verdict"].is_null())
+        .map(|d| d["parts"].as_array().unwrap().len() as f64)
+        .sum();
+    assert_eq!(parts, pneumatic_parts, "every pneumatic part in one axis's fit");
+    assert!(table.contains("| pneumatic z sweeps |"), "{table}");
     // Measured on seed 1 (issue 18's detector before its point 3 and 4 work): 3 false alarms
     // in 23 rigid runs, 28 of 46 parts found, 0.07 extra findings per run, frequency error
     // median 0.07 %, p95 0.9 %. Since the noise estimate's ends follow the noise's trend along

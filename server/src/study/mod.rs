@@ -793,6 +793,9 @@ pub struct StudyReport {
     pub strata: BTreeMap<String, BTreeMap<String, Rates>>,
     /// The POD fits per group.
     pub pod: BTreeMap<String, Pod>,
+    /// The POD fits per sweep axis (issue 22): the pneumatic bench's parts of every band swept
+    /// on that DOF (`pneumatic z sweeps`, ...).
+    pub pod_by_sweep_dof: BTreeMap<String, Pod>,
     /// Attempts the job validation refused (and were drawn again), with the first reasons.
     pub refused_attempts: usize,
     /// A few of the reasons.
@@ -882,6 +885,18 @@ pub fn report(
         }
     }
     let a90_95_kg = pods.iter().map(|(k, p)| (k.clone(), p.a90_95_kg)).collect();
+    let mut pod_by_sweep_dof = BTreeMap::new();
+    for dof in hexbench_core::layout::DOF_NAMES {
+        let pts: Vec<(f64, bool)> = all
+            .iter()
+            .filter(|d| d.bench == "pneumatic" && d.verdict.is_some() && d.sweep_dof == dof)
+            .flat_map(|d| d.parts.iter())
+            .map(|p| (p.truth.mass_kg, p.found))
+            .collect();
+        if !pts.is_empty() {
+            pod_by_sweep_dof.insert(format!("pneumatic {dof} sweeps"), pod(&pts));
+        }
+    }
     // Parts at or above their (bench, band) group's a90/95.
     let mut above = (0usize, 0usize);
     for (key, one_x, bench, b) in &keyed {
@@ -923,6 +938,7 @@ pub fn report(
         overall,
         strata,
         pod: pods,
+        pod_by_sweep_dof,
         refused_attempts: refused.len(),
         refused_examples: refused.into_iter().take(10).collect(),
         infeasible_draws: infeasible,
@@ -1046,7 +1062,7 @@ pub fn table(r: &StudyReport) -> String {
         }
     }
     s.push_str("\n| POD group | parts | found | a90 | a90/95 | found at or above a90/95 |\n|---|---|---|---|---|---|\n");
-    for (k, p) in &r.pod {
+    for (k, p) in r.pod.iter().chain(&r.pod_by_sweep_dof) {
         let kg = |x: Option<f64>| x.map_or("-".into(), |m| if m >= 10.0 { format!("{m:.0} kg") } else { format!("{:.0} g", m * 1000.0) });
         s.push_str(&format!(
             "| {k} | {} | {} | {} | {} | {} |\n",
