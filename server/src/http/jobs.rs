@@ -137,10 +137,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
     let notes = check_text("notes", JOB_NOTES_MAX_CHARS, req.notes)?;
     let operator = check_text("operator", JOB_OPERATOR_MAX_CHARS, req.operator)?;
     let spec = job_from_value(req.job, "job.").map_err(job_error)?;
-    let priority = req.priority.unwrap_or(0);
-    if !(-100..=100).contains(&priority) {
-        return Err(ApiError::invalid("priority", "must be within -100..=100"));
-    }
+    let priority = super::priority_of(req.priority)?;
     if let Some(id) = req.specimen_id
         && store::specimen(&s.pool, id).await?.is_none()
     {

@@ -182,6 +182,29 @@ pub(crate) fn parse_id(s: &str, what: &'static str) -> ApiResult<i64> {
     s.parse::<i64>().ok().filter(|v| *v > 0).ok_or(ApiError::NotFound { what })
 }
 
+/// A submission's `priority`: 0 when not given, else within -100..=100 (422 naming it).
+pub(crate) fn priority_of(priority: Option<i64>) -> ApiResult<i64> {
+    let p = priority.unwrap_or(0);
+    if !(-100..=100).contains(&p) {
+        return Err(ApiError::invalid("priority", "must be within -100..=100"));
+    }
+    Ok(p)
+}
+
+/// A batch of `n` child jobs (a regression's cases, a study's draws: `what`) must fit in the
+/// job queue at all: else 422 naming `field`, with `advice`. (Whether it fits now is the
+/// scheduler's 429.)
+pub(crate) fn fits_queue(s: &AppState, n: usize, field: &str, what: &str, advice: &str) -> ApiResult<()> {
+    let cap = s.sched.capacity();
+    if n > cap {
+        return Err(ApiError::invalid(
+            field,
+            format!("{n} {what}s are {n} {what} jobs, more than the job queue holds ({cap}: `--queue-capacity`); {advice}"),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads `limit` and `offset` query parameters (defaults 50 and 0; limit at most 500).
 pub(crate) fn page(q: &std::collections::HashMap<String, String>) -> ApiResult<(i64, i64)> {
     let limit = match q.get("limit") {

@@ -88,10 +88,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
         ApiError::BadRequest { field: Some(f), .. } if f == "cases" => ApiError::bad("cases", "must be \"all\" or a list of case names"),
         e => e,
     })?;
-    let priority = req.priority.unwrap_or(0);
-    if !(-100..=100).contains(&priority) {
-        return Err(ApiError::invalid("priority", "must be within -100..=100"));
-    }
+    let priority = super::priority_of(req.priority)?;
     if s.catalog.cases.is_empty() {
         return Err(ApiError::invalid("cases", "the catalog is empty"));
     }
@@ -112,17 +109,7 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
             v
         }
     };
-    if chosen.len() > s.sched.capacity() {
-        return Err(ApiError::invalid(
-            "cases",
-            format!(
-                "{} cases are {} case jobs, more than the job queue holds ({}: `--queue-capacity`); run fewer cases at a time",
-                chosen.len(),
-                chosen.len(),
-                s.sched.capacity()
-            ),
-        ));
-    }
+    super::fits_queue(&s, chosen.len(), "cases", "case", "run fewer cases at a time")?;
     let names: Vec<&str> = chosen.iter().map(|c| c.name.as_str()).collect();
     let snapshot: Vec<serde_json::Value> = chosen.iter().map(|c| serde_json::json!({"name": c.name, "text": c.text})).collect();
     let new = NewJob {

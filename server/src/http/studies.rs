@@ -76,25 +76,12 @@ async fn create(State(s): State<AppState>, body: Result<Bytes, BytesRejection>) 
     if !(1..=MAX_DRAWS).contains(&req.draws) {
         return Err(ApiError::invalid("draws", format!("must be within 1..={MAX_DRAWS}")));
     }
-    if req.draws > s.sched.capacity() {
-        return Err(ApiError::invalid(
-            "draws",
-            format!(
-                "{} draws are {} draw jobs, more than the job queue holds ({}: `--queue-capacity`); run a smaller study",
-                req.draws,
-                req.draws,
-                s.sched.capacity()
-            ),
-        ));
-    }
+    super::fits_queue(&s, req.draws, "draws", "draw", "run a smaller study")?;
     let seed = req.seed.unwrap_or(1);
     if seed > MAX_SEED {
         return Err(ApiError::invalid("seed", format!("must be within 0..={MAX_SEED}")));
     }
-    let priority = req.priority.unwrap_or(0);
-    if !(-100..=100).contains(&priority) {
-        return Err(ApiError::invalid("priority", "must be within -100..=100"));
-    }
+    let priority = super::priority_of(req.priority)?;
     let over = req.spec.unwrap_or_else(|| serde_json::json!({}));
     // The spec check builds the pneumatic bench: off the async threads.
     let spec = tokio::task::spawn_blocking(move || StudySpec::from_overrides(&over.to_string()))
