@@ -326,13 +326,21 @@ fn check_notes_search_and_report(s: &Session, base: &str, out: &Path) {
     s.goto(&format!("{base}/#/jobs"));
     let search = s.wait("the job search", 20, || s.try_find("#jobs-search"));
     s.send_keys(&search, "LOOSE AGAIN");
+    // Read in one script: the list re-renders on every job event, and an element found in one
+    // WebDriver call can be stale by the next.
     s.wait("the search result", 20, || {
-        let rows = s.find_all("#jobs-table tr[data-job]");
-        (rows.len() == 1 && s.text(&rows[0]).contains(JOB_NAME)).then_some(())
+        let v = s.exec(
+            "const r = document.querySelectorAll('#jobs-table tr[data-job]'); return r.length === 1 ? r[0].textContent : null",
+            json!([]),
+        );
+        v.as_str().filter(|t| t.contains(JOB_NAME)).map(|_| ())
     });
     s.clear(&search);
     s.send_keys(&search, "no such words");
-    s.wait("no match", 20, || s.try_find("#jobs-body").filter(|e| s.text(e).contains("No job matches")).map(|_| ()));
+    s.wait("no match", 20, || {
+        let v = s.exec("const b = document.getElementById('jobs-body'); return b ? b.textContent : null", json!([]));
+        v.as_str().filter(|t| t.contains("No job matches")).map(|_| ())
+    });
 
     // The report, printed to PDF by Chromium, read back by pdftotext.
     s.goto(&format!("{base}/api/runs/{run_id}/report"));
