@@ -50,7 +50,7 @@ pub use decimate::{
 };
 pub use error::{AnalysisError, CsvError, Result};
 pub use hilbert::{Instantaneous, analytic_signal, instantaneous};
-pub use onset::{ChangePoint, ChangePointConfig, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks, residual_blocks};
+pub use onset::{ChangePoint, ChangePointConfig, Nuisance, OnsetSignals, OnsetTracks, PartSignature, ResidualBlocks, residual_blocks};
 pub use peaks::{HalfPowerBand, Peak, find_peaks, half_power_band};
 pub use positioning::{ARCSEC_RAD, PositioningReport, PositioningTolerance, final_command_pose, positioning_report};
 pub use recording::{Channel, Recording};

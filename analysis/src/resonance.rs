@@ -893,6 +893,26 @@ mod tests {
         assert!(fit.residual_ratio < 1.5 && fit.residual_ratio > 0.6, "{}", fit.residual_ratio);
     }
 
+    /// Bins of zero weight are excluded: the residual ratio divides the weighted residual by
+    /// the weighted bins less the 4 fitted real coefficients, whatever the excluded bins hold.
+    #[test]
+    fn zero_weight_bins_do_not_count() {
+        let f = grid();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let nd = Normal::new(0.0, 0.1).unwrap();
+        let (fn_hz, zeta) = (11.0, 0.02);
+        let y: Vec<Complex64> =
+            f.iter().map(|&fi| 0.5 * resonance_shape(fi, fn_hz, zeta) + Complex64::new(nd.sample(&mut rng), nd.sample(&mut rng))).collect();
+        let range = window_range(&f, fn_hz, ResonanceFitConfig::default().half_width_rel(zeta));
+        // Every third bin excluded, and its value made absurd.
+        let w: Vec<f64> = (0..f.len()).map(|j| if j % 3 == 0 { 0.0 } else { 50.0 }).collect();
+        let y2: Vec<Complex64> = y.iter().enumerate().map(|(j, v)| if j % 3 == 0 { Complex64::new(1e6, 0.0) } else { *v }).collect();
+        let fit = fit_at(&f, &[FitChannel { y: &y2, weight: &w }], fn_hz, zeta, range.clone()).unwrap().unwrap();
+        let weighted = range.clone().filter(|j| j % 3 != 0).count() as f64;
+        assert_eq!(fit.residual_ratio, fit.residual / (weighted - 4.0));
+        assert!(fit.residual_ratio > 0.5 && fit.residual_ratio < 2.0, "{}", fit.residual_ratio);
+    }
+
     /// A lightly damped resonance in noise: the full model's `c0` trades against the slope
     /// term (`t D = -1/2 + i zeta D` near `fn`) and comes out barely significant, while the
     /// reduced model sees it clearly; on noise only both stay small.

@@ -175,7 +175,15 @@ mod tests {
     fn blocks(t0: f64) -> ResidualBlocks {
         let time_s: Vec<f64> = (0..20).map(|b| b as f64 + 0.5).collect();
         let measured = time_s.iter().map(|&t| Complex64::new(if t < t0 { 0.0 } else { 1.0 }, 0.0)).collect();
-        ResidualBlocks { measured, predicted: vec![Complex64::new(1.0, 0.0); 20], variance: vec![0.25; 20], time_s, crossing: None }
+        ResidualBlocks {
+            measured,
+            predicted: vec![Complex64::new(1.0, 0.0); 20],
+            variance: vec![0.25; 20],
+            time_s,
+            crossing: None,
+            nuisance: vec![],
+            dispersion_scaled: false,
+        }
     }
 
     #[test]
