@@ -88,6 +88,10 @@ pub struct PartTruth {
     pub gap_m: Option<f64>,
     /// When the sweep passes its frequency, in s.
     pub crossing_s: f64,
+    /// The sweep's frequency when it works loose, in Hz (`None`: loose from the start; absent
+    /// from draws stored before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub onset_sweep_hz: Option<f64>,
     /// Its frequency band (index into `freq_bands_hz`).
     pub band: Option<usize>,
 }
@@ -108,9 +112,17 @@ impl PartTruth {
     }
 
     /// Whether its onset can be seen: it works loose at least `lead_s` before the sweep
-    /// reaches its frequency (`None` for a part loose from the start).
-    pub fn onset_observable(&self, lead_s: f64) -> Option<bool> {
-        self.onset_s.map(|t| self.crossing_s - t >= lead_s)
+    /// reaches its frequency, and the sweep is then at `min_freq_ratio` of its frequency or
+    /// more (`None` for a part loose from the start). Below that the part, rigid or loose,
+    /// moves with the platform: its apparent mass over a rigid part's, `r^2 / (1 - r^2)` at
+    /// `r = f / fn`, is 0.56 of its mass at `r = 0.6`, 0.19 at `r = 0.4` and 0.04 at
+    /// `r = 0.2`, so the record before the onset and the record after it look the same and no
+    /// detector can tell the one from the other.
+    pub fn onset_observable(&self, lead_s: f64, min_freq_ratio: f64) -> Option<bool> {
+        self.onset_s.map(|t| {
+            let ratio = self.onset_sweep_hz.map_or(1.0, |f| f / self.freq_hz);
+            self.crossing_s - t >= lead_s && ratio >= min_freq_ratio
+        })
     }
 }
 
@@ -195,6 +207,14 @@ fn crossing_s(law: SweepLaw, f0: f64, f1: f64, duration_s: f64, freq_hz: f64) ->
     }
 }
 
+/// The sweep's frequency at `t_s`, in Hz (the inverse of [`crossing_s`]).
+fn sweep_hz_at(law: SweepLaw, f0: f64, f1: f64, duration_s: f64, t_s: f64) -> f64 {
+    match law {
+        SweepLaw::Linear => f0 + (f1 - f0) * t_s / duration_s,
+        SweepLaw::Logarithmic => f0 * (f1 / f0).powf(t_s / duration_s),
+    }
+}
+
 /// Draws one loose part for a sweep along `dof`.
 fn draw_part(
     rng: &mut ChaCha8Rng,
@@ -202,6 +222,7 @@ fn draw_part(
     dof: usize,
     freq_hz: f64,
     cross: &dyn Fn(f64) -> f64,
+    sweep_hz_at: &dyn Fn(f64) -> f64,
     fade_s: f64,
 ) -> (LoosePart, PartTruth) {
     let mass_kg = log_uniform(rng, d.part_mass_kg);
@@ -261,6 +282,7 @@ fn draw_part(
         onset_s,
         gap_m,
         crossing_s: crossing,
+        onset_sweep_hz: onset_s.map(sweep_hz_at),
         band: None,
     };
     (part, truth)
@@ -325,6 +347,7 @@ fn draw_once(spec: &StudySpec, rng: &mut ChaCha8Rng) -> (JobSpec, Option<(JobSpe
         1
     };
     let cross = |f: f64| crossing_s(law, f0, s.end_hz, duration_s, f);
+    let sweep_hz_at = |t: f64| sweep_hz_at(law, f0, s.end_hz, duration_s, t);
     let mut parts = Vec::new();
     let mut truths: Vec<PartTruth> = Vec::new();
     for _ in 0..n_parts {
@@ -335,7 +358,7 @@ fn draw_once(spec: &StudySpec, rng: &mut ChaCha8Rng) -> (JobSpec, Option<(JobSpe
             }
             freq = uniform(rng, d.part_freq_hz);
         }
-        let (p, mut t) = draw_part(rng, d, dof, freq, &cross, s.fade_s);
+        let (p, mut t) = draw_part(rng, d, dof, freq, &cross, &sweep_hz_at, s.fade_s);
         t.band = spec.band_of(freq);
         parts.push(p);
         truths.push(t);
@@ -463,6 +486,9 @@ pub struct PartResult {
     pub mass_within_20pct: Option<bool>,
     /// Onset within the tolerance, for a found part whose onset is observable.
     pub onset_right: Option<bool>,
+    /// The matching finding's onset, in s (`None`: reported loose from the start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub found_onset_s: Option<f64>,
     /// The matching finding's mass estimate, in kg.
     pub found_mass_kg: Option<f64>,
 }
@@ -573,6 +599,7 @@ fn judge(spec: &StudySpec, parts: &[PartTruth], findings: &[Finding]) -> (Vec<Pa
             location_reason: None,
             mass_within_20pct: None,
             onset_right: None,
+            found_onset_s: None,
             found_mass_kg: None,
         };
         if let Some((i, err)) = best {
@@ -583,10 +610,13 @@ fn judge(spec: &StudySpec, parts: &[PartTruth], findings: &[Finding]) -> (Vec<Pa
             r.location = Some(score_location(&f.location, t));
             r.location_reason = f.location.reason.clone();
             r.found_mass_kg = f.mass_kg;
+            r.found_onset_s = f.onset_s;
             if t.gap_m.is_none() {
                 r.mass_within_20pct = Some(f.mass_kg.is_some_and(|m| (m - t.mass_kg).abs() <= 0.2 * t.mass_kg));
             }
-            if let (Some(true), Some(onset)) = (t.onset_observable(spec.onset_observable_lead_s), t.onset_s) {
+            if let (Some(true), Some(onset)) =
+                (t.onset_observable(spec.onset_observable_lead_s, spec.onset_observable_freq_ratio), t.onset_s)
+            {
                 r.onset_right = Some(f.onset_s.is_some_and(|o| (o - onset).abs() <= spec.onset_tolerance_s));
             }
         }
@@ -652,6 +682,7 @@ pub fn run_draw(spec: &StudySpec, d: &Draw, detect: &DetectConfig, cancel: Optio
                 location_reason: None,
                 mass_within_20pct: None,
                 onset_right: None,
+                found_onset_s: None,
                 found_mass_kg: None,
             })
             .collect();
@@ -1126,6 +1157,27 @@ mod tests {
     fn crossing_times() {
         assert!((crossing_s(SweepLaw::Linear, 0.0, 18.0, 90.0, 9.0) - 45.0).abs() < 1e-12);
         assert!((crossing_s(SweepLaw::Logarithmic, 2.0, 8.0, 60.0, 4.0) - 30.0).abs() < 1e-12);
+        assert!((sweep_hz_at(SweepLaw::Linear, 0.0, 18.0, 90.0, 45.0) - 9.0).abs() < 1e-12);
+        assert!((sweep_hz_at(SweepLaw::Logarithmic, 2.0, 8.0, 60.0, 30.0) - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_onset_is_observable_with_lead_and_with_the_sweep_near_the_part() {
+        let mut t = truth(10.0, [0.0; 3]);
+        assert_eq!(t.onset_observable(5.0, 0.6), None);
+        // Loose at 40 s, sweep at 8 Hz (0.8 fn), crossing at 50 s: observable.
+        (t.onset_s, t.onset_sweep_hz) = (Some(40.0), Some(8.0));
+        assert_eq!(t.onset_observable(5.0, 0.6), Some(true));
+        // 3 s before the crossing: too late to see it rigid at the part's frequency.
+        t.onset_s = Some(47.0);
+        assert_eq!(t.onset_observable(5.0, 0.6), Some(false));
+        // Early, with the sweep at 2 Hz (0.2 fn): rigid and loose look the same.
+        (t.onset_s, t.onset_sweep_hz) = (Some(10.0), Some(2.0));
+        assert_eq!(t.onset_observable(5.0, 0.6), Some(false));
+        assert_eq!(t.onset_observable(5.0, 0.0), Some(true));
+        // A draw stored before the sweep frequency was recorded: the lead alone decides.
+        t.onset_sweep_hz = None;
+        assert_eq!(t.onset_observable(5.0, 0.6), Some(true));
     }
 
     fn truth(freq_hz: f64, position_m: [f64; 3]) -> PartTruth {
@@ -1138,6 +1190,7 @@ mod tests {
             onset_s: None,
             gap_m: None,
             crossing_s: 50.0,
+            onset_sweep_hz: None,
             band: Some(1),
         }
     }

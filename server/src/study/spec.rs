@@ -188,8 +188,14 @@ pub struct StudySpec {
     /// A found part's onset is right within this, in s.
     pub onset_tolerance_s: f64,
     /// An onset is observable when the part works loose at least this long before the sweep
-    /// reaches its frequency, in s.
+    /// reaches its frequency, in s, ...
     pub onset_observable_lead_s: f64,
+    /// ... and the sweep is at this fraction of the part's frequency or more when it works
+    /// loose (below it the part moves with the platform, loose or not:
+    /// [`super::PartTruth::onset_observable`]). A spec stored without it (before it existed)
+    /// reads as 0, the lead alone, as it was judged then.
+    #[serde(default)]
+    pub onset_observable_freq_ratio: f64,
     /// Edges of the frequency bands the results are split by, in Hz (ascending).
     pub freq_bands_hz: Vec<f64>,
     /// Draws the job validation refuses (the excitation check) are drawn again, at most this
@@ -271,6 +277,7 @@ impl Default for StudySpec {
             rattle_match_tolerance_rel: 0.15,
             onset_tolerance_s: 5.0,
             onset_observable_lead_s: 5.0,
+            onset_observable_freq_ratio: 0.6,
             freq_bands_hz: vec![3.0, 7.0, 12.0, 17.0],
             max_redraws: 20,
             noise: NoiseDist { one_x_fraction: 0.5, scale: r(1.0, 5.0) },
@@ -363,6 +370,7 @@ impl StudySpec {
         fraction("rattle_match_tolerance_rel", self.rattle_match_tolerance_rel)?;
         nonneg("onset_tolerance_s", self.onset_tolerance_s)?;
         nonneg("onset_observable_lead_s", self.onset_observable_lead_s)?;
+        fraction("onset_observable_freq_ratio", self.onset_observable_freq_ratio)?;
         if self.freq_bands_hz.len() < 2 {
             return Err(("freq_bands_hz".into(), "needs at least two edges".into()));
         }
