@@ -62,6 +62,7 @@ fn a_small_study_keeps_its_rates() {
         "location_unknown",
         "mass_within_20pct",
         "onset_right",
+        "false_onset",
         "strata",
     ] {
         assert!(v.get(key).is_some(), "the report lacks {key}");
@@ -107,6 +108,9 @@ fn a_small_study_keeps_its_rates() {
     let placed = num(&v["location_right"], "k") + num(&v["location_wrong"], "k") + num(&v["location_unknown"], "k");
     assert_eq!(placed, num(&v, "found"), "every found part is scored right, wrong or unknown");
     assert!(rate("mass_within_20pct") >= 0.3, "{table}");
+    // 1 of 20 found parts loose from the start here, 18 of 292 on the 1000 draws of seed 1
+    // (issue 24).
+    assert!(num(&v["false_onset"], "n") >= 10.0 && rate("false_onset") <= 0.25, "{table}");
     let svg_text = std::fs::read_to_string(&svg).unwrap();
     assert!(svg_text.starts_with("<svg") && svg_text.contains("POD, pneumatic bench"), "{}", &svg_text[..svg_text.len().min(200)]);
     // Deterministic for a seed, whatever the number of threads: the same draws on one thread.

@@ -726,6 +726,8 @@ pub struct Rates {
     pub mass_within_20pct: Proportion,
     /// Found parts with an observable onset, reported within the tolerance.
     pub onset_right: Proportion,
+    /// Found parts loose from the start with an onset reported (a false onset).
+    pub false_onset: Proportion,
 }
 
 fn rates(draws: &[&DrawResult], part_ok: &dyn Fn(&PartResult) -> bool) -> Rates {
@@ -757,6 +759,7 @@ fn rates(draws: &[&DrawResult], part_ok: &dyn Fn(&PartResult) -> bool) -> Rates 
         location_right_of_placed: count(&|p| p.location.filter(|l| *l != LocationScore::Unknown).map(|l| l == LocationScore::Right)),
         mass_within_20pct: count(&|p| p.mass_within_20pct),
         onset_right: count(&|p| p.onset_right),
+        false_onset: count(&|p| p.truth.onset_s.is_none().then_some(p.found_onset_s.is_some())),
     }
 }
 
@@ -818,6 +821,8 @@ pub struct StudyReport {
     pub mass_within_20pct_1x_noise: Proportion,
     /// Observable onsets reported right.
     pub onset_right: Proportion,
+    /// Found parts loose from the start with an onset reported.
+    pub false_onset: Proportion,
     /// All rates with their intervals.
     pub overall: Rates,
     /// Rates per stratum: `sweep_dof`, `freq_band`, `noise`, `baseline`, `bench`.
@@ -966,6 +971,7 @@ pub fn report(
         mass_within_20pct: overall.mass_within_20pct,
         mass_within_20pct_1x_noise: rates(&one_x, &any).mass_within_20pct,
         onset_right: overall.onset_right,
+        false_onset: overall.false_onset,
         overall,
         strata,
         pod: pods,
@@ -1075,14 +1081,15 @@ pub fn table(r: &StudyReport) -> String {
         r.p95_freq_err_rel.map_or("n/a".into(), |x| format!("{:.2} %", x * 100.0)),
     ));
     s.push_str(&format!(
-        "location (found parts, against the reported 95 % intervals) right {}, wrong {}, unknown {}; right of those placed {}\nmass within 20 % {} (1x noise {})\nonset right {}\n\n",
+        "location (found parts, against the reported 95 % intervals) right {}, wrong {}, unknown {}; right of those placed {}\nmass within 20 % {} (1x noise {})\nonset right {}; onset reported on a part loose from the start {}\n\n",
         prop(&r.location_right),
         prop(&r.location_wrong),
         prop(&r.location_unknown),
         prop(&r.overall.location_right_of_placed),
         prop(&r.mass_within_20pct),
         prop(&r.mass_within_20pct_1x_noise),
-        prop(&r.onset_right)
+        prop(&r.onset_right),
+        prop(&r.false_onset)
     ));
     s.push_str("| stratum | draws | false alarms [95 %] | detected [95 %] | extra/run | freq err median / p95 | location right | location unknown | mass within 20 % | onset right |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
