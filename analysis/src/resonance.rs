@@ -893,6 +893,20 @@ mod tests {
         assert!(fit.residual_ratio < 1.5 && fit.residual_ratio > 0.6, "{}", fit.residual_ratio);
     }
 
+    /// The coarse damping grid runs log-spaced from `zeta_min` to exactly `zeta_max`.
+    #[test]
+    fn zeta_grid_spans_min_to_max_log_spaced() {
+        let cfg = ResonanceFitConfig::default();
+        let z = zeta_grid(&cfg);
+        assert_eq!(z.len(), cfg.zeta_steps);
+        assert_eq!(z[0], cfg.zeta_min);
+        assert!((z[z.len() - 1] / cfg.zeta_max - 1.0).abs() < 1e-12, "{z:?}");
+        let ratio = z[1] / z[0];
+        assert!(z.windows(2).all(|w| (w[1] / w[0] / ratio - 1.0).abs() < 1e-12), "{z:?}");
+        let one = ResonanceFitConfig { zeta_steps: 1, ..cfg };
+        assert_eq!(zeta_grid(&one), vec![cfg.zeta_min]);
+    }
+
     /// Bins of zero weight are excluded: the residual ratio divides the weighted residual by
     /// the weighted bins less the 4 fitted real coefficients, whatever the excluded bins hold.
     #[test]

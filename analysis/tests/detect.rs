@@ -30,6 +30,12 @@ fn loose_part_11hz_fit_is_accurate() {
     assert!((m - 0.5).abs() < 0.03, "{m}");
     let se = f.mass_std_err_kg.unwrap();
     assert!(se > 0.0 && se < 0.02, "{se}");
+    // A linear part: not flagged non-linear, no warning; the half-power cross-check agrees
+    // with the fit (0.0202 measured), and the peak stands 2.1 dB over the baseline's.
+    assert!(!f.nonlinear && f.warnings.is_empty(), "{f:?}");
+    let hp = f.half_power_damping_ratio.unwrap();
+    assert!((hp - 0.02).abs() < 0.1 * 0.02, "{hp}");
+    assert!(f.strength_db > 1.0 && f.strength_db < 6.0, "{}", f.strength_db);
 }
 
 #[test]
@@ -172,6 +178,11 @@ fn several_baselines_band_and_pass() {
     assert!(a.channels.iter().all(|c| c.band_upper.is_some()));
     let a = d.analyze(&loose(&[Part::loose(0.5, 11.0, 0.02)], 35), &bases, Some(&TestBench)).unwrap();
     assert!((a.verdict.findings[0].frequency_hz - 11.0).abs() < 0.22);
+    // The baselines' spread bounds the wrench noise in its own unit (N per driven unit,
+    // divided by w^4 into kg^2): the mass stays as sure as with one baseline.
+    let f = &a.verdict.findings[0];
+    let (m, se) = (f.mass_kg.unwrap(), f.mass_std_err_kg.unwrap());
+    assert!((m - 0.5).abs() < 0.05 && se > 0.0 && se < 0.02, "{m} +- {se}");
     let json = serde_json::to_string(&a).unwrap();
     assert!(json.contains("\"verdict\":\"loose_part\""));
     assert!(json.contains("\"region\":\"centre\""));
@@ -328,4 +339,34 @@ fn the_report_lists_rejected_candidates_with_their_reason() {
     old.as_object_mut().unwrap().remove("rejected");
     let back: Analysis = serde_json::from_value(old).unwrap();
     assert!(back.rejected.is_empty());
+}
+
+/// The dashboard's coherence: the driven pose against the reference over the swept band, and
+/// one curve per channel on the analysis grid, all in [0, 1]; on a clean sweep the reference
+/// explains the driven pose (median coherence in the band above 0.9).
+#[test]
+fn the_analysis_carries_coherence_per_channel() {
+    let base = baseline(51);
+    let run = loose(&[Part::loose(0.5, 11.0, 0.02)], 52);
+    let model = TestBench;
+    let mut d = Detector::new(DetectConfig::default());
+    let a = d.analyze(&run, std::slice::from_ref(&base), Some(&model)).unwrap();
+    assert!(a.coherence_df_hz > 0.0 && a.coherence_df_hz < 0.2, "{}", a.coherence_df_hz);
+    let in_band: Vec<f64> = (0..a.coherence.len())
+        .filter(|&k| (a.band_hz[0]..=a.band_hz[1]).contains(&(k as f64 * a.coherence_df_hz)))
+        .map(|k| a.coherence[k])
+        .collect();
+    assert!(in_band.len() > 50, "{}", in_band.len());
+    assert!(a.coherence.iter().all(|c| (0.0..=1.0 + 1e-9).contains(c)));
+    let mut sorted = in_band.clone();
+    sorted.sort_by(f64::total_cmp);
+    assert!(sorted[sorted.len() / 2] > 0.9, "{sorted:?}");
+    assert_eq!(a.phases.len(), a.channels.len());
+    for (p, c) in a.phases.iter().zip(&a.channels) {
+        assert_eq!(p.name, c.name);
+        assert_eq!(p.coherence.len(), a.freq_hz.len(), "{}", p.name);
+        assert!(p.coherence.iter().all(|c| (0.0..=1.0 + 1e-9).contains(c)), "{}", p.name);
+    }
+    let off = Detector::new(DetectConfig { coherence: false, ..DetectConfig::default() }).analyze(&run, &[base], Some(&model)).unwrap();
+    assert!(off.coherence.is_empty() && off.coherence_df_hz == 0.0);
 }

@@ -484,8 +484,11 @@ mod tests {
                 "seed001-config1",
                 "verdict Pass, expected LoosePart",
             ),
-            // The search stops after the first finding: the second of two parts is lost.
-            ("max_findings = 1", DetectConfig { max_findings: 1, ..d() }, "two-parts-7-13", "no finding matches 13 Hz"),
+            // The search stops after the first finding: the weaker of two parts (7 Hz; the scan
+            // takes the 13 Hz part first) is lost. (Until the onset model fitted its nuisance and
+            // dispersion, the 13 Hz finding also got a false onset from the 7 Hz part left in its
+            // residual, and failed too.)
+            ("max_findings = 1", DetectConfig { max_findings: 1, ..d() }, "two-parts-7-13", "no finding matches 7 Hz"),
             // The acceptance threshold raised 100x (8 -> 800): the weakest findings (a 100 g part
             // at snr ~500) are lost.
             ("min_snr x 100", DetectConfig { min_snr: d().min_snr * 100.0, ..d() }, "mass-0100g", "verdict Pass, expected LoosePart"),

@@ -162,4 +162,41 @@ mod tests {
         assert!((top - 9.9).abs() < 0.15, "{top}");
         assert_eq!(max_sweep_freq(&[0.0, 1.0, -1.0], fs), None);
     }
+
+    /// The swept band of a 1-10 Hz linear sweep over 40 s at 100 Hz: the top is the 99th
+    /// percentile of the instantaneous frequency (9.91 Hz; the Hilbert transform's ends add 2 %)
+    /// less the 5 % margin, the bottom the
+    /// larger of the 1st percentile plus 5 % and a tenth of the top, and the grid runs on the
+    /// FFT's bins (`df = fs / len`) from the bottom to the top.
+    #[test]
+    fn swept_band_of_a_linear_sweep() {
+        let fs = 100.0;
+        let n = 4000;
+        let x: Vec<f64> = (0..n).map(|i| i as f64 / fs).map(|t| (2.0 * std::f64::consts::PI * (t + 0.1125 * t * t)).sin()).collect();
+        let cfg = DetectConfig::default();
+        let mut an = SpectrumAnalyzer::new();
+        let b = swept_band(&mut an, &x, fs, n, None, &cfg).unwrap();
+        assert!((b.hi / (9.91 * 0.95) - 1.0).abs() < 0.03, "{}", b.hi);
+        assert!((b.lo / (1.09 * 1.05) - 1.0).abs() < 0.05, "{}", b.lo);
+        let df = fs / fast_len_at_most(n) as f64;
+        let (first, last) = (b.grid.groups[0].0, b.grid.groups[b.grid.groups.len() - 1].1);
+        assert_eq!(first, (b.lo / df).ceil() as usize);
+        assert!(last as f64 * df <= b.hi + df && last as f64 * df >= b.hi - 2.0 * df, "{last} {df} {}", b.hi);
+        // A design top above the record's (a run cut short): the bottom follows the design.
+        let cut = swept_band(&mut an, &x, fs, n, Some(30.0), &cfg).unwrap();
+        assert!((cut.lo - 3.0).abs() < 1e-12, "{}", cut.lo);
+    }
+
+    /// The edge test is strict: a fit window that ends exactly on the band's end is not cut.
+    #[test]
+    fn a_window_ending_on_the_band_edge_is_not_cut() {
+        let fit = ResonanceFitConfig::default();
+        let (fn_hz, zeta) = (10.0, 0.02);
+        let hw = fit.half_width_rel(zeta);
+        let band = [fn_hz * (1.0 - hw), fn_hz * (1.0 + hw)];
+        assert!(!cut_by_band_edge(fn_hz, zeta, band, &fit));
+        assert!(band_edge_warning(fn_hz, zeta, band, &fit).is_none());
+        assert!(cut_by_band_edge(fn_hz, zeta, [band[0] * 1.001, band[1]], &fit));
+        assert!(cut_by_band_edge(fn_hz, zeta, [band[0], band[1] * 0.999], &fit));
+    }
 }

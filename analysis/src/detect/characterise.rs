@@ -501,4 +501,22 @@ mod tests {
         // No driven mass (pose only, or a rotational sweep): nothing to judge.
         assert_eq!(below_min_mass(&full(&[0.001]), None, &cfg), None);
     }
+
+    /// The build-up check by hand: a part at 5 Hz with 1 % damping builds up in
+    /// `1 / (2 pi 5 0.01) = 3.18 s` and has a half-power band `2 zeta fn = 0.1 Hz` wide. A
+    /// linear sweep at 0.025 Hz/s crosses it in 4 s (no warning), at 0.05 Hz/s in 2 s (warned).
+    #[test]
+    fn sweep_rate_warning_by_hand() {
+        let fs = 100.0;
+        let ramp = |rate: f64| {
+            let freq_hz: Vec<f64> = (0..(400.0 * fs) as usize).map(|i| 1.0 + rate * i as f64 / fs).collect();
+            let n = freq_hz.len();
+            Instantaneous { envelope: vec![1.0; n], phase_rad: vec![0.0; n], freq_hz, phasor: vec![Complex64::new(1.0, 0.0); n] }
+        };
+        assert_eq!(sweep_rate_warning(&ramp(0.025), fs, 5.0, 0.01), None);
+        let w = sweep_rate_warning(&ramp(0.05), fs, 5.0, 0.01).unwrap();
+        assert!(w.starts_with("sweep too fast at 5.00 Hz: crosses the half-power band in 2.00 s, build-up time 3.18 s"), "{w}");
+        // A sweep that never comes within 5 % of the part: no warning.
+        assert_eq!(sweep_rate_warning(&ramp(0.001), fs, 8.0, 0.01), None);
+    }
 }
