@@ -661,6 +661,14 @@ mod tests {
         let part = PartSignature { fn_hz: 10.5, zeta: 0.005, c0: Complex64::new(1.0, 0.0) };
         let r = tracks.residual_blocks(&part, &[], [5.0, 15.0], &cfg);
         assert_eq!((r.time_s.len(), r.crossing), (11, Some(6)));
+        // The blocks carry the configuration's dispersion setting and one mass shape each.
+        assert!(r.dispersion_scaled && r.nuisance.iter().all(|q| q.len() == 1));
+        let raw = ChangePointConfig { dispersion: false, nuisance: Nuisance { mass: false, stiffness: true, damping: true }, ..cfg };
+        let r = tracks.residual_blocks(&part, &[], [5.0, 15.0], &raw);
+        assert!(!r.dispersion_scaled && r.nuisance.iter().all(|q| q.len() == 2));
+        // Shapes at 10 Hz for the unit pose: stiffness 1, damping i w.
+        let w = 2.0 * PI * 10.0;
+        assert_eq!(r.nuisance[5], vec![Complex64::new(1.0, 0.0), Complex64::new(0.0, w)]);
     }
 
     /// Dispersion, by hand: the blocks of [`change_point_at_a_known_onset`] (LLR 28 at 7 s,

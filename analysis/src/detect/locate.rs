@@ -55,6 +55,10 @@ pub(super) struct LocateLimits {
 /// F_x, F_y, F_z, M_x, M_y, M_z), each equation weighted by `w` (per moment component), or
 /// `None` when the system cannot fix both coordinates (rank below 2).
 fn solve_xy(v: &[f64; 12], w: &[f64; 3]) -> Option<Vector2<f64>> {
+    // nalgebra's SVD panics on a NaN ("Singular value was NaN"): a non-finite input has no place.
+    if !v.iter().chain(w).all(|x| x.is_finite()) {
+        return None;
+    }
     let f = |k: usize| Complex64::new(v[2 * k], v[2 * k + 1]);
     let m = |k: usize| Complex64::new(v[6 + 2 * k], v[6 + 2 * k + 1]);
     // Rows (per moment component, complex): M_x = y F_z; M_y = -x F_z; M_z = x F_y - y F_x.
@@ -75,7 +79,7 @@ fn solve_xy(v: &[f64; 12], w: &[f64; 3]) -> Option<Vector2<f64>> {
     let sv = &svd.singular_values;
     let (hi, lo) = (sv.max(), sv.min());
     // Rank 2 within the double precision of the data.
-    if hi.is_nan() || hi <= 0.0 || lo <= hi * 1e-9 {
+    if hi <= 0.0 || lo <= hi * 1e-9 {
         return None;
     }
     let x = svd.solve(&b, 0.0).ok()?;
@@ -186,6 +190,27 @@ mod tests {
     }
 
     const LIMITS: LocateLimits = LocateLimits { platform_radius_m: 0.15, min_force_sigma: 3.0, std_err_floor_m: 0.0 };
+
+    /// The place needs rank 2: no force (every singular value 0), a NaN, or a force along x
+    /// only (its moment `M_z = -y F_x` fixes y, nothing fixes x) give none; a vertical force
+    /// fixes both.
+    #[test]
+    fn solve_xy_needs_rank_two() {
+        let w = [1.0; 3];
+        assert_eq!(solve_xy(&[0.0; 12], &w), None);
+        let mut nan = [0.0; 12];
+        nan[4] = f64::NAN;
+        assert_eq!(solve_xy(&nan, &w), None);
+        // F_x = 1, M_z = -y F_x with y = 0.05.
+        let mut fx = [0.0; 12];
+        (fx[0], fx[10]) = (1.0, -0.05);
+        assert_eq!(solve_xy(&fx, &w), None);
+        // F_z = 1 at (0.03, -0.04): M_x = y F_z, M_y = -x F_z.
+        let mut fz = [0.0; 12];
+        (fz[4], fz[6], fz[8]) = (1.0, -0.04, -0.03);
+        let xy = solve_xy(&fz, &w).unwrap();
+        assert!((xy[0] - 0.03).abs() < 1e-12 && (xy[1] + 0.04).abs() < 1e-12, "{xy:?}");
+    }
 
     #[test]
     fn a_vertical_point_force_at_r_gives_r_back() {

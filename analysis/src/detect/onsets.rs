@@ -196,4 +196,53 @@ mod tests {
         assert_eq!(combine_onsets(&blocks(0.0), Some(10.0), 20.0), None);
         assert_eq!(combine_onsets(&blocks(0.0), None, 20.0), None);
     }
+
+    /// A free decay off the sweep line: a 0-18 Hz sweep over 90 s (0.2 Hz/s) at 100 Hz, and a
+    /// part at 13 Hz (2 %, decay time 0.61 s) that drops onto its spring at 10 s, when the
+    /// sweep is near 2 Hz (its harmonics up to the third stay below 9.3 Hz). The burst's
+    /// start is the onset; noise alone, or the same burst while the sweep passes 13 Hz (65 s,
+    /// what the loose-from-start model predicts), gives none.
+    #[test]
+    fn a_free_decay_off_the_sweep_line_is_an_onset() {
+        let fs = 100.0;
+        let n = 9000;
+        let freq_hz: Vec<f64> = (0..n).map(|i| 0.2 * i as f64 / fs).collect();
+        let inst = Instantaneous { envelope: vec![1.0; n], phase_rad: vec![0.0; n], freq_hz, phasor: vec![Complex64::new(1.0, 0.0); n] };
+        let (fn_hz, zeta) = (13.0, 0.02);
+        let tau = 1.0 / (2.0 * PI * fn_hz * zeta);
+        let mut rng = 7u64;
+        let mut noise = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            1e-3 * ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+        };
+        let series = |t0: Option<f64>, noise: &mut dyn FnMut() -> f64| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    let t = i as f64 / fs;
+                    let burst = t0.filter(|&t0| t >= t0).map_or(0.0, |t0| (-(t - t0) / tau).exp() * (2.0 * PI * fn_hz * (t - t0)).sin());
+                    burst + noise()
+                })
+                .collect()
+        };
+        let mut an = SpectrumAnalyzer::new();
+        let with = series(Some(10.0), &mut noise);
+        let onset = free_decay_onset(&mut an, &with, fs, &inst, fn_hz, zeta, 30.0).unwrap().unwrap();
+        assert!((onset - 10.0).abs() < 0.7, "{onset}");
+        let quiet = series(None, &mut noise);
+        assert_eq!(free_decay_onset(&mut an, &quiet, fs, &inst, fn_hz, zeta, 30.0).unwrap(), None);
+        let on_line = series(Some(65.0), &mut noise);
+        assert_eq!(free_decay_onset(&mut an, &on_line, fs, &inst, fn_hz, zeta, 30.0).unwrap(), None);
+        // The onset is the burst's frame time less half the decay time (0.61 s here, capped
+        // at a quarter frame: 0.25 s); with 5 % damping (decay 0.245 s) the frame time less
+        // 0.122 s. The frames are 1 s (100 samples, 1 Hz bins) every 0.25 s.
+        let frames = stft(&mut an, &with, fs, 100, 25, WindowKind::Hann).unwrap().times_s;
+        let on_grid = |t: f64| frames.iter().any(|&g| (g - t).abs() < 1e-9);
+        assert!(on_grid(onset + 0.25), "{onset}");
+        let damped = 0.05;
+        let tau5 = 1.0 / (2.0 * PI * fn_hz * damped);
+        let onset5 = free_decay_onset(&mut an, &with, fs, &inst, fn_hz, damped, 30.0).unwrap().unwrap();
+        assert!(on_grid(onset5 + 0.5 * tau5) && (onset5 - 10.0).abs() < 0.7, "{onset5}");
+    }
 }
