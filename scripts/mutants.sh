@@ -10,7 +10,7 @@
 set -euo pipefail
 shard=${1:-0/20}
 out=${2:-$PWD/mutants-${shard//\//-}}
-repo=$(git rev-parse --show-toplevel)
+repo=$(cd "$(dirname "$0")" && git rev-parse --show-toplevel)
 command -v cargo-mutants > /dev/null || cargo install cargo-mutants --version 27.1.0 --locked
 work=$(mktemp -d)/hexbench
 git clone -q "$repo" "$work"

@@ -479,13 +479,13 @@ pub fn residual_blocks(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Hand-checkable blocks: prediction 1 per block, noise-free measurement 0 before `t0` and
     /// 1 after, variance 0.25. Each rigid block adds `(1 - 0) / 0.25 = 4`, each loose one
-    /// `(0 - 1) / 0.25 = -4`.
-    fn blocks(t0: f64, loose_value: f64) -> ResidualBlocks {
+    /// `(0 - 1) / 0.25 = -4` (the detector's onset tests use them too).
+    pub(crate) fn blocks(t0: f64, loose_value: f64) -> ResidualBlocks {
         let time_s: Vec<f64> = (0..20).map(|b| b as f64 + 0.5).collect();
         let measured = time_s.iter().map(|&t| Complex64::new(if t < t0 { 0.0 } else { loose_value }, 0.0)).collect();
         ResidualBlocks {

@@ -54,7 +54,11 @@ fn schemathesis_finds_no_failure_with_every_check() {
         .arg(here("schemathesis.toml"))
         .arg("run")
         .arg(format!("{}/api/openapi.json", s.base))
-        .args(["--checks", "all", "--max-examples", &examples, "--seed", "19", "--workers", "2", "--no-shrink"])
+        // One worker: with two, the seed's draws interleave differently from run to run, and
+        // one interleaving made schemathesis itself fail on POST /api/studies (a CPython "AST
+        // constructor recursion depth mismatch" inside hypothesis, no request sent), twice in a
+        // row. One worker is deterministic for the seed, and no slower (50 s against 65 s).
+        .args(["--checks", "all", "--max-examples", &examples, "--seed", "19", "--workers", "1", "--no-shrink"])
         .args(["--suppress-health-check", "all", "--request-timeout", "30"])
         .current_dir(work.path())
         .env("NO_COLOR", "1")

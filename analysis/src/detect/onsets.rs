@@ -173,17 +173,7 @@ mod tests {
     /// Blocks 0.5 s, 1.5 s, ...: prediction 1, variance 0.25, measured 0 before `t0` and 1 after
     /// (each rigid block is worth +4 for "loose from t0", each loose one -4).
     fn blocks(t0: f64) -> ResidualBlocks {
-        let time_s: Vec<f64> = (0..20).map(|b| b as f64 + 0.5).collect();
-        let measured = time_s.iter().map(|&t| Complex64::new(if t < t0 { 0.0 } else { 1.0 }, 0.0)).collect();
-        ResidualBlocks {
-            measured,
-            predicted: vec![Complex64::new(1.0, 0.0); 20],
-            variance: vec![0.25; 20],
-            time_s,
-            crossing: None,
-            nuisance: vec![],
-            dispersion_scaled: false,
-        }
+        crate::onset::tests::blocks(t0, 1.0)
     }
 
     #[test]
