@@ -247,6 +247,25 @@ fn upper_median(mut v: Vec<f64>) -> f64 {
 mod tests {
     use super::*;
 
+    /// The baselines' spread as a noise floor, by hand, with 3 baselines (factor 4/3): a pose
+    /// DOF keeps the spread, a wrench DOF takes it into kg^2 by `w^4` (at 10 Hz,
+    /// `(2 pi 10)^4 = 1.5585e7`), a coupled channel by `|H_base|^4`; a larger variance stays.
+    #[test]
+    fn the_baselines_spread_raises_the_variance_in_its_unit() {
+        let freq = [10.0];
+        let h = [Complex64::new(2.0, 0.0)];
+        let run = |spread: f64, var: f64, wrench: bool, coupled: bool| {
+            let mut v = [var];
+            raise_to_spread(&mut v, &[spread], &h, &freq, 3.0, Kind { wrench, coupled });
+            v[0]
+        };
+        assert_eq!(run(3.0, 0.0, false, false), 4.0);
+        let w4 = (2.0 * PI * 10.0f64).powi(4);
+        assert_eq!(run(3e6, 0.0, true, false), 4e6 / w4);
+        assert_eq!(run(3.0, 0.0, false, true), 4.0 / 16.0);
+        assert_eq!(run(3.0, 5.0, false, false), 5.0);
+    }
+
     #[test]
     fn weights_are_inverse_variances_above_a_floor() {
         assert_eq!(upper_median(vec![3.0, 1.0, 2.0, 5.0]), 3.0);
