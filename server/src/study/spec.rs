@@ -500,6 +500,13 @@ mod tests {
         assert!(e.starts_with("spec.max_redraws"), "{e}");
         let e = StudySpec::from_overrides(r#"{"rigid_fraction": 1.5}"#).unwrap_err();
         assert!(e.starts_with("spec.rigid_fraction: must be a fraction"), "{e}");
+        let e = StudySpec::from_overrides(r#"{"onset_observable_freq_ratio": 1.2}"#).unwrap_err();
+        assert!(e.starts_with("spec.onset_observable_freq_ratio: must be a fraction"), "{e}");
+        // A stored spec from before the field reads as 0 (the lead alone), as it was judged.
+        let mut stored = serde_json::to_value(StudySpec::default()).unwrap();
+        stored.as_object_mut().unwrap().remove("onset_observable_freq_ratio");
+        let old: StudySpec = serde_json::from_value(stored).unwrap();
+        assert_eq!(old.onset_observable_freq_ratio, 0.0);
         let e = StudySpec::from_overrides(r#"{"benches": {"electric": {"part_freq_hz": {"min": 5, "max": 13}}}}"#).unwrap_err();
         assert!(e.starts_with("spec.benches.electric.part_freq_hz: must lie inside"), "{e}");
         let e = StudySpec::from_overrides(r#"{"pneumatic_bench": {"preset": "stiff"}}"#).unwrap_err();
