@@ -13,7 +13,7 @@
 //! - `0` raw: `n` f64 little-endian.
 //! - `1` quantised: every sample is exactly `k * step` for an integer `k` (what a sensor with
 //!   that resolution reads). The second differences of `k` are zigzag-mapped and written as
-//!   LEB128 varints, and that stream is zstd-compressed (level 6).
+//!   LEB128 varints, and that stream is zstd-compressed (level 1).
 //! - `2` float: each sample's IEEE-754 bits XOR the previous sample's bits, split into 8 byte
 //!   planes (all least significant bytes first, ..., all sign/exponent bytes last), and the
 //!   planes are zstd-compressed.
@@ -31,7 +31,7 @@
 use thiserror::Error;
 
 const MAGIC: &[u8; 4] = b"HXC1";
-const ZSTD_LEVEL: i32 = 6;
+const ZSTD_LEVEL: i32 = 1;
 
 /// A blob that is not a valid channel.
 #[derive(Debug, Error)]
@@ -150,11 +150,38 @@ fn unplanes(blob: &[u8], n: usize) -> Result<Vec<u64>, CodecError> {
         .collect())
 }
 
-/// The pose the bench's forward kinematics gives for sample `i`'s legs from `guess`.
-fn predict(hex: &hexbench_sim::Hexapod, legs: &[&[f64]; 6], i: usize, guess: &hexbench_sim::Pose) -> hexbench_sim::Pose {
-    let opts = hexbench_sim::FkOptions { tolerance_m: 1e-10, max_iterations: 30, singular_rcond: 1e-9 };
-    let l = nalgebra::Vector6::from_fn(|k, _| legs[k][i]);
-    hex.forward(&l, guess, &opts).map_or(*guess, |(p, _)| p)
+/// The forward kinematics of encoding `3`, sample by sample: the pose the bench's FK gives
+/// for sample `i`'s legs from `guess` (the previous sample's pose). It keeps the inverse
+/// kinematics of the last prediction, so that when `guess` is that prediction, bit for bit
+/// (a zero residual, the usual case), the Newton solve starts without computing it again;
+/// the poses are the very same as [`hexbench_sim::Hexapod::forward`]'s.
+struct Predictor<'a> {
+    hex: &'a hexbench_sim::Hexapod,
+    /// The last prediction and its inverse kinematics.
+    last: Option<(hexbench_sim::Pose, hexbench_sim::LegState)>,
+}
+
+impl<'a> Predictor<'a> {
+    const OPTS: hexbench_sim::FkOptions = hexbench_sim::FkOptions { tolerance_m: 1e-10, max_iterations: 30, singular_rcond: 1e-9 };
+
+    fn new(hex: &'a hexbench_sim::Hexapod) -> Self {
+        Self { hex, last: None }
+    }
+
+    fn predict(&mut self, legs: &[&[f64]; 6], i: usize, guess: &hexbench_sim::Pose) -> hexbench_sim::Pose {
+        let l = nalgebra::Vector6::from_fn(|k, _| legs[k][i]);
+        let mut state = match self.last.take() {
+            Some((p, state)) if p.iter().zip(guess.iter()).all(|(a, b)| a.to_bits() == b.to_bits()) => state,
+            _ => self.hex.legs(guess),
+        };
+        match self.hex.forward_warm(&l, guess, &mut state, &Self::OPTS) {
+            Ok((p, _)) => {
+                self.last = Some((p, state));
+                p
+            }
+            Err(_) => *guess,
+        }
+    }
 }
 
 /// Encodes the six pose channels as FK residuals (encoding `3`); `None` when the lengths differ.
@@ -166,8 +193,9 @@ pub fn encode_pose(hex: &hexbench_sim::Hexapod, legs: &[&[f64]; 6], pose: &[&[f6
     }
     let mut res: [Vec<u64>; 6] = Default::default();
     let mut guess = hex.neutral_pose();
+    let mut fk = Predictor::new(hex);
     for i in 0..n {
-        let p = predict(hex, legs, i, &guess);
+        let p = fk.predict(legs, i, &guess);
         for k in 0..6 {
             res[k].push(pose[k][i].to_bits() ^ p[k].to_bits());
             guess[k] = pose[k][i];
@@ -205,8 +233,9 @@ pub fn decode_pose(hex: &hexbench_sim::Hexapod, legs: &[&[f64]; 6], blobs: &[&[u
     }
     let mut out: [Vec<f64>; 6] = Default::default();
     let mut guess = hex.neutral_pose();
+    let mut fk = Predictor::new(hex);
     for i in 0..n {
-        let p = predict(hex, legs, i, &guess);
+        let p = fk.predict(legs, i, &guess);
         for k in 0..6 {
             let v = f64::from_bits(p[k].to_bits() ^ res[k][i]);
             out[k].push(v);

@@ -8,7 +8,7 @@ use sqlx::Row;
 use sqlx::any::AnyRow;
 use sqlx::{AnyConnection, AnyPool};
 
-use super::{codec, from_json, name_of, now_ms, to_json};
+use super::{codec, from_json, name_of, now_ms};
 use crate::signatures::SignatureMatch;
 
 /// Everything a finished (or cancelled) job stores, written in one transaction together with
@@ -69,27 +69,35 @@ pub struct Blob {
 /// either way). With the bench's hexapod, the pose channels are stored as FK residuals of the
 /// legs (encoding 3: exact whatever the prediction, since the residual holds every differing bit).
 pub fn encode_channels(rec: &Recording, steps: &dyn Fn(&str) -> Option<f64>, hex: Option<&hexbench_sim::Hexapod>) -> Vec<Blob> {
-    let enc = |kind: &'static str, c: &Channel| Blob {
-        kind,
-        name: c.name.clone(),
-        unit: c.unit.clone(),
-        data: codec::encode(&c.samples, steps(&c.name)),
-    };
-    let mut out: Vec<_> = rec.channels.iter().map(|c| enc("measured", c)).chain(rec.commands.iter().map(|c| enc("command", c))).collect();
+    // The pose as FK residuals first: a residual of at most a byte a sample (a bench whose
+    // FK the codec's is, all zeros but for their header) is kept without trying the generic
+    // encodings, which would cost more time than the FK does and could not beat it by much.
+    let mut residuals: [Option<Vec<u8>>; 6] = Default::default();
     if let Some(hex) = hex
         && let Some(legs) = six(rec, &LEG_NAMES)
         && let Some(pose) = six(rec, &DOF_NAMES)
         && let Some(blobs) = codec::encode_pose(hex, &legs, &pose)
     {
-        for (k, blob) in blobs.into_iter().enumerate() {
-            if let Some(slot) = out.iter_mut().find(|c| c.kind == "measured" && c.name == DOF_NAMES[k])
-                && blob.len() < slot.data.len()
-            {
-                slot.data = blob;
-            }
-        }
+        residuals = blobs.map(Some);
     }
-    out
+    let enc = |kind: &'static str, c: &Channel, pose_slot: Option<usize>| {
+        let residual = pose_slot.and_then(|k| residuals[k].as_ref());
+        let data = match residual {
+            Some(r) if r.len() <= c.samples.len() => r.clone(),
+            Some(r) => {
+                let generic = codec::encode(&c.samples, steps(&c.name));
+                if r.len() < generic.len() { r.clone() } else { generic }
+            }
+            None => codec::encode(&c.samples, steps(&c.name)),
+        };
+        Blob { kind, name: c.name.clone(), unit: c.unit.clone(), data }
+    };
+    let pose_slot = |name: &str| DOF_NAMES.iter().position(|d| *d == name);
+    rec.channels
+        .iter()
+        .map(|c| enc("measured", c, pose_slot(&c.name)))
+        .chain(rec.commands.iter().map(|c| enc("command", c, None)))
+        .collect()
 }
 
 fn six<'a>(rec: &'a Recording, names: &[&str; 6]) -> Option<[&'a [f64]; 6]> {
@@ -107,15 +115,23 @@ pub async fn store_run(pool: &AnyPool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> s
         Some(a) => Some(name_of(&a.verdict.verdict)?),
         None => r.verdict.clone(),
     };
+    let t = std::time::Instant::now();
+    let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
     let mut tx = pool.begin().await?;
     let run_id = insert_run(&mut tx, r, verdict.as_deref(), blobs.iter().map(|b| b.data.len()).sum()).await?;
+    let t_channels = std::time::Instant::now();
     insert_channels(&mut tx, run_id, blobs).await?;
+    let channels_ms = ms(t_channels);
+    let t_spectra = std::time::Instant::now();
     if let Some(a) = r.analysis {
         insert_spectra(&mut tx, run_id, a, super::is_postgres(pool)).await?;
         super::findings::insert_findings(&mut tx, run_id, &a.verdict.findings, r.matches).await?;
     }
+    let spectra_ms = ms(t_spectra);
     super::jobs::finish_with_run(&mut tx, r.job_id, r.holder, r.end, run_id, verdict.as_deref(), r.error.as_deref()).await?;
+    let t_commit = std::time::Instant::now();
     tx.commit().await?;
+    tracing::debug!(run = run_id, total_ms = ms(t), channels_ms, spectra_ms, commit_ms = ms(t_commit), "run stored");
     Ok(run_id)
 }
 
@@ -162,6 +178,37 @@ async fn insert_channels(tx: &mut AnyConnection, run_id: i64, blobs: Vec<Blob>) 
 }
 
 /// One statement per channel: the points go in as one bound JSON array.
+/// Spectrum rows a statement: at most 12 x 256 = 3072 parameters, within SQLite's 32766 and
+/// PostgreSQL's 65535.
+const SPECTRA_ROWS: usize = 256;
+
+/// `INSERT INTO spectra ... VALUES` with `rows` rows of placeholders. PostgreSQL's share
+/// `$1` and `$2` (run and channel), ten a row after them; SQLite's are anonymous, twelve a
+/// row (SQLite looks a named parameter up by a linear search, which made a statement of
+/// thousands of them 5 times slower than the JSON it replaces).
+fn spectra_insert_sql(rows: usize, pg: bool) -> String {
+    use std::fmt::Write;
+    let mut sql = String::with_capacity(200 + rows * 64);
+    sql.push_str(
+        "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
+         run_phase_rad, baseline_phase_rad, coherence, baseline_band_lower, baseline_band_upper) VALUES ",
+    );
+    for r in 0..rows {
+        sql.push_str(if r == 0 { "(" } else { ", (" });
+        if pg {
+            let b = 3 + 10 * r;
+            let _ = write!(sql, "$1, $2");
+            for k in 0..10 {
+                let _ = write!(sql, ", ${}", b + k);
+            }
+        } else {
+            sql.push_str("?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?");
+        }
+        sql.push(')');
+    }
+    sql
+}
+
 async fn insert_spectra(tx: &mut AnyConnection, run_id: i64, a: &Analysis, pg: bool) -> sqlx::Result<()> {
     for c in &a.channels {
         let phase = a.phases.iter().find(|p| p.name == c.name);
@@ -183,23 +230,29 @@ async fn insert_spectra(tx: &mut AnyConnection, run_id: i64, a: &Analysis, pg: b
                 p.iter().all(|v| v.is_finite()).then_some((i, p, extra))
             })
             .collect();
-        let sql = if pg {
-            // The same JSON, read by PostgreSQL: a number's text back to float8 is exact.
-            "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
-             run_phase_rad, baseline_phase_rad, coherence, baseline_band_lower, baseline_band_upper) \
-             SELECT $1, $2, (value->>0)::bigint, (value->1->>0)::float8, (value->1->>1)::float8, (value->1->>2)::float8, \
-             (value->1->>3)::float8, (value->2->>0)::float8, (value->2->>1)::float8, (value->2->>2)::float8, \
-             (value->2->>3)::float8, (value->2->>4)::float8 \
-             FROM jsonb_array_elements($3::jsonb)"
-        } else {
-            "INSERT INTO spectra (run_id, channel, idx, freq_hz, run_magnitude, baseline_magnitude, ratio_magnitude, \
-             run_phase_rad, baseline_phase_rad, coherence, baseline_band_lower, baseline_band_upper) \
-             SELECT $1, $2, json_extract(value, '$[0]'), json_extract(value, '$[1][0]'), json_extract(value, '$[1][1]'), \
-             json_extract(value, '$[1][2]'), json_extract(value, '$[1][3]'), json_extract(value, '$[2][0]'), \
-             json_extract(value, '$[2][1]'), json_extract(value, '$[2][2]'), json_extract(value, '$[2][3]'), \
-             json_extract(value, '$[2][4]') FROM json_each($3)"
-        };
-        sqlx::query(sql).bind(run_id).bind(&c.name).bind(to_json(&points)?).execute(&mut *tx).await?;
+        // Multi-row inserts with every number bound (exact in both stores, no text on the
+        // way), `SPECTRA_ROWS` rows a statement.
+        for chunk in points.chunks(SPECTRA_ROWS) {
+            // Placeholders only: no value is in the text.
+            let sql = sqlx::AssertSqlSafe(spectra_insert_sql(chunk.len(), pg));
+            let mut q = sqlx::query(sql).persistent(chunk.len() == SPECTRA_ROWS);
+            if pg {
+                q = q.bind(run_id).bind(&c.name);
+            }
+            for (i, p, extra) in chunk {
+                if !pg {
+                    q = q.bind(run_id).bind(&c.name);
+                }
+                q = q.bind(*i as i64);
+                for v in p {
+                    q = q.bind(*v);
+                }
+                for v in extra {
+                    q = q.bind(*v);
+                }
+            }
+            q.execute(&mut *tx).await?;
+        }
     }
     Ok(())
 }
