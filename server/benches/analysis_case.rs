@@ -17,8 +17,10 @@ fn bench(c: &mut Criterion) {
     let model = bridge::model_of(job.bench(), Some(&job.spec().payload));
     let m: Option<&dyn BenchModel> = Some(model.as_ref());
     let mut det = Detector::new(DetectConfig::default());
-    c.bench_function("seed001_config1_pneumatic_model", |b| b.iter(|| black_box(det.analyze(&out.recording, &out.baselines, m).unwrap())));
-    let prepared = [det.prepare_baseline(out.baselines[0].clone(), m).unwrap()];
+    c.bench_function("seed001_config1_pneumatic_model", |b| {
+        b.iter(|| black_box(det.analyze_refs(&out.recording, &[out.baselines[0].as_ref()], m).unwrap()))
+    });
+    let prepared = [det.prepare_baseline(hexbench_analysis::Recording::clone(&out.baselines[0]), m).unwrap()];
     c.bench_function("seed001_config1_pneumatic_model_prepared_baseline", |b| {
         b.iter(|| black_box(det.analyze_prepared(&out.recording, &prepared, m).unwrap()))
     });

@@ -18,13 +18,13 @@ fn main() {
     let model = bridge::model_of(job.bench(), Some(&job.spec().payload));
     let m = Some(model.as_ref() as &dyn hexbench_analysis::BenchModel);
     let mut det = Detector::new(DetectConfig::default());
-    let prepared = [det.prepare_baseline(out.baselines[0].clone(), m).expect("prepared baseline")];
+    let prepared = [det.prepare_baseline(hexbench_analysis::Recording::clone(&out.baselines[0]), m).expect("prepared baseline")];
     for name in ["raw", "prepared"] {
         let mut times: Vec<Duration> = Vec::with_capacity(reps);
         for _ in 0..reps {
             let t = Instant::now();
             let a = if name == "raw" {
-                det.analyze(&out.recording, &out.baselines, m)
+                det.analyze_refs(&out.recording, &[out.baselines[0].as_ref()], m)
             } else {
                 det.analyze_prepared(&out.recording, &prepared, m)
             };

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use hexbench_analysis::{Analysis, DetectConfig, Detector, Recording};
-use hexbench_sim::{RunOutput, SimError, ValidJob};
+use hexbench_sim::{JobSpec, RunOutput, SimError, ValidJob};
 use serde::Serialize;
 
 use crate::bridge::take_recording;
@@ -85,8 +85,9 @@ pub struct Outcome {
     pub output: RunOutput,
     /// The same as a recording.
     pub recording: Recording,
-    /// The baselines it was compared with (empty when stopped before the analysis).
-    pub baselines: Vec<Recording>,
+    /// The baselines it was compared with (empty when stopped before the analysis); shared,
+    /// since a kept rigid twin serves many jobs at once.
+    pub baselines: Vec<Arc<Recording>>,
     /// The analysis; `None` when stopped before it, and for a positioning job.
     pub analysis: Option<Analysis>,
     /// The positioning report of a positioning job (a move to a set pose) that ran to its end.
@@ -146,11 +147,12 @@ pub fn is_positioning(job: &ValidJob) -> bool {
 pub fn analyze(
     job: &ValidJob,
     run: &Recording,
-    baselines: &[Recording],
+    baselines: &[Arc<Recording>],
     detect: &DetectConfig,
 ) -> Result<Analysis, hexbench_analysis::AnalysisError> {
     let model = crate::bridge::model_of(job.bench(), Some(&job.spec().payload));
-    Detector::new(*detect).analyze(run, baselines, Some(model.as_ref()))
+    let refs: Vec<&Recording> = baselines.iter().map(|b| b.as_ref()).collect();
+    Detector::new(*detect).analyze_refs(run, &refs, Some(model.as_ref()))
 }
 
 /// Runs a whole test: the job's motion on `driver`, its baseline, the analysis with `detect`.
@@ -179,7 +181,8 @@ pub fn run(
     let (DriverRun { output, failure }, baselines, twin_seed) = match baseline {
         Baseline::RigidTwin => {
             let seed = twin_seed(job.spec().seed);
-            let twin = job.spec().rigid_twin(seed).validate()?;
+            // Validated by the cache when it is simulated, not when a kept one serves.
+            let twin = job.spec().rigid_twin(seed);
             let (run, twin_rec, twin_s) = run_beside_twin(driver, job, &twin, progress);
             let run = run?;
             timing.simulate_s = t0.elapsed().as_secs_f64();
@@ -188,8 +191,8 @@ pub fn run(
             let twin_rec = if run.failure.is_none() && run.output.completed {
                 twin_rec?.map(|(rec, source)| {
                     timing.twin_reused = source == twin_cache::Source::Reused;
-                    // A copy of a kept twin; the twin itself when it was not kept.
-                    vec![Arc::try_unwrap(rec).unwrap_or_else(|kept| Recording::clone(&kept))]
+                    // A kept twin is shared, not copied (17 MB for config 1).
+                    vec![rec]
                 })
             } else {
                 None
@@ -199,7 +202,7 @@ pub fn run(
         Baseline::Recordings(r) => {
             let run = driver.run(job, &mut |f| progress(f * 0.95))?;
             timing.simulate_s = t0.elapsed().as_secs_f64();
-            (run, Some(r), None)
+            (run, Some(r.into_iter().map(Arc::new).collect()), None)
         }
     };
     let mut output = output;
@@ -263,7 +266,7 @@ fn run_positioning(driver: &dyn BenchDriver, job: &ValidJob, progress: &mut dyn 
 fn run_beside_twin(
     driver: &dyn BenchDriver,
     job: &ValidJob,
-    twin: &ValidJob,
+    twin: &JobSpec,
     progress: &mut dyn FnMut(f64) -> bool,
 ) -> (Result<DriverRun, PipelineError>, Result<Option<(Arc<Recording>, twin_cache::Source)>, SimError>, f64) {
     let cancel = AtomicBool::new(false);

@@ -25,7 +25,7 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 
 use hexbench_analysis::Recording;
-use hexbench_sim::{JobSpec, SimError, ValidJob};
+use hexbench_sim::{JobSpec, SimError};
 
 use crate::bridge::take_recording;
 
@@ -124,16 +124,18 @@ impl TwinCache {
         (entries.iter().filter(|e| e.twin.is_some()).count(), entries.iter().map(|e| e.bytes).sum())
     }
 
-    /// The recording of the rigid twin `twin`: a kept one, or simulated now (then kept).
-    /// `progress` gets the twin's fraction done (0 while waiting for another job's simulation
+    /// The recording of the rigid twin `twin`: a kept one, or validated and simulated now
+    /// (then kept). A kept twin is not validated again: its spec, the very same bit for bit,
+    /// was validated when it was simulated (validation is a pure function of the spec, and
+    /// its trajectory check costs about 16 ms of a config-1 job). `progress` gets the twin's fraction done (0 while waiting for another job's simulation
     /// of it) and returns `false` to cancel. `Ok(None)` when cancelled.
     ///
     /// # Errors
-    /// When the twin's simulation fails.
-    pub fn get_or_run(&self, twin: &ValidJob, progress: &mut dyn FnMut(f64) -> bool) -> Result<Option<(Arc<Recording>, Source)>, SimError> {
-        let key = if self.budget_bytes == 0 { None } else { twin_key(twin.spec()) };
+    /// When the twin's spec is invalid or its simulation fails.
+    pub fn get_or_run(&self, twin: &JobSpec, progress: &mut dyn FnMut(f64) -> bool) -> Result<Option<(Arc<Recording>, Source)>, SimError> {
+        let key = if self.budget_bytes == 0 { None } else { twin_key(twin) };
         let Some(key) = key else {
-            let mut out = twin.run(progress)?;
+            let mut out = twin.validate()?.run(progress)?;
             return Ok(out.completed.then(|| (Arc::new(take_recording(&mut out)), Source::Simulated)));
         };
         let mut entries = self.lock();
@@ -160,7 +162,7 @@ impl TwinCache {
         entries.push(Entry { key: key.clone(), twin: None, bytes: 0, last_used: Instant::now() });
         drop(entries);
         let pending = Pending { cache: self, key: &key };
-        let mut out = twin.run(progress)?;
+        let mut out = twin.validate()?.run(progress)?;
         if !out.completed {
             return Ok(None);
         }
@@ -195,7 +197,7 @@ mod tests {
     use crate::pipeline::twin_seed;
 
     /// Seed 001's config 1 shortened to 5 s, and its rigid twin.
-    fn config1_twin(seed: u64) -> ValidJob {
+    fn config1_twin(seed: u64) -> hexbench_sim::ValidJob {
         let text = include_str!("../../tests/faults/seed001-config1.json");
         let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
         v["job"]["excitation"]["duration_s"] = serde_json::json!(5.0);
@@ -217,12 +219,12 @@ mod tests {
     fn a_reused_twin_has_exactly_the_samples_of_one_simulated_again() {
         let cache = TwinCache::new(40_000_000, Duration::from_secs(60));
         let twin = config1_twin(101);
-        let (first, how) = cache.get_or_run(&twin, &mut |_| true).unwrap().unwrap();
+        let (first, how) = cache.get_or_run(twin.spec(), &mut |_| true).unwrap().unwrap();
         assert_eq!(how, Source::Simulated);
         // The same twin, validated again from its spec (as the next job of the same specimen
         // does), is served from the cache...
         let again = twin.spec().clone().validate().unwrap();
-        let (reused, how) = cache.get_or_run(&again, &mut |_| true).unwrap().unwrap();
+        let (reused, how) = cache.get_or_run(again.spec(), &mut |_| true).unwrap().unwrap();
         assert_eq!(how, Source::Reused);
         assert!(Arc::ptr_eq(&first, &reused));
         // ...and is bit for bit what simulating it once more gives.
@@ -237,9 +239,9 @@ mod tests {
     fn another_seed_or_specimen_is_another_twin() {
         let cache = TwinCache::new(40_000_000, Duration::from_secs(60));
         let a = config1_twin(101);
-        cache.get_or_run(&a, &mut |_| true).unwrap().unwrap();
+        cache.get_or_run(a.spec(), &mut |_| true).unwrap().unwrap();
         let b = config1_twin(102);
-        let (rec_b, how) = cache.get_or_run(&b, &mut |_| true).unwrap().unwrap();
+        let (rec_b, how) = cache.get_or_run(b.spec(), &mut |_| true).unwrap().unwrap();
         assert_eq!(how, Source::Simulated, "another seed is another twin's noise");
         assert_eq!(bits(&rec_b), bits(&recording_of(&b.run(&mut |_| true).unwrap())));
         // A heavier body P, and the same spec with one parameter's bits changed, are other
@@ -247,7 +249,7 @@ mod tests {
         let mut heavier = a.spec().clone();
         heavier.payload.mass_kg = f64::from_bits(heavier.payload.mass_kg.to_bits() + 1);
         assert_ne!(twin_key(&heavier), twin_key(a.spec()));
-        let (_, how) = cache.get_or_run(&heavier.validate().unwrap(), &mut |_| true).unwrap().unwrap();
+        let (_, how) = cache.get_or_run(&heavier, &mut |_| true).unwrap().unwrap();
         assert_eq!(how, Source::Simulated);
         assert_eq!(cache.len_and_bytes().0, 3);
     }
@@ -277,8 +279,8 @@ mod tests {
         let fresh = bits(&recording_of(&twin.run(&mut |_| true).unwrap()));
         // Two at once: one simulates, the other waits and gets the same recording.
         let (a, b) = std::thread::scope(|s| {
-            let a = s.spawn(|| cache.get_or_run(&twin, &mut |_| true).unwrap().unwrap());
-            let b = s.spawn(|| cache.get_or_run(&twin, &mut |_| true).unwrap().unwrap());
+            let a = s.spawn(|| cache.get_or_run(twin.spec(), &mut |_| true).unwrap().unwrap());
+            let b = s.spawn(|| cache.get_or_run(twin.spec(), &mut |_| true).unwrap().unwrap());
             (a.join().unwrap(), b.join().unwrap())
         });
         let mut how = [a.1, b.1];
@@ -292,7 +294,7 @@ mod tests {
         let (cancelled, waited) = std::thread::scope(|s| {
             let first = s.spawn(|| {
                 let mut calls = 0;
-                cache.get_or_run(&twin, &mut |_| {
+                cache.get_or_run(twin.spec(), &mut |_| {
                     calls += 1;
                     if calls == 1 {
                         started.wait();
@@ -303,7 +305,7 @@ mod tests {
                 })
             });
             started.wait();
-            let second = s.spawn(|| cache.get_or_run(&twin, &mut |_| true));
+            let second = s.spawn(|| cache.get_or_run(twin.spec(), &mut |_| true));
             (first.join().unwrap().unwrap(), second.join().unwrap().unwrap())
         });
         assert!(cancelled.is_none());
@@ -318,19 +320,19 @@ mod tests {
         let cache = TwinCache::new(2 * one, Duration::from_millis(200));
         let [a, b, c] = [1, 2, 3].map(config1_twin);
         for t in [&a, &b, &a, &c] {
-            cache.get_or_run(t, &mut |_| true).unwrap().unwrap();
+            cache.get_or_run(t.spec(), &mut |_| true).unwrap().unwrap();
         }
         // b was the least recently used when c came.
         assert_eq!(cache.len_and_bytes(), (2, 2 * one));
-        assert_eq!(cache.get_or_run(&a, &mut |_| true).unwrap().unwrap().1, Source::Reused);
-        assert_eq!(cache.get_or_run(&b, &mut |_| true).unwrap().unwrap().1, Source::Simulated);
+        assert_eq!(cache.get_or_run(a.spec(), &mut |_| true).unwrap().unwrap().1, Source::Reused);
+        assert_eq!(cache.get_or_run(b.spec(), &mut |_| true).unwrap().unwrap().1, Source::Simulated);
         std::thread::sleep(Duration::from_millis(250));
         cache.expire();
         assert_eq!(cache.len_and_bytes(), (0, 0));
         // Too large for the budget: simulated, not kept.
         let small = TwinCache::new(one - 1, Duration::from_secs(60));
         for _ in 0..2 {
-            assert_eq!(small.get_or_run(&a, &mut |_| true).unwrap().unwrap().1, Source::Simulated);
+            assert_eq!(small.get_or_run(a.spec(), &mut |_| true).unwrap().unwrap().1, Source::Simulated);
         }
         assert_eq!(small.len_and_bytes(), (0, 0));
     }

@@ -13,7 +13,7 @@ use crate::wrench::BenchModel;
 /// The baselines of one analysis: recordings, or prepared once for many runs.
 #[derive(Clone, Copy)]
 pub(super) enum Baselines<'a> {
-    Raw(&'a [Recording]),
+    Raw(&'a [&'a Recording]),
     Prepared(&'a [PreparedBaseline]),
 }
 
@@ -21,7 +21,7 @@ impl<'a> Baselines<'a> {
     /// The baseline recordings.
     pub(super) fn recordings(&self) -> Vec<&'a Recording> {
         match *self {
-            Baselines::Raw(b) => b.iter().collect(),
+            Baselines::Raw(b) => b.to_vec(),
             Baselines::Prepared(b) => b.iter().map(|p| &p.raw).collect(),
         }
     }
@@ -37,7 +37,7 @@ impl<'a> Baselines<'a> {
         match *self {
             Baselines::Prepared(b) if b[k].reference.same_drive(reference) => b[k].control_loss_s,
             Baselines::Prepared(b) => reference.control_loss_in(&b[k].raw, &cfg.control_loss),
-            Baselines::Raw(b) => reference.control_loss_in(&b[k], &cfg.control_loss),
+            Baselines::Raw(b) => reference.control_loss_in(b[k], &cfg.control_loss),
         }
     }
 

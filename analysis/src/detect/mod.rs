@@ -103,6 +103,13 @@ impl Detector {
     /// Full analysis: verdict plus curves. `baselines` must hold at least one recording made with
     /// the same excitation; `model` enables the wrench / apparent-mass channels.
     pub fn analyze(&mut self, run: &Recording, baselines: &[Recording], model: Option<&dyn BenchModel>) -> Result<Analysis> {
+        let refs: Vec<&Recording> = baselines.iter().collect();
+        self.analyze_with(run, Baselines::Raw(&refs), model)
+    }
+
+    /// [`Detector::analyze`] against baselines held elsewhere (shared ones, for example a
+    /// rigid twin kept for many jobs): the same result, without copying them.
+    pub fn analyze_refs(&mut self, run: &Recording, baselines: &[&Recording], model: Option<&dyn BenchModel>) -> Result<Analysis> {
         self.analyze_with(run, Baselines::Raw(baselines), model)
     }
 
