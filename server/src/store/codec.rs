@@ -5,7 +5,7 @@
 //! | bytes | content |
 //! |-------|---------|
 //! | 4     | magic `HXC1` |
-//! | 1     | encoding: `0` raw, `1` quantised, `2` float |
+//! | 1     | encoding: `0` raw, `1` quantised, `2` float, `3` FK residual |
 //! | 4     | sample count `n`, u32 little-endian |
 //! | 8     | (encoding 1 only) quantisation step, f64 little-endian |
 //! | rest  | payload |
