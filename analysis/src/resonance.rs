@@ -907,6 +907,37 @@ mod tests {
         assert_eq!(zeta_grid(&one), vec![cfg.zeta_min]);
     }
 
+    /// Each input guard holds on its own: a weight series of the wrong length alone is refused,
+    /// an empty search range (`fn_min = fn_max`) is refused, and a fit over a range of 4 bins
+    /// inside the grid, a range past its end, or against a first fit whose window is empty
+    /// declines (`None`) instead of fitting what it cannot.
+    #[test]
+    fn each_input_guard_holds_on_its_own() {
+        let f = grid();
+        let cfg = ResonanceFitConfig::default();
+        let y: Vec<Complex64> = f.iter().map(|&fi| 0.5 * resonance_shape(fi, 11.0, 0.02) + Complex64::new(0.1, 0.0)).collect();
+        let w = vec![1.0; f.len()];
+        let ch = FitChannel { y: &y, weight: &w };
+        let short = FitChannel { y: &y, weight: &w[..f.len() - 1] };
+        let err = fit_at(&f, &[short], 11.0, 0.02, 0..20).unwrap_err();
+        assert!(matches!(err, AnalysisError::SliceLengthMismatch { left, right } if left == f.len() - 1 && right == f.len()), "{err:?}");
+        let err = fit_resonance(&f, &[ch], 10.0, 10.0, &cfg).unwrap_err();
+        assert!(matches!(err, AnalysisError::InvalidParameter { name: "fit_resonance", .. }), "{err:?}");
+        let at = f.iter().position(|&fi| fi >= 11.0).unwrap();
+        assert!(fit_at(&f, &[ch], 11.0, 0.02, at - 2..at + 3).unwrap().is_some(), "5 bins fit");
+        assert!(fit_at(&f, &[ch], 11.0, 0.02, at - 2..at + 2).unwrap().is_none(), "4 bins do not");
+        assert!(fit_at(&f, &[ch], 11.0, 0.02, f.len() - 10..f.len() + 1).unwrap().is_none());
+        let mut first = fit_at(&f, &[ch], 11.0, 0.02, window_range(&f, 11.0, cfg.half_width_rel(0.02))).unwrap().unwrap();
+        let broad = window_range(&f, 12.0, cfg.half_width_rel(0.1));
+        assert!(added_resonance_snr(&f, &[ch], &first, (12.0, 0.1), broad.clone()).unwrap().is_some());
+        first.window = at..at;
+        assert!(added_resonance_snr(&f, &[ch], &first, (12.0, 0.1), broad).unwrap().is_none());
+        // One damping step: the refinement's step is then a factor 2, not the grid's ratio.
+        let one = ResonanceFitConfig { zeta_steps: 1, ..cfg };
+        let fit = fit_resonance(&f, &[ch], 5.0, 20.0, &one).unwrap().unwrap();
+        assert!((fit.frequency_hz / 11.0 - 1.0).abs() < 0.01, "{fit:?}");
+    }
+
     /// Bins of zero weight are excluded: the residual ratio divides the weighted residual by
     /// the weighted bins less the 4 fitted real coefficients, whatever the excluded bins hold.
     #[test]

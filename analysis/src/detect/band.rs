@@ -187,6 +187,19 @@ mod tests {
         assert!((cut.lo - 3.0).abs() < 1e-12, "{}", cut.lo);
     }
 
+    /// A band whose ends are in order but which holds 16 bins or fewer is refused, naming it:
+    /// 5 to 6 Hz over 4 s at 100 Hz is 0.25 Hz a bin, a handful of bins.
+    #[test]
+    fn a_band_of_too_few_bins_is_refused() {
+        let fs = 100.0;
+        let n = 400;
+        let x: Vec<f64> = (0..n).map(|i| i as f64 / fs).map(|t| (2.0 * std::f64::consts::PI * (5.0 * t + 0.125 * t * t)).sin()).collect();
+        let Err(err) = swept_band(&mut SpectrumAnalyzer::new(), &x, fs, n, None, &DetectConfig::default()) else {
+            panic!("a band of a few bins was taken");
+        };
+        assert!(matches!(&err, AnalysisError::InvalidParameter { name: "band", reason } if reason.contains("too narrow")), "{err:?}");
+    }
+
     /// The edge test is strict: a fit window that ends exactly on the band's end is not cut.
     #[test]
     fn a_window_ending_on_the_band_edge_is_not_cut() {

@@ -482,6 +482,42 @@ mod tests {
         }
     }
 
+    /// The strength by hand: the largest `|H_run| / |H_base|` over the half-power band, its
+    /// inverse for a vanished resonance, and the grid point nearest `fn` when the band holds
+    /// no point (11.0 Hz for 11.2 Hz, not the grid's first point).
+    #[test]
+    fn strength_by_hand() {
+        let freq = [10.0, 10.5, 11.0, 11.5, 12.0];
+        let n = freq.len();
+        let curves = crate::ChannelCurves {
+            name: "z".into(),
+            coupled: false,
+            run_magnitude: vec![0.0; n],
+            baseline_magnitude: vec![0.0; n],
+            ratio_magnitude: vec![0.0; n],
+            band_lower: None,
+            band_upper: None,
+            noise_sigma: vec![0.0; n],
+        };
+        let sd = Deviation {
+            name: "z".into(),
+            coupled: false,
+            wrench: false,
+            y_new: vec![Complex64::new(0.0, 0.0); n],
+            y_van: vec![Complex64::new(0.0, 0.0); n],
+            raw: vec![Complex64::new(0.0, 0.0); n],
+            weight: vec![1.0; n],
+            h_run: [2.0, 3.0, 5.0, 7.0, 11.0].iter().map(|&r| Complex64::new(0.0, r)).collect(),
+            h_base: vec![Complex64::new(1.0, 0.0); n],
+            curves,
+        };
+        // Half-power band 11.2 Hz +- 5 %: 11.0 and 11.5 Hz.
+        assert_eq!(strength(&sd, &freq, 11.2, 0.05, false), 7.0);
+        assert_eq!(strength(&sd, &freq, 11.2, 0.05, true), 1.0 / 5.0);
+        // +- 0.1 %: no grid point; the nearest is 11.0 Hz.
+        assert_eq!(strength(&sd, &freq, 11.2, 0.001, false), 5.0);
+    }
+
     #[test]
     fn a_fit_at_the_edge_of_the_damping_search_is_a_broad_trend() {
         let cfg = DetectConfig::default();

@@ -224,4 +224,38 @@ mod tests {
         let partial: ChangePointConfig = serde_json::from_str(r#"{"min_llr": 30.0}"#).unwrap();
         assert_eq!(partial, ChangePointConfig { min_llr: 30.0, ..ChangePointConfig::default() });
     }
+
+    /// Every `(default X` in a field's doc comment of [`DetectConfig`] is the value
+    /// `DetectConfig::default()` gives that field: a tuned threshold cannot move without its
+    /// documentation (and the choice argued there) moving with it.
+    #[test]
+    fn the_documented_defaults_are_the_defaults() {
+        let src = include_str!("config.rs");
+        let body = &src[src.find("pub struct DetectConfig {").unwrap()..];
+        let body = &body[..body.find("\n}").unwrap()];
+        let defaults = serde_json::to_value(DetectConfig::default()).unwrap();
+        let (mut documented, mut checked) = (None::<String>, 0);
+        for line in body.lines().map(str::trim) {
+            if let Some(doc) = line.strip_prefix("///") {
+                if documented.is_none()
+                    && let Some(at) = doc.find("(default ")
+                {
+                    let v = &doc[at + "(default ".len()..];
+                    documented = Some(v[..v.find([';', ',', ')', ' ']).unwrap_or(v.len())].to_owned());
+                }
+            } else if let Some(field) = line.strip_prefix("pub ").and_then(|l| l.split(':').next())
+                && let Some(v) = documented.take()
+            {
+                let actual = &defaults[field];
+                let ok = match actual {
+                    serde_json::Value::Bool(b) => v == b.to_string(),
+                    serde_json::Value::Number(n) => v.parse::<f64>().ok() == n.as_f64(),
+                    _ => false,
+                };
+                assert!(ok, "{field}: documented default {v}, actual {actual}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 25, "only {checked} documented defaults found");
+    }
 }

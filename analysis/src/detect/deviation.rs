@@ -266,6 +266,21 @@ mod tests {
         assert_eq!(run(3.0, 5.0, false, false), 5.0);
     }
 
+    /// The local level raises the noise where the deviation's level is above it, and
+    /// `level_half_window` 0 turns it off: the variance is left as it was.
+    #[test]
+    fn the_local_level_raises_the_noise_unless_turned_off() {
+        let freq: Vec<f64> = (0..400).map(|k| 2.0 * 1.005f64.powi(k)).collect();
+        let y: Vec<Complex64> = (0..400).map(|k| Complex64::new((1.7 * k as f64).sin(), (2.3 * k as f64).cos())).collect();
+        let var0 = vec![1e-6; freq.len()];
+        let mut on = var0.clone();
+        raise_to_local_level(&mut on, &y, &freq, &DetectConfig::default());
+        assert!(on.iter().all(|v| *v > 1e-3), "{:?}", &on[..4]);
+        let mut off = var0.clone();
+        raise_to_local_level(&mut off, &y, &freq, &DetectConfig { level_half_window: 0, ..DetectConfig::default() });
+        assert_eq!(off, var0);
+    }
+
     #[test]
     fn weights_are_inverse_variances_above_a_floor() {
         assert_eq!(upper_median(vec![3.0, 1.0, 2.0, 5.0]), 3.0);

@@ -107,4 +107,29 @@ mod tests {
         // No sample of the sweep near the frequency: 0.
         assert_eq!(harmonic_ratio(&run, &base, &ideal(&slow, fs / 3.0), fs / 3.0, 3, 70.0, 0.02).unwrap(), 0.0);
     }
+
+    /// The ratio is the run's less the baseline's, each taken only where the sweep is within
+    /// `max(2 zeta, 5 %)` of the frequency: a run whose harmonics appear only between 9.5 and
+    /// 12.5 Hz, over a baseline with a 2nd harmonic of 0.02 everywhere, gives at 11 Hz
+    /// `|0.1 e^i + 0.02| + 0.05 - 0.02 = 0.1421` and at 30 Hz nothing.
+    #[test]
+    fn harmonic_ratio_is_local_and_relative_to_the_baseline() {
+        let (fs, secs) = (1000.0 / 3.0, 90.0);
+        let phase = sweep_phase(fs, secs);
+        let inst = ideal(&phase, fs);
+        let run: Vec<f64> = phase
+            .iter()
+            .zip(&inst.freq_hz)
+            .map(|(p, f)| {
+                let h = if (f - 11.0).abs() < 1.5 { 0.1 * (2.0 * p + 1.0).cos() + 0.05 * (3.0 * p).cos() } else { 0.0 };
+                p.cos() + 0.02 * (2.0 * p).cos() + h
+            })
+            .collect();
+        let base: Vec<f64> = phase.iter().map(|p| p.cos() + 0.02 * (2.0 * p).cos()).collect();
+        let expected = (0.1 * Complex64::from_polar(1.0, 1.0) + 0.02).norm() + 0.05 - 0.02;
+        let at11 = harmonic_ratio(&run, &base, &inst, fs, 1, 11.0, 0.02).unwrap();
+        assert!((at11 - expected).abs() < 3e-3, "{at11} vs {expected}");
+        let at30 = harmonic_ratio(&run, &base, &inst, fs, 1, 30.0, 0.02).unwrap();
+        assert!(at30.abs() < 2e-3, "{at30}");
+    }
 }

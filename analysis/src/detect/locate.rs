@@ -245,6 +245,20 @@ mod tests {
         assert_eq!(loc.region, Region::Offset);
     }
 
+    /// The std errs are radial and tangential, not along x and y: at (0, 0.1) m with the noise
+    /// of `M_x` (which fixes y, the radial direction there) 0.01 and of `M_y` (x, across)
+    /// 0.04, the offset's std err is 0.01 / sqrt(2) / 2 and the azimuth's 0.04 / sqrt(2) / 2
+    /// over 0.1 m.
+    #[test]
+    fn the_std_errs_are_radial_and_tangential() {
+        let fz = Complex64::new(2.0, 0.0);
+        let mut rw = wrench_at([0.0, 0.1, 0.0], [Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), fz], 1e-9, 0.01);
+        rw.moment[1].std_err = 0.04;
+        let loc = locate(&rw, &LIMITS);
+        assert!((loc.offset_std_err_m.unwrap() - 0.01 / 2.0 / 2f64.sqrt()).abs() < 1e-6, "{loc:?}");
+        assert!((loc.azimuth_std_err_deg.unwrap() - (0.04 / 2.0 / 2f64.sqrt() / 0.1f64).to_degrees()).abs() < 1e-3, "{loc:?}");
+    }
+
     #[test]
     fn an_interval_that_includes_zero_is_the_centre() {
         // Offset 0.004 m with std err 0.00354 m: 0.004 - 1.96 * 0.00354 < 0.
