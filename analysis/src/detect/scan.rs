@@ -282,6 +282,9 @@ mod tests {
         assert!(matches!(rule(1.0, 2.5, 10.0, cfg.min_driven_share), Some(Rejection::NotInDrivenDof { .. })));
         // Pose only (no share required): a significant coefficient with a small share passes.
         assert_eq!(rule(1.16, 3.82, 421.4, 0.0), None);
+        // A coefficient exactly at the threshold is not significant.
+        assert!(matches!(rule(cfg.coefficient_sigma, 0.0, 10.0, 0.0), Some(Rejection::NotInDrivenDof { .. })));
+        assert_eq!(rule(cfg.coefficient_sigma + 1e-9, 0.0, 10.0, 0.0), None);
         // A share exactly at the minimum passes: 2 x 5^2 = 50 = 0.5 x 100.
         assert_eq!(rule(9.0, 5.0, 100.0, 0.5), None);
         assert!(matches!(rule(9.0, 5.0, 100.0 + 1e-9, 0.5), Some(Rejection::NotInDrivenDof { .. })));
