@@ -3,17 +3,15 @@
 //! pneumatic bench's own force model (eq. 15) and pose-dependent Jacobian, against its rigid
 //! twin: from the recordings, and against the twin prepared once as a stored baseline is.
 //! The run and the twin are simulated once, before the measurements.
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use hexbench_analysis::{BenchModel, DetectConfig, Detector};
-use hexbench_server::{bridge, jobfile, pipeline};
+use hexbench_server::bridge;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/faults/seed001-config1.json");
-    let text = std::fs::read_to_string(case).expect("the catalog case");
-    let (_doc, job) = jobfile::parse_and_validate(&text).expect("a valid job");
-    let out =
-        pipeline::run(&pipeline::InProcess, &job, pipeline::Baseline::RigidTwin, &DetectConfig::default(), &mut |_| true).expect("the run");
+    let (job, out) = common::config1();
     let model = bridge::model_of(job.bench(), Some(&job.spec().payload));
     let m: Option<&dyn BenchModel> = Some(model.as_ref());
     let mut det = Detector::new(DetectConfig::default());

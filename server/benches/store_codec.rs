@@ -2,18 +2,15 @@
 //! 1 kHz; 12 sensor channels, 6 pose channels, 6 commands), simulated once before the
 //! measurements. `encode_channels` is what every job spends after its run to store it
 //! (every channel once, the pose as FK residuals); `decode` is what reading a run back costs.
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
-use hexbench_analysis::DetectConfig;
 use hexbench_server::store::codec;
-use hexbench_server::{bridge, jobfile, pipeline, store};
+use hexbench_server::{bridge, store};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/faults/seed001-config1.json");
-    let text = std::fs::read_to_string(case).expect("the catalog case");
-    let (_doc, job) = jobfile::parse_and_validate(&text).expect("a valid job");
-    let out =
-        pipeline::run(&pipeline::InProcess, &job, pipeline::Baseline::RigidTwin, &DetectConfig::default(), &mut |_| true).expect("the run");
+    let (job, out) = common::config1();
     let steps = bridge::sensor_resolution(job.bench());
     let hex = job.bench().hexapod();
     let blobs = store::encode_channels(&out.recording, &steps, Some(hex));
