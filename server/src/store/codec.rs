@@ -419,6 +419,33 @@ mod tests {
         let short: [&[f64]; 6] = std::array::from_fn(|k| &legs[k][..10]);
         assert_eq!(decode_pose(job.bench().hexapod(), &short, &refs).unwrap_err().0, "pose and leg lengths differ");
     }
+
+    /// The predictor's warm start gives the very poses of a cold `Hexapod::forward` from the
+    /// same guess, so blobs stored before it decode the same: on a simulated run, with guesses
+    /// that are its last prediction (the warm path) and guesses moved off it by a micrometre
+    /// (the cold path).
+    #[test]
+    fn the_predictor_gives_the_poses_of_a_cold_forward() {
+        let text = r#"{"bench": {"model": "pneumatic"}, "payload": {"mass_kg": 20},
+            "excitation": {"type": "dwell", "dofs": {"z": 1}, "freq_hz": 5, "duration_s": 2.5, "amplitude": {"displacement": 0.0005}}}"#;
+        let (_, job) = crate::jobfile::parse_and_validate(text).unwrap();
+        let out = job.run(&mut |_| true).unwrap();
+        let ch = |n: &str| out.channels.iter().find(|c| c.name == n).unwrap().samples.as_slice();
+        let legs: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::LEG_NAMES[k]));
+        let hex = job.bench().hexapod();
+        let mut fk = Predictor::new(hex);
+        let mut guess = hex.neutral_pose();
+        for i in 0..legs[0].len() {
+            if i % 7 == 3 {
+                guess[2] += 1e-6;
+            }
+            let p = fk.predict(&legs, i, &guess);
+            let l = nalgebra::Vector6::from_fn(|k, _| legs[k][i]);
+            let cold = hex.forward(&l, &guess, &Predictor::OPTS).map_or(guess, |(p, _)| p);
+            assert!(p.iter().zip(cold.iter()).all(|(a, b)| a.to_bits() == b.to_bits()), "sample {i}");
+            guess = p;
+        }
+    }
 }
 
 #[cfg(test)]

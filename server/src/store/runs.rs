@@ -177,7 +177,6 @@ async fn insert_channels(tx: &mut AnyConnection, run_id: i64, blobs: Vec<Blob>) 
     Ok(())
 }
 
-/// One statement per channel: the points go in as one bound JSON array.
 /// Spectrum rows a statement: at most 12 x 256 = 3072 parameters, within SQLite's 32766 and
 /// PostgreSQL's 65535.
 const SPECTRA_ROWS: usize = 256;
@@ -209,6 +208,8 @@ fn spectra_insert_sql(rows: usize, pg: bool) -> String {
     sql
 }
 
+/// Each channel's spectrum points (those with every value finite) as multi-row inserts of at
+/// most [`SPECTRA_ROWS`] rows, every number bound.
 async fn insert_spectra(tx: &mut AnyConnection, run_id: i64, a: &Analysis, pg: bool) -> sqlx::Result<()> {
     for c in &a.channels {
         let phase = a.phases.iter().find(|p| p.name == c.name);
