@@ -395,15 +395,25 @@ mod tests {
 
     /// The pose codec (FK residuals against the leg lengths) gives back the pose bit for bit,
     /// on a short simulated run; a residual blob that is not one is an error.
-    #[test]
-    fn pose_codec_round_trip_is_bit_exact() {
+    /// A short simulated dwell (2.5 s at 5 Hz in z on the pneumatic bench) and its run.
+    fn dwell() -> (hexbench_sim::ValidJob, hexbench_sim::RunOutput) {
         let text = r#"{"bench": {"model": "pneumatic"}, "payload": {"mass_kg": 20},
             "excitation": {"type": "dwell", "dofs": {"z": 1}, "freq_hz": 5, "duration_s": 2.5, "amplitude": {"displacement": 0.0005}}}"#;
         let (_, job) = crate::jobfile::parse_and_validate(text).unwrap();
         let out = job.run(&mut |_| true).unwrap();
-        let ch = |n: &str| out.channels.iter().find(|c| c.name == n).unwrap().samples.as_slice();
-        let legs: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::LEG_NAMES[k]));
-        let pose: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::DOF_NAMES[k]));
+        (job, out)
+    }
+
+    /// The six channels `names` of a run.
+    fn six<'a>(out: &'a hexbench_sim::RunOutput, names: &[&str; 6]) -> [&'a [f64]; 6] {
+        std::array::from_fn(|k| out.channels.iter().find(|c| c.name == names[k]).unwrap().samples.as_slice())
+    }
+
+    #[test]
+    fn pose_codec_round_trip_is_bit_exact() {
+        let (job, out) = dwell();
+        let legs = six(&out, &hexbench_core::layout::LEG_NAMES);
+        let pose = six(&out, &hexbench_core::layout::DOF_NAMES);
         assert!(pose[0].len() > 400);
         let blobs = encode_pose(job.bench().hexapod(), &legs, &pose).unwrap();
         let refs: [&[u8]; 6] = std::array::from_fn(|k| blobs[k].as_slice());
@@ -426,12 +436,8 @@ mod tests {
     /// (the cold path).
     #[test]
     fn the_predictor_gives_the_poses_of_a_cold_forward() {
-        let text = r#"{"bench": {"model": "pneumatic"}, "payload": {"mass_kg": 20},
-            "excitation": {"type": "dwell", "dofs": {"z": 1}, "freq_hz": 5, "duration_s": 2.5, "amplitude": {"displacement": 0.0005}}}"#;
-        let (_, job) = crate::jobfile::parse_and_validate(text).unwrap();
-        let out = job.run(&mut |_| true).unwrap();
-        let ch = |n: &str| out.channels.iter().find(|c| c.name == n).unwrap().samples.as_slice();
-        let legs: [&[f64]; 6] = std::array::from_fn(|k| ch(hexbench_core::layout::LEG_NAMES[k]));
+        let (job, out) = dwell();
+        let legs = six(&out, &hexbench_core::layout::LEG_NAMES);
         let hex = job.bench().hexapod();
         let mut fk = Predictor::new(hex);
         let mut guess = hex.neutral_pose();
