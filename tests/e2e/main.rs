@@ -613,7 +613,10 @@ fn auth_on_and_off() {
 #[test]
 fn a_full_queue_answers_429_and_cancel_keeps_what_was_recorded() {
     let s = start(&["--sim-benches", "1", "--queue-capacity", "2"], &[]);
-    let long = case(1)["job"].clone();
+    // Config 1 swept over 400 s: long enough to be caught running (90 s simulate in about
+    // 0.3 s, which a cancel 200 ms after `running` could miss).
+    let mut long = case(1)["job"].clone();
+    long["excitation"]["duration_s"] = json!(400.0);
     let mut ids = Vec::new();
     let mut refused = None;
     for _ in 0..6 {
@@ -648,7 +651,7 @@ fn a_full_queue_answers_429_and_cancel_keeps_what_was_recorded() {
     let run = s.get_json(&format!("/api/runs/{}", j["run_id"]));
     assert_eq!(run["completed"], false);
     let n = run["samples"].as_i64().unwrap();
-    assert!(n > 0 && n < 90001, "{n}");
+    assert!(n > 0 && n < 400_001, "{n}");
     // Finished jobs cannot be cancelled again.
     let r = s.post(&format!("/api/jobs/{first}/cancel"), &json!({}));
     assert_eq!(r.status(), 409);
