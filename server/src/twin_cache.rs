@@ -127,8 +127,9 @@ impl TwinCache {
     /// The recording of the rigid twin `twin`: a kept one, or validated and simulated now
     /// (then kept). A kept twin is not validated again: its spec, the very same bit for bit,
     /// was validated when it was simulated (validation is a pure function of the spec, and
-    /// its trajectory check costs about 16 ms of a config-1 job). `progress` gets the twin's fraction done (0 while waiting for another job's simulation
-    /// of it) and returns `false` to cancel. `Ok(None)` when cancelled.
+    /// its trajectory check costs about 16 ms of a config-1 job). `progress` gets the twin's
+    /// fraction done (0 while waiting for another job's simulation of it) and returns `false`
+    /// to cancel. `Ok(None)` when cancelled.
     ///
     /// # Errors
     /// When the twin's spec is invalid or its simulation fails.
