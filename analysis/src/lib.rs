@@ -67,6 +67,6 @@ pub use window::{HFT95, Window, WindowKind};
 pub use wrench::{BenchModel, PlatformReaction, apparent_mass_difference, remove_axial_inertia, wrench_series};
 pub mod detect;
 pub use detect::{
-    Analysis, ChannelCurves, ChannelPhase, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind, Location, PreparedBaseline,
-    Region, RejectedCandidate, Rejection, Verdict, VerdictKind, check_compatible, detect,
+    Analysis, ChannelCurves, ChannelPhase, ConfirmConfig, Confirmation, DeltaMassCurve, DetectConfig, Detector, Finding, FindingKind,
+    Location, PreparedBaseline, Region, RejectedCandidate, Rejection, Verdict, VerdictKind, check_compatible, detect,
 };

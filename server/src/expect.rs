@@ -609,11 +609,12 @@ pub(crate) mod tests {
             snr: 100.0,
             strongest_channel: "wrench_z".into(),
             warnings: vec![],
+            confirmation: None,
         }
     }
 
     fn verdict(f: Finding) -> Verdict {
-        Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![f], warnings: vec![] }
+        Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![f], unconfirmed: vec![], warnings: vec![] }
     }
 
     fn expect(finding: &str) -> Expectation {
@@ -730,7 +731,13 @@ pub(crate) mod tests {
         assert!(skip.check(&verdict(with(vec![fast.clone(), hp]))).is_ok());
         assert!(skip.check(&verdict(with(vec![fast]))).is_ok());
         let v: Expectation = serde_json::from_str(r#"{"verdict": "pass", "warnings": ["single_baseline"]}"#).unwrap();
-        let pass = |warnings: Vec<String>| Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: vec![], warnings };
+        let pass = |warnings: Vec<String>| Verdict {
+            verdict: VerdictKind::Pass,
+            confidence: 1.0,
+            findings: vec![],
+            unconfirmed: vec![],
+            warnings,
+        };
         assert!(v.check(&pass(vec!["single baseline: noise estimated from the ratio itself".into()])).is_ok());
         let w = v.check(&pass(vec![])).unwrap_err().join("; ");
         assert_eq!(w, "verdict warnings [none], expected [single_baseline]");

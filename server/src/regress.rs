@@ -253,7 +253,17 @@ fn run_seed(
                     p.within_tolerance, want.within_tolerance, p.steady_linear_error_m, p.steady_angular_error_arcsec
                 )]
             };
-            Ok((Verdict { verdict: VerdictKind::Pass, confidence: 1.0, findings: Vec::new(), warnings: Vec::new() }, reasons, Vec::new()))
+            Ok((
+                Verdict {
+                    verdict: VerdictKind::Pass,
+                    confidence: 1.0,
+                    findings: Vec::new(),
+                    unconfirmed: Vec::new(),
+                    warnings: Vec::new(),
+                },
+                reasons,
+                Vec::new(),
+            ))
         }
         _ => Err("cancelled".into()),
     }
@@ -773,8 +783,13 @@ mod tests {
     fn issue3_an_onset_without_a_part_working_loose_fails() {
         use hexbench_analysis::Finding;
         let finding = |onset_s| Finding { onset_s, ..crate::expect::tests::finding() };
-        let verdict =
-            |onset_s| Verdict { verdict: VerdictKind::LoosePart, confidence: 1.0, findings: vec![finding(onset_s)], warnings: vec![] };
+        let verdict = |onset_s| Verdict {
+            verdict: VerdictKind::LoosePart,
+            confidence: 1.0,
+            findings: vec![finding(onset_s)],
+            unconfirmed: vec![],
+            warnings: vec![],
+        };
         let c = cases(&["seed001-config1", "onset-45s"]);
         let (_, from_start) = parse_and_validate(&c[0].text).unwrap();
         let (_, mid_run) = parse_and_validate(&c[1].text).unwrap();

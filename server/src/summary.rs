@@ -44,6 +44,30 @@ pub struct RunSummary {
     /// The positioning report of a positioning job.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub positioning: Option<PositioningSummary>,
+    /// The confirmation measurements of the job (each finding carries its judgement).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub confirmations: Vec<ConfirmationInfo>,
+}
+
+/// One confirmation measurement of a summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConfirmationInfo {
+    /// The candidate's frequency in the first sweep, in Hz.
+    pub candidate_hz: f64,
+    /// The swept band `[start, end]`, in Hz.
+    pub sweep_hz: [f64; 2],
+    /// Its duration, in s.
+    pub duration_s: f64,
+    /// Samples per channel recorded (0 when not measured).
+    pub samples: usize,
+    /// Its noise seed.
+    pub seed: u64,
+    /// Its rigid twin's noise seed.
+    pub twin_seed: u64,
+    /// Whether it was measured.
+    pub measured: bool,
+    /// Whether it found the candidate again.
+    pub confirmed: bool,
 }
 
 /// Where a summary's verdict goes.
@@ -139,6 +163,20 @@ impl RunSummary {
             bench: None,
             failure: o.failure.clone(),
             positioning: o.positioning.clone(),
+            confirmations: o
+                .confirmations
+                .iter()
+                .map(|c| ConfirmationInfo {
+                    candidate_hz: c.candidate_hz,
+                    sweep_hz: c.confirmation.sweep_hz,
+                    duration_s: c.confirmation.duration_s,
+                    samples: c.recording.len(),
+                    seed: c.spec.seed,
+                    twin_seed: c.twin_seed,
+                    measured: c.confirmation.measured,
+                    confirmed: c.confirmation.confirmed,
+                })
+                .collect(),
         }
     }
 }
@@ -177,12 +215,19 @@ mod tests {
             bench: None,
             failure: None,
             positioning: None,
+            confirmations: Vec::new(),
         }
     }
 
     #[test]
     fn the_verdict_goes_where_each_side_documents_it() {
-        let v = Verdict { verdict: VerdictKind::LoosePart, confidence: 0.5, findings: Vec::new(), warnings: Vec::new() };
+        let v = Verdict {
+            verdict: VerdictKind::LoosePart,
+            confidence: 0.5,
+            findings: Vec::new(),
+            unconfirmed: Vec::new(),
+            warnings: Vec::new(),
+        };
         let cli = serde_json::to_value(summary(VerdictField::Inline(v.clone()))).unwrap();
         assert_eq!(cli["verdict"], "loose_part");
         assert_eq!(cli["confidence"], 0.5);

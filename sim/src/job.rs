@@ -272,6 +272,33 @@ pub struct JobSpec {
     /// Seed of every random number of the run (default: `0`).
     #[serde(default)]
     pub seed: u64,
+    /// Whether uncertain findings get a confirmation measurement on the same bench in the
+    /// same job (default: `auto`). Read by the service's pipeline, not by the simulator: it
+    /// changes no sample of this run.
+    #[serde(default, skip_serializing_if = "Confirm::is_auto")]
+    pub confirm: Confirm,
+}
+
+/// When a job's findings are confirmed by a second, narrow measurement around each (the
+/// resonance search, track and dwell of a sine controller): `"auto"`, `"off"` or `"always"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Confirm {
+    /// Only findings that are not certain (low snr or confidence, near the band's edge,
+    /// non-linear, broad, or with a mass the wrench does not resolve).
+    #[default]
+    Auto,
+    /// Never: the first sweep's findings stand.
+    Off,
+    /// Every finding.
+    Always,
+}
+
+impl Confirm {
+    /// Whether this is the default, `auto` (left out of the serialised spec).
+    pub fn is_auto(&self) -> bool {
+        *self == Confirm::Auto
+    }
 }
 
 /// A checked job, ready to run.
@@ -328,9 +355,9 @@ impl JobSpec {
     }
 
     /// The rigid twin of this job: every loose part made rigid, with its own noise seed (as
-    /// a real repeated run would have).
+    /// a real repeated run would have); its `confirm` is the default (a twin confirms nothing).
     pub fn rigid_twin(&self, seed: u64) -> JobSpec {
-        JobSpec { payload: self.payload.rigid_twin(), seed, ..self.clone() }
+        JobSpec { payload: self.payload.rigid_twin(), seed, confirm: Confirm::Auto, ..self.clone() }
     }
 }
 

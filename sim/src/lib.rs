@@ -33,7 +33,7 @@ pub mod sensors;
 pub mod spring;
 pub mod trajectory;
 
-pub use job::{Bench, BenchSpec, JobSpec, NoiseSpec, ValidJob, overlay};
+pub use job::{Bench, BenchSpec, Confirm, JobSpec, NoiseSpec, ValidJob, overlay};
 pub use output::{CycleObserver, RunOutput, Signal};
 pub use payload::{LoosePart, Payload};
 pub use run::RunOptions;

@@ -14,6 +14,7 @@ use serde_json::{Value, json};
 
 #[path = "../common/mod.rs"]
 mod common;
+mod confirm;
 mod contract;
 mod library;
 mod lifecycle;
@@ -473,6 +474,7 @@ fn invalid_inputs_get_their_status_and_field() {
         (with(&["excitation", "amplitude", "displacement"], json!(0.05)), 422, Some("job.excitation")),
         (with(&["sample_rate_hz"], json!(20000.0)), 422, Some("job.excitation")),
         (with(&["version"], json!(2)), 422, Some("job.version")),
+        (with(&["confirm"], json!("sometimes")), 400, Some("job.confirm")),
         (json!({"job": good, "priority": 1000}), 422, Some("priority")),
         (json!({"job": good, "name": ""}), 422, Some("name")),
         (json!({"job": good, "name": "   "}), 422, Some("name")),

@@ -157,6 +157,7 @@ impl<'c, 'b> Context<'c, 'b> {
             snr: fit.snr,
             strongest_channel: sd.name.clone(),
             warnings,
+            confirmation: None,
         };
         let signature = self.driven_wrench.filter(|_| !vanished).map(|dw| PartSignature { fn_hz, zeta, c0: full.channels[dw].c0 });
         Ok(Ok(Characterised { finding, signature, misfit }))

@@ -32,6 +32,7 @@ mod characterise;
 mod checks;
 mod comparison;
 mod config;
+pub mod confirm;
 mod deviation;
 mod harmonics;
 mod inputs;
@@ -47,6 +48,7 @@ mod verdict;
 pub use baseline::PreparedBaseline;
 pub use checks::check_compatible;
 pub use config::DetectConfig;
+pub use confirm::{ConfirmConfig, ConfirmMethod, Confirmation, SweepPlan};
 pub use report::{
     Analysis, ChannelCurves, ChannelPhase, DeltaMassCurve, Finding, FindingKind, Location, Region, RejectedCandidate, Rejection, Verdict,
     VerdictKind,

@@ -69,6 +69,7 @@ mod tests {
             snr: 10.0,
             strongest_channel: "z".into(),
             warnings: vec![],
+            confirmation: None,
         }
     }
 

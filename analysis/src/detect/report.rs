@@ -121,6 +121,9 @@ pub struct Finding {
     pub strongest_channel: String,
     /// Warnings (sweep rate, damping cross-check).
     pub warnings: Vec<String>,
+    /// Its confirmation measurement, when it had one (see [`crate::detect::confirm`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confirmation: Option<super::confirm::Confirmation>,
 }
 
 /// The decision.
@@ -130,8 +133,12 @@ pub struct Verdict {
     pub verdict: VerdictKind,
     /// Confidence in [0, 1] of that decision.
     pub confidence: f64,
-    /// Findings, sorted by frequency.
+    /// Findings, sorted by frequency: those that count.
     pub findings: Vec<Finding>,
+    /// Findings that needed confirmation and were not found again by it: listed, with their
+    /// confirmation, but not counted (sorted by frequency).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unconfirmed: Vec<Finding>,
     /// Global warnings.
     pub warnings: Vec<String>,
 }

@@ -13,12 +13,19 @@ pub(super) fn logistic(snr: f64, thr: f64) -> f64 {
 /// findings, or a pass whose confidence is that the strongest fit (`best_snr`) was noise.
 pub(super) fn decide(findings: Vec<Finding>, best_snr: f64, warnings: Vec<String>, cfg: &DetectConfig) -> Verdict {
     if findings.is_empty() {
-        Verdict { verdict: VerdictKind::Pass, confidence: 1.0 - logistic(best_snr.max(-1e3), cfg.min_snr), findings, warnings }
+        Verdict {
+            verdict: VerdictKind::Pass,
+            confidence: 1.0 - logistic(best_snr.max(-1e3), cfg.min_snr),
+            findings,
+            unconfirmed: Vec::new(),
+            warnings,
+        }
     } else {
         Verdict {
             verdict: VerdictKind::LoosePart,
             confidence: findings.iter().map(|f| f.confidence).fold(0.0, f64::max),
             findings,
+            unconfirmed: Vec::new(),
             warnings,
         }
     }

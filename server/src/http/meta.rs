@@ -40,6 +40,8 @@ pub(crate) fn router() -> Router<AppState> {
         super::runs::compare,
         super::runs::export,
         super::runs::report,
+        super::runs::confirmations,
+        super::runs::confirmation_signals,
         super::dash::envelope,
         super::dash::spectrogram,
         super::specimens::create,

@@ -90,6 +90,42 @@ pub(crate) fn router() -> Router<AppState> {
         .route("/api/runs/{a}/compare/{b}", get(compare))
         .route("/api/runs/{id}/export", get(export))
         .route("/api/runs/{id}/report", get(report))
+        .route("/api/runs/{id}/confirmations", get(confirmations))
+        .route("/api/runs/{id}/confirmations/{idx}/signals", get(confirmation_signals))
+}
+
+/// A run's confirmation measurements (the narrow sweeps its job added around uncertain
+/// findings), in the order of the findings they confirm: each one's job spec, twin seed,
+/// samples and judgement (empty when it had none).
+#[utoipa::path(get, path = "/api/runs/{id}/confirmations", tag = "runs", params(("id" = i64, Path)),
+    responses((status = 200, body = Vec<store::confirmations::ConfirmationRow>), (status = 404, body = ErrorBody)))]
+async fn confirmations(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Json<Vec<store::confirmations::ConfirmationRow>>> {
+    let run = load_run(&s, &id).await?;
+    Ok(Json(store::confirmations::confirmations(&s.pool, run.id).await?))
+}
+
+/// The full-rate signals of a run's confirmation measurement `idx` (from 0), as JSON (the
+/// layout of `/api/runs/{id}/signals`) or CSV.
+#[utoipa::path(get, path = "/api/runs/{id}/confirmations/{idx}/signals", tag = "runs",
+    params(("id" = i64, Path), ("idx" = i64, Path, description = "the confirmation's index, from 0"),
+           ("format" = Option<String>, Query, description = "json (default) | csv")),
+    responses((status = 200, body = Signals), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+              (status = 503, body = ErrorBody)))]
+async fn confirmation_signals(State(s): State<AppState>, Path((id, idx)): Path<(String, String)>, q: QueryMap) -> ApiResult<Response> {
+    let q = query_map(q)?;
+    only_params(&q, &["format"])?;
+    let format = q.get("format").map_or("json", String::as_str);
+    if format != "json" && format != "csv" {
+        return Err(ApiError::bad("format", "must be json or csv"));
+    }
+    let run = load_run(&s, &id).await?;
+    let idx = idx.parse::<i64>().ok().filter(|i| *i >= 0).ok_or(ApiError::NotFound { what: "confirmation" })?;
+    let permit = heavy_read(&s).await?;
+    let rec = store::confirmations::recording(&s.pool, run.id, idx).await?.ok_or(ApiError::NotFound { what: "confirmation" })?;
+    if format == "csv" {
+        return Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv_stream(permit, rec)?).into_response());
+    }
+    Ok(([(header::CONTENT_TYPE, "application/json")], json_stream(permit, run.id, rec)).into_response())
 }
 
 /// A run's printable test report: one HTML page laid out for A4 (print it to paper or PDF

@@ -48,11 +48,15 @@ pub struct JobEvent {
     pub run_id: Option<i64>,
     /// Why it failed.
     pub error: Option<String>,
+    /// What a running job is doing (progress events): `measure`, `analyse`, or `confirm K/N`
+    /// (its K-th confirmation measurement of N).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phase: Option<String>,
 }
 
 impl JobEvent {
-    /// A progress report of a running job: `fraction` done, ETA from its start.
-    fn progress(job_id: i64, fraction: f64, started: Instant) -> Self {
+    /// A progress report of a running job: `fraction` done, ETA from its start, its phase.
+    fn progress(job_id: i64, fraction: f64, started: Instant, phase: Option<String>) -> Self {
         Self {
             job_id,
             kind: "progress",
@@ -62,6 +66,7 @@ impl JobEvent {
             verdict: None,
             run_id: None,
             error: None,
+            phase,
         }
     }
 
@@ -76,6 +81,7 @@ impl JobEvent {
             verdict: job.verdict.clone(),
             run_id: job.run_id,
             error: job.error.clone(),
+            phase: None,
         }
     }
 }
@@ -107,6 +113,7 @@ struct Live {
     progress: Arc<AtomicU64>,
     started: Instant,
     flags: Arc<crate::link::host::Flags>,
+    phase: Arc<Mutex<Option<String>>>,
 }
 
 impl Live {
@@ -116,6 +123,7 @@ impl Live {
             progress: Arc::new(AtomicU64::new(0f64.to_bits())),
             started: Instant::now(),
             flags: Arc::new(crate::link::host::Flags::default()),
+            phase: Arc::new(Mutex::new(None)),
         }
     }
 
@@ -125,6 +133,18 @@ impl Live {
 
     fn set_progress(&self, f: f64) {
         self.progress.store(f.to_bits(), Ordering::Relaxed);
+    }
+
+    fn progress(&self) -> f64 {
+        f64::from_bits(self.progress.load(Ordering::Relaxed))
+    }
+
+    fn set_phase(&self, phase: String) {
+        *self.phase.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(phase);
+    }
+
+    fn phase(&self) -> Option<String> {
+        self.phase.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone()
     }
 }
 

@@ -35,6 +35,8 @@ struct Wire {
     verdict: Option<String>,
     run_id: Option<i64>,
     error: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    phase: Option<String>,
 }
 
 impl Wire {
@@ -49,6 +51,7 @@ impl Wire {
             verdict: e.verdict.clone(),
             run_id: e.run_id,
             error: e.error.as_ref().map(|m| m.chars().take(MAX_ERROR_CHARS).collect()),
+            phase: e.phase.clone(),
         }
     }
 
@@ -68,6 +71,7 @@ impl Wire {
             verdict: self.verdict,
             run_id: self.run_id,
             error: self.error,
+            phase: self.phase,
         })
     }
 }
@@ -140,6 +144,7 @@ mod tests {
             verdict: None,
             run_id: Some(9),
             error: Some("x".repeat(10_000)),
+            phase: Some("confirm 1/2".into()),
         };
         let text = serde_json::to_string(&Wire::of(42, &e)).unwrap();
         assert!(text.len() < 8000, "{} bytes", text.len());
@@ -151,6 +156,7 @@ mod tests {
             (7, "state", JobState::Failed, 0.25, Some(3.5), Some(9))
         );
         assert_eq!(back.error.unwrap().len(), MAX_ERROR_CHARS);
+        assert_eq!(back.phase.as_deref(), Some("confirm 1/2"));
         let mut other = Wire::of(1, &e);
         other.kind = "heartbeat".into();
         assert!(other.event().is_none());

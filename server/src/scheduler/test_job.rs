@@ -25,7 +25,7 @@ impl Scheduler {
             None => crate::jobfile::job_from_value(job.spec.clone(), "job.")?.validate()?,
         };
         let (baseline, mut baseline_json) = baseline_for(pool, job).await?;
-        let (valid, o, blobs) = self.run_blocking(job.id, driver, valid, baseline, live).await?;
+        let (valid, o, blobs, confirmation_blobs) = self.run_blocking(job.id, driver, valid, baseline, live).await?;
         if let Some(seed) = o.twin_seed {
             baseline_json["seed"] = serde_json::json!(seed.to_string());
         }
@@ -65,15 +65,34 @@ impl Scheduler {
             },
             error: o.failure.clone(),
             verdict: o.positioning.as_ref().map(|p| if p.within_tolerance { "pass" } else { "out_of_tolerance" }.to_owned()),
+            confirmations: o
+                .confirmations
+                .iter()
+                .zip(confirmation_blobs)
+                .map(|(c, blobs)| {
+                    Ok(store::confirmations::NewConfirmation {
+                        candidate_hz: c.candidate_hz,
+                        spec_json: serde_json::to_string(&c.spec)?,
+                        twin_seed: c.twin_seed,
+                        sample_rate_hz: c.recording.sample_rate_hz,
+                        samples: c.recording.len(),
+                        measured: c.confirmation.measured,
+                        confirmed: c.confirmation.confirmed,
+                        confirmation_json: serde_json::to_string(&c.confirmation)?,
+                        blobs,
+                    })
+                })
+                .collect::<serde_json::Result<_>>()?,
         };
         let t = Instant::now();
-        let run_id = store::store_run(pool, &rec, blobs).await?;
+        let run_id = store::store_run(pool, rec, blobs).await?;
         tracing::info!(job = job.id, run = run_id, state = %final_state, store_ms = t.elapsed().as_millis() as u64, "job done");
         Ok(final_state)
     }
 
-    /// The pipeline on a blocking thread, with progress events at most every 100 ms and 1 %,
-    /// then the channels encoded for the store (CPU work too).
+    /// The pipeline on a blocking thread, with progress events at most every 100 ms and 1 %
+    /// (and at each change of phase), then the channels encoded for the store (CPU work too),
+    /// the run's and each confirmation's.
     async fn run_blocking(
         &self,
         job_id: i64,
@@ -81,28 +100,39 @@ impl Scheduler {
         valid: ValidJob,
         baseline: Baseline,
         live: &Live,
-    ) -> anyhow::Result<(ValidJob, Outcome, Vec<store::Blob>)> {
+    ) -> anyhow::Result<(ValidJob, Outcome, Vec<store::Blob>, Vec<Vec<store::Blob>>)> {
         let me = self.clone();
         let live = live.clone();
         let outcome = tokio::task::spawn_blocking(move || {
             let mut last_sent = 0.0f64;
             let mut last_t = Instant::now();
             let detect = hexbench_analysis::DetectConfig::default();
-            let out = pipeline::run(driver.as_ref(), &valid, baseline, &detect, &mut |f| {
-                live.set_progress(f);
-                if f - last_sent >= 0.01 && last_t.elapsed().as_millis() >= 100 {
-                    last_sent = f;
-                    last_t = Instant::now();
-                    me.emit(JobEvent::progress(job_id, f, live.started));
-                }
-                !live.cancelled()
-            });
+            let out = pipeline::run_phased(
+                driver.as_ref(),
+                &valid,
+                baseline,
+                &detect,
+                &mut |f| {
+                    live.set_progress(f);
+                    if f - last_sent >= 0.01 && last_t.elapsed().as_millis() >= 100 {
+                        last_sent = f;
+                        last_t = Instant::now();
+                        me.emit(JobEvent::progress(job_id, f, live.started, live.phase()));
+                    }
+                    !live.cancelled()
+                },
+                &mut |phase| {
+                    live.set_phase(phase.to_string());
+                    me.emit(JobEvent::progress(job_id, live.progress(), live.started, live.phase()));
+                },
+            );
             out.map(|o| {
                 let t = Instant::now();
                 let steps = crate::bridge::sensor_resolution(valid.bench());
                 let blobs = store::encode_channels(&o.recording, &steps, Some(valid.bench().hexapod()));
+                let confirmation_blobs = o.confirmations.iter().map(|c| store::encode_channels(&c.recording, &steps, None)).collect();
                 tracing::debug!(job = job_id, encode_ms = t.elapsed().as_millis() as u64, "channels encoded");
-                (valid, o, blobs)
+                (valid, o, blobs, confirmation_blobs)
             })
         })
         .await?;

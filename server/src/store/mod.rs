@@ -16,6 +16,7 @@
 
 pub mod benches;
 pub mod codec;
+pub mod confirmations;
 pub mod copy;
 pub mod findings;
 pub mod jobs;

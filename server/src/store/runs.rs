@@ -49,6 +49,8 @@ pub struct RunRecord<'a> {
     /// The verdict of a run that has no analysis (a positioning job: `pass` or
     /// `out_of_tolerance`); ignored when `analysis` is set.
     pub verdict: Option<String>,
+    /// Its confirmation measurements, with their channels encoded.
+    pub confirmations: Vec<super::confirmations::NewConfirmation>,
 }
 
 /// One channel encoded for the `channels` table.
@@ -110,7 +112,7 @@ fn six<'a>(rec: &'a Recording, names: &[&str; 6]) -> Option<[&'a [f64]; 6]> {
 
 /// Stores a run with its channels, spectra and findings (with their matches), and moves the
 /// job to its final state, in one transaction. Returns the run id.
-pub async fn store_run(pool: &AnyPool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> sqlx::Result<i64> {
+pub async fn store_run(pool: &AnyPool, r: RunRecord<'_>, blobs: Vec<Blob>) -> sqlx::Result<i64> {
     let verdict = match r.analysis {
         Some(a) => Some(name_of(&a.verdict.verdict)?),
         None => r.verdict.clone(),
@@ -118,7 +120,8 @@ pub async fn store_run(pool: &AnyPool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> s
     let t = std::time::Instant::now();
     let ms = |t: std::time::Instant| t.elapsed().as_secs_f64() * 1e3;
     let mut tx = pool.begin().await?;
-    let run_id = insert_run(&mut tx, r, verdict.as_deref(), blobs.iter().map(|b| b.data.len()).sum()).await?;
+    let bytes = blobs.iter().chain(r.confirmations.iter().flat_map(|c| &c.blobs)).map(|b| b.data.len()).sum();
+    let run_id = insert_run(&mut tx, &r, verdict.as_deref(), bytes).await?;
     let t_channels = std::time::Instant::now();
     insert_channels(&mut tx, run_id, blobs).await?;
     let channels_ms = ms(t_channels);
@@ -128,6 +131,7 @@ pub async fn store_run(pool: &AnyPool, r: &RunRecord<'_>, blobs: Vec<Blob>) -> s
         super::findings::insert_findings(&mut tx, run_id, &a.verdict.findings, r.matches).await?;
     }
     let spectra_ms = ms(t_spectra);
+    super::confirmations::insert(&mut tx, run_id, r.confirmations).await?;
     super::jobs::finish_with_run(&mut tx, r.job_id, r.holder, r.end, run_id, verdict.as_deref(), r.error.as_deref()).await?;
     let t_commit = std::time::Instant::now();
     tx.commit().await?;
