@@ -215,6 +215,39 @@ fn config1_over_the_link_matches_the_in_process_run() {
     }
 }
 
+/// A confirmation measurement runs on the job's own bench: over the link, its narrow sweep
+/// crosses to the controller after the first, and its samples are the in-process ones, bit for
+/// bit (the same spec and seed).
+#[test]
+fn a_confirmation_sweep_runs_over_the_link_like_in_process() {
+    let r = rig(&["--speed", "20"]);
+    let net = r.bench_id("rig");
+    let mut job = config1(12.0);
+    job["confirm"] = json!("always");
+    let a = r.submit(&job, None);
+    let b = r.submit(&job, Some(net));
+    let (ja, jb) = (r.wait(a, 120), r.wait(b, 120));
+    assert_eq!(jb["state"], "succeeded", "{jb}\n{}", r.ctl.log_text());
+    assert_eq!((ja["verdict"].as_str(), jb["verdict"].as_str()), (Some("loose_part"), Some("loose_part")));
+    let confirmations = |j: &Value| r.get(&format!("/api/runs/{}/confirmations", j["run_id"]));
+    let (ca, cb) = (confirmations(&ja), confirmations(&jb));
+    assert_eq!(cb.as_array().unwrap().len(), 1, "{cb}");
+    assert_eq!((cb[0]["measured"].as_bool(), cb[0]["confirmed"].as_bool()), (Some(true), Some(true)), "{cb}");
+    assert_eq!(cb[0]["confirmation"]["reasons"], json!(["always"]));
+    assert_eq!(ca[0]["spec"], cb[0]["spec"]);
+    assert_eq!(ca[0]["confirmation"], cb[0]["confirmation"]);
+    let sig = |j: &Value| r.get(&format!("/api/runs/{}/confirmations/0/signals", j["run_id"]));
+    let (sa, sb) = (sig(&ja), sig(&jb));
+    let n = cb[0]["samples"].as_u64().unwrap() as usize;
+    assert!(n > 20_000, "{cb}");
+    for (x, y) in sa["channels"].as_array().unwrap().iter().zip(sb["channels"].as_array().unwrap()) {
+        assert_eq!(x["samples"].as_array().unwrap().len(), n);
+        assert_eq!(x["samples"], y["samples"], "{}", x["name"]);
+    }
+    let run = r.get(&format!("/api/runs/{}", jb["run_id"]));
+    assert_eq!((run["samples"].as_i64(), run["summary"]["driver"].as_str()), (Some(12001), Some("network")));
+}
+
 #[test]
 fn a_killed_controller_fails_the_job_keeps_the_samples_and_the_service_serves_on() {
     let mut r = rig(&["--speed", "4"]);

@@ -26,7 +26,7 @@ type Table = (&'static str, &'static str, &'static [(&'static str, Ty)]);
 
 /// Every table (parents first) with every column of the latest migration, and its primary key's
 /// order (a unit test holds it to the migrated SQLite schema).
-const SCHEMA: [Table; 14] = [
+const SCHEMA: [Table; 16] = [
     (
         "specimens",
         "id",
@@ -112,6 +112,27 @@ const SCHEMA: [Table; 14] = [
         ],
     ),
     ("channels", "run_id, idx", &[("run_id", Int), ("idx", Int), ("kind", Text), ("name", Text), ("unit", Text), ("data", Bytes)]),
+    (
+        "confirmations",
+        "run_id, idx",
+        &[
+            ("run_id", Int),
+            ("idx", Int),
+            ("candidate_hz", Float),
+            ("spec_json", Text),
+            ("twin_seed", Text),
+            ("sample_rate_hz", Float),
+            ("samples", Int),
+            ("measured", Int),
+            ("confirmed", Int),
+            ("confirmation_json", Text),
+        ],
+    ),
+    (
+        "confirmation_channels",
+        "run_id, confirmation_idx, idx",
+        &[("run_id", Int), ("confirmation_idx", Int), ("idx", Int), ("kind", Text), ("name", Text), ("unit", Text), ("data", Bytes)],
+    ),
     (
         "spectra",
         "run_id, channel, idx",

@@ -128,12 +128,14 @@ fn redact(url: &str) -> String {
 }
 
 /// Every table, parents before children (the order a copy inserts them in).
-pub const TABLES: [&str; 14] = [
+pub const TABLES: [&str; 16] = [
     "specimens",
     "benches",
     "jobs",
     "runs",
     "channels",
+    "confirmations",
+    "confirmation_channels",
     "spectra",
     "findings",
     "baselines",
