@@ -264,6 +264,10 @@ pub struct ExpectedFinding {
     /// The exact set of named warnings the finding carries (default: not checked).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub warnings: Option<Vec<WarningName>>,
+    /// Its confirmation measurement (default: not checked; not one of [`OUTPUTS`]: whether a
+    /// finding is measured again is the job's `confirm`, not the physics).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confirmation: Option<ExpectedConfirmation>,
     /// Outputs deliberately not checked, each with the reason.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub unchecked: BTreeMap<String, String>,
@@ -296,6 +300,22 @@ pub struct Expectation {
     /// with the reason: their failures are reported as `known:` notes, not failures.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub known_failing_seeds: BTreeMap<String, String>,
+    /// How many findings a confirmation measurement did not find again (the verdict's
+    /// `unconfirmed`; default: not checked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unconfirmed: Option<usize>,
+}
+
+/// What a case expects of a finding's confirmation measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpectedConfirmation {
+    /// Measured, and found again.
+    Confirmed,
+    /// Not measured (`confirm: off`, or a certain finding under `auto`).
+    None,
+    /// Asked for, but the bench could not run it: the finding stands with a warning.
+    NotMeasured,
 }
 
 /// What a positioning case expects.
@@ -395,6 +415,16 @@ impl ExpectedFinding {
                 let skip = |n: WarningName| self.unchecked.contains_key(&format!("warnings.{}", n.name()));
                 warnings_mismatch(&f.warnings, w, &skip)
             }),
+            "confirmation" => self.confirmation.and_then(|want| {
+                let got = match &f.confirmation {
+                    None => "none",
+                    Some(c) if !c.measured => "not_measured",
+                    Some(c) if c.confirmed => "confirmed",
+                    Some(_) => "unconfirmed",
+                };
+                let want_name = serde_json::to_value(want).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default();
+                (got != want_name).then(|| format!("confirmation {got}, expected {want_name}"))
+            }),
             _ => None,
         }
     }
@@ -402,8 +432,12 @@ impl ExpectedFinding {
     /// Why a reported finding does not match, or `None` when it does. Fields in
     /// `known_failing` take no part.
     pub fn mismatch(&self, f: &Finding) -> Option<String> {
-        let why: Vec<String> =
-            OUTPUTS.iter().filter(|k| !self.known_failing.contains_key(**k)).filter_map(|k| self.field_mismatch(k, f)).collect();
+        let why: Vec<String> = OUTPUTS
+            .iter()
+            .chain(&["confirmation"])
+            .filter(|k| !self.known_failing.contains_key(**k))
+            .filter_map(|k| self.field_mismatch(k, f))
+            .collect();
         if why.is_empty() { None } else { Some(why.join(", ")) }
     }
 
@@ -568,6 +602,12 @@ impl Expectation {
                 }
             }
         }
+        if let Some(n) = self.unconfirmed
+            && v.unconfirmed.len() != n
+        {
+            let hz: Vec<String> = v.unconfirmed.iter().map(|f| format!("{:.3} Hz", f.frequency_hz)).collect();
+            why.push(format!("{} unconfirmed finding(s) [{}], expected {n}", v.unconfirmed.len(), hz.join(", ")));
+        }
         if why.is_empty() { Ok(()) } else { Err(why) }
     }
 
@@ -623,6 +663,43 @@ pub(crate) mod tests {
 
     fn why(e: &Expectation, f: Finding) -> String {
         e.check(&verdict(f)).err().map(|w| w.join("; ")).unwrap_or_default()
+    }
+
+    /// A finding's confirmation and the verdict's unconfirmed count are checked when given.
+    #[test]
+    fn confirmation_expectations() {
+        use hexbench_analysis::detect::confirm::{ConfirmMethod, Confirmation};
+        let c = |measured, confirmed| Confirmation {
+            method: ConfirmMethod::Sweep,
+            confirmed,
+            measured,
+            reasons: vec![],
+            sweep_hz: [9.0, 13.0],
+            duration_s: 30.0,
+            frequency_hz: None,
+            damping_ratio: None,
+            mass_kg: None,
+            snr: None,
+            note: None,
+        };
+        let with = |conf| Finding { frequency_hz: 11.0, confirmation: conf, ..finding() };
+        let e = expect(r#""confirmation": "confirmed""#);
+        assert_eq!(why(&e, with(Some(c(true, true)))), "");
+        assert!(why(&e, with(None)).contains("confirmation none, expected confirmed"), "{}", why(&e, with(None)));
+        assert!(why(&e, with(Some(c(false, false)))).contains("confirmation not_measured"));
+        assert_eq!(why(&expect(r#""confirmation": "none""#), with(None)), "");
+        assert_eq!(why(&expect(r#""confirmation": "not_measured""#), with(Some(c(false, false)))), "");
+        // Not given: not checked.
+        assert_eq!(why(&expect(r#""tolerance_rel": 0.01"#), with(Some(c(true, true)))), "");
+        let pass: Expectation = serde_json::from_str(r#"{"verdict": "pass", "unconfirmed": 1}"#).unwrap();
+        let mut v = Verdict { verdict: VerdictKind::Pass, confidence: 0.7, findings: vec![], unconfirmed: vec![], warnings: vec![] };
+        assert_eq!(pass.check(&v).unwrap_err(), vec!["0 unconfirmed finding(s) [], expected 1"]);
+        v.unconfirmed.push(with(Some(c(true, false))));
+        assert!(pass.check(&v).is_ok());
+        assert!(
+            serde_json::from_str::<Expectation>(r#"{"verdict": "pass", "findings": [{"frequency_hz": 1.0, "confirmation": "maybe"}]}"#)
+                .is_err()
+        );
     }
 
     /// The mass is checked only when the case gives one, within its relative tolerance.

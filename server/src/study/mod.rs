@@ -528,6 +528,15 @@ pub struct DrawResult {
     pub extra_findings: usize,
     /// Frequencies of the findings, in Hz.
     pub findings_hz: Vec<f64>,
+    /// Confirmation measurements the draw's job made (measured ones).
+    #[serde(default)]
+    pub confirmations: usize,
+    /// Frequencies of the findings its confirmation did not find again (not counted), in Hz.
+    #[serde(default)]
+    pub unconfirmed_hz: Vec<f64>,
+    /// Of its parts, those only an unconfirmed finding matched (lost by confirmation).
+    #[serde(default)]
+    pub unconfirmed_parts: usize,
     /// Why the draw could not run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -647,6 +656,9 @@ pub fn run_draw(spec: &StudySpec, d: &Draw, detect: &DetectConfig, cancel: Optio
         parts: Vec::new(),
         extra_findings: 0,
         findings_hz: Vec::new(),
+        confirmations: 0,
+        unconfirmed_hz: Vec::new(),
+        unconfirmed_parts: 0,
         error: None,
         time_s: 0.0,
     };
@@ -663,6 +675,10 @@ pub fn run_draw(spec: &StudySpec, d: &Draw, detect: &DetectConfig, cancel: Optio
             None => result.error = Some(o.failure.unwrap_or_else(|| "cancelled".into())),
             Some(a) => {
                 let (parts, extra) = judge(spec, &d.parts, &a.verdict.findings);
+                let (lost, _) = judge(spec, &d.parts, &a.verdict.unconfirmed);
+                result.confirmations = o.confirmations.iter().filter(|c| c.confirmation.measured).count();
+                result.unconfirmed_hz = a.verdict.unconfirmed.iter().map(|f| f.frequency_hz).collect();
+                result.unconfirmed_parts = lost.iter().zip(&parts).filter(|(l, p)| l.found && !p.found).count();
                 result.verdict = Some(a.verdict.verdict);
                 result.parts = parts;
                 result.extra_findings = extra;
@@ -729,6 +745,13 @@ pub struct Rates {
     pub onset_right: Proportion,
     /// Found parts loose from the start with an onset reported (a false onset).
     pub false_onset: Proportion,
+    /// Confirmation measurements per draw.
+    pub confirmations_per_run: Option<f64>,
+    /// Findings a confirmation did not find again that match no part (false findings the
+    /// confirmation removed).
+    pub unconfirmed_extra: usize,
+    /// Parts only an unconfirmed finding matched (parts the confirmation lost).
+    pub unconfirmed_parts: usize,
 }
 
 fn rates(draws: &[&DrawResult], part_ok: &dyn Fn(&PartResult) -> bool) -> Rates {
@@ -761,6 +784,9 @@ fn rates(draws: &[&DrawResult], part_ok: &dyn Fn(&PartResult) -> bool) -> Rates 
         mass_within_20pct: count(&|p| p.mass_within_20pct),
         onset_right: count(&|p| p.onset_right),
         false_onset: count(&|p| p.truth.onset_s.is_none().then_some(p.found_onset_s.is_some())),
+        confirmations_per_run: (!ran.is_empty()).then(|| ran.iter().map(|d| d.confirmations).sum::<usize>() as f64 / ran.len() as f64),
+        unconfirmed_extra: ran.iter().map(|d| d.unconfirmed_hz.len() - d.unconfirmed_parts.min(d.unconfirmed_hz.len())).sum(),
+        unconfirmed_parts: ran.iter().map(|d| d.unconfirmed_parts).sum(),
     }
 }
 
@@ -1092,6 +1118,15 @@ pub fn table(r: &StudyReport) -> String {
         prop(&r.onset_right),
         prop(&r.false_onset)
     ));
+    s.insert_str(
+        s.len() - 1,
+        &format!(
+            "confirmation measurements per run {}; findings not confirmed: {} matching no part (removed), {} a part's (lost)\n",
+            r.overall.confirmations_per_run.map_or("n/a".into(), |x| format!("{x:.3}")),
+            r.overall.unconfirmed_extra,
+            r.overall.unconfirmed_parts
+        ),
+    );
     s.push_str("| stratum | draws | false alarms [95 %] | detected [95 %] | extra/run | freq err median / p95 | location right | location unknown | mass within 20 % | onset right |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     s.push_str(&rates_line("all", &r.overall));
