@@ -81,7 +81,7 @@ export async function jobsPage(page) {
     return h('tr', { 'data-job': j.id, 'data-state': j.state },
       h('td.wrap.job-name', `#${j.id}`, j.name ? h('span', ' ', h('strong', j.name)) : null,
         j.notes ? h('div.muted.job-notes', { title: j.notes }, j.notes.length > 80 ? `${j.notes.slice(0, 80)}…` : j.notes) : null), h('td.opt', kind), h('td', { class: 'state' }, badge(j.state)),
-      h('td', p, h('span.muted', ` ${Math.round((j.progress || 0) * 100)} %`)),
+      h('td', p, h('span.muted', progressText(j))),
       h('td', { class: 'eta' }, j.state === 'running' ? fmt.eta(j.eta_s) : '—'),
       h('td.opt', benches.get(j.bench_id) || (j.bench_id ? `bench ${j.bench_id}` : '—')),
       h('td.opt', j.specimen_id ? h('a', { href: `#/specimens/${j.specimen_id}` }, specimens.get(j.specimen_id) || `specimen ${j.specimen_id}`) : '—'),
@@ -89,16 +89,22 @@ export async function jobsPage(page) {
       h('td.opt', fmt.time(j.created_at_ms)), actions);
   }
 
+  // "62 %", and while running the phase its progress events name ("confirm 1/2").
+  function progressText(j) {
+    const pct = ` ${Math.round((j.progress || 0) * 100)} %`;
+    return j.state === 'running' && j.phase ? `${pct} · ${j.phase}` : pct;
+  }
+
   function alertIn(el, e) { el.append(h('span.err', { role: 'alert' }, ` ${e.message}`)); }
 
   function onEvent(kind, ev) {
     const r = rows.get(ev.job_id);
     if (!r) { reload(); return; }
-    const j = { ...r.j, state: ev.state, progress: ev.progress, eta_s: ev.eta_s, verdict: ev.verdict ?? r.j.verdict, run_id: ev.run_id ?? r.j.run_id, error: ev.error ?? r.j.error };
+    const j = { ...r.j, state: ev.state, progress: ev.progress, eta_s: ev.eta_s, phase: ev.phase ?? r.j.phase, verdict: ev.verdict ?? r.j.verdict, run_id: ev.run_id ?? r.j.run_id, error: ev.error ?? r.j.error };
     if ((stateSel.value && stateSel.value !== j.state) || search.value.trim()) { reload(); return; }
     if (kind === 'progress' && r.j.state === j.state) {
       r.tr.querySelector('progress').value = j.progress || 0;
-      r.tr.querySelector('progress').nextSibling.textContent = ` ${Math.round((j.progress || 0) * 100)} %`;
+      r.tr.querySelector('progress').nextSibling.textContent = progressText(j);
       r.tr.querySelector('.eta').textContent = fmt.eta(j.eta_s);
       r.j = j;
       return;

@@ -134,14 +134,23 @@ export async function runPage(page, id) {
   // The job's labels (name, operator, notes): fetched beside the charts, notes editable here.
   labels(run.job_id);
 
-  // Findings table.
+  // Findings table. Each finding's confirmation measurement (a narrow sweep the job added
+  // around an uncertain finding) is in the run's summary, in the verdict.
+  const verdict = (run.summary && run.summary.verdict) || {};
+  const confirmationOf = (f) => ((verdict.findings || []).find((x) => x.frequency_hz === f.frequency_hz) || {}).confirmation;
+  const confirmationText = (c) => {
+    if (!c) return '—';
+    const sweep = `sweep ${fmt.num(c.sweep_hz[0], 1)}–${fmt.num(c.sweep_hz[1], 1)} Hz, ${fmt.num(c.duration_s, 0)} s`;
+    if (!c.measured) return `not measured: ${c.note || ''}`;
+    return c.confirmed ? `confirmed at ${fmt.num(c.frequency_hz, 2)} Hz (${sweep})` : `not found again (${sweep})`;
+  };
   const table = h('div.table-wrap');
   root.append(h('section', { 'aria-labelledby': 'findings-h' }, h('h2', { id: 'findings-h' }, 'Findings'), table));
   if (!findings.length) {
     table.append(empty(run.completed ? 'No findings: nothing rattles beyond the baseline.' : 'This run is incomplete (cancelled): it was not analysed.'));
   } else {
     table.append(h('table', { id: 'findings' },
-      h('thead', h('tr', ['#', 'Frequency (Hz)', 'Strength (dB)', 'Damping (%)', 'DOFs', 'Legs', 'Location', 'Onset (s)', 'Mass (kg)', 'Kind', '']
+      h('thead', h('tr', ['#', 'Frequency (Hz)', 'Strength (dB)', 'Damping (%)', 'DOFs', 'Legs', 'Location', 'Onset (s)', 'Mass (kg)', 'Kind', 'Confirmation', '']
         .map((c, i) => h('th', { scope: 'col', class: i > 0 && i < 4 ? 'num' : null }, c)))),
       h('tbody', findings.map((f, k) => h('tr', { 'data-freq': f.frequency_hz },
         h('td', String(k + 1)), h('td.num.freq', fmt.num(f.frequency_hz, 2)), h('td.num', fmt.num(f.strength_db, 1)), h('td.num', fmt.num(f.damping_ratio * 100, 2)),
@@ -149,6 +158,7 @@ export async function runPage(page, id) {
         h('td.wrap', { title: f.reason || '' }, `${f.region}${f.region === 'offset' ? ` ${fmt.num(f.azimuth_deg, 0)}°` : ''}${f.offset_m != null ? `, ${fmt.num(f.offset_m * 1000, 0)} mm off centre` : ''}`),
         h('td', f.onset_s != null ? fmt.num(f.onset_s, 1) : '—'), h('td.mass', f.mass_kg != null ? `${fmt.num(f.mass_kg, 3)}${f.mass_std_err_kg != null ? ` ± ${fmt.num(f.mass_std_err_kg, 3)}` : ''}` : '—'),
         h('td.kind.wrap', findingKind(f)),
+        h('td.confirmation.wrap', confirmationText(confirmationOf(f))),
         h('td.wrap.actions', h('button.small', { type: 'button', 'aria-label': `Zoom the spectra to ${fmt.num(f.frequency_hz, 1)} Hz`, onclick: () => zoomSpectra(f.frequency_hz * 0.8, f.frequency_hz * 1.2) }, 'Zoom'), ' ',
           f.signature ? null : confirmButton(id, f, k, (e, sg) => {
             const row = table.querySelectorAll('tbody tr')[k];
@@ -156,6 +166,12 @@ export async function runPage(page, id) {
             row.querySelector('td.kind').replaceChildren(`known fault: ${sg.name} (confirmed here) `, h('a', { href: '#/signatures' }, 'library'));
             row.querySelector('button.confirm').remove();
           })))))));
+  }
+
+  // Findings a confirmation measurement did not find again: listed, not counted.
+  if ((verdict.unconfirmed || []).length) {
+    table.append(h('p.muted', { id: 'unconfirmed' }, 'Not confirmed by a second measurement, so not counted: ',
+      verdict.unconfirmed.map((f) => `${fmt.num(f.frequency_hz, 2)} Hz (${(f.confirmation && f.confirmation.note) || 'not found again'})`).join('; ')));
   }
 
   // Top view.
