@@ -396,6 +396,14 @@ pub fn confirmation_spec(job: &ValidJob, plan: &SweepPlan, index: usize) -> Opti
     Some(spec)
 }
 
+/// The detector settings of a confirmation's analysis: `detect` with the confirmation's
+/// threshold (`cfg.min_snr`), no mass plausibility rule and no driven-wrench share (see
+/// [`ConfirmConfig::min_snr`]): the candidate passed both in the first sweep, and the
+/// confirmation asks only whether a resonance the twin lacks is there again.
+pub fn confirmation_detect(detect: &DetectConfig, cfg: &ConfirmConfig) -> DetectConfig {
+    DetectConfig { min_snr: cfg.min_snr, min_part_mass_kg: 0.0, min_driven_share: 0.0, ..*detect }
+}
+
 /// Confirms the findings the job's `confirm` selects ([`select_for_confirmation`]): for each,
 /// the narrow sweep of [`confirm::plan_sweep`] on the job's own `driver` beside its rigid twin,
 /// analysed with the confirmation's threshold (`cfg.min_snr`), judged
@@ -417,7 +425,7 @@ pub fn confirm_findings(
 ) -> Result<(Vec<ConfirmationRun>, bool), PipelineError> {
     let picks = select_for_confirmation(job, analysis, cfg);
     let Excitation::Sweep(first) = &job.spec().excitation else { return Ok((Vec::new(), false)) };
-    let conf_detect = DetectConfig { min_snr: cfg.min_snr, ..*detect };
+    let conf_detect = confirmation_detect(detect, cfg);
     let n = picks.len();
     let mut cancelled = false;
     let mut runs = Vec::with_capacity(n);

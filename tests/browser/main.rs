@@ -222,6 +222,7 @@ fn dashboard_runs_config1_end_to_end_in_chromium() {
     check_notes_search_and_report(&s, &server.base, &out);
     check_library_and_compare(&s, &server.base, &out);
     check_baseline_band(&s, &server.base, &out);
+    check_confirmation(&s, &server.base);
 
     // 5c. An invalid field shows the API's message next to it.
     s.goto(&format!("{}/#/new", server.base));
@@ -623,6 +624,40 @@ fn check_baseline_band(s: &Session, base: &str, out: &Path) {
     let want = format!("{:.2} / {:.2}", loose["median_abs_db"].as_f64().unwrap(), loose["p95_abs_db"].as_f64().unwrap());
     assert!(cells.contains(&want), "{want} not in {cells:?}");
     s.screenshot(&out.join("specimen-drift.png"));
+}
+
+/// A finding measured again by its job's confirmation sweep (issue 18 item 4): the run page's
+/// findings table says so, with the confirmation's frequency and sweep, as the run's summary has
+/// them.
+fn check_confirmation(s: &Session, base: &str) {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/threshold-30g.json")).unwrap();
+    let job = serde_json::from_str::<Value>(&text).unwrap()["job"].clone();
+    let r = reqwest::blocking::Client::new().post(format!("{base}/api/jobs")).json(&json!({ "job": job })).send().unwrap();
+    assert_eq!(r.status(), 201);
+    let id = r.json::<Value>().unwrap()["id"].as_i64().unwrap();
+    let t = Instant::now();
+    let run = loop {
+        let (_, j) = get(base, &format!("/api/jobs/{id}"));
+        if j["state"] == "succeeded" {
+            break j["run_id"].as_i64().unwrap();
+        }
+        assert!(t.elapsed().as_secs() < 120, "{j}");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let (_, summary) = get(base, &format!("/api/runs/{run}"));
+    let c = &summary["summary"]["verdict"]["findings"][0]["confirmation"];
+    assert_eq!(c["confirmed"], true, "{summary}");
+    s.goto(&format!("{base}/#/runs/{run}"));
+    s.wait("the findings table", 60, || s.try_find("#findings td.confirmation"));
+    let cell = s.text(&s.find("#findings td.confirmation"));
+    let want = format!(
+        "confirmed at {:.2} Hz (sweep {:.1}–{:.1} Hz",
+        c["frequency_hz"].as_f64().unwrap(),
+        c["sweep_hz"][0].as_f64().unwrap(),
+        c["sweep_hz"][1].as_f64().unwrap()
+    );
+    assert!(cell.starts_with(&want), "{cell:?}, expected {want:?}");
+    assert!(s.try_find("#unconfirmed").is_none(), "nothing unconfirmed");
 }
 
 /// A regression while it runs (issue 20): state and progress, cases filling in without a reload,

@@ -40,7 +40,12 @@ pub struct ConfirmConfig {
     /// The acceptance threshold on the fit z-score inside the confirmation's narrow band
     /// (default 5). Lower than `DetectConfig::min_snr`: the search there spans tens of
     /// `(fn, zeta)` cells, not hundreds, at a frequency known beforehand (the same argument as
-    /// `tail_min_snr`).
+    /// `tail_min_snr`). The confirmation's analysis also drops the mass plausibility rule
+    /// (`min_part_mass_kg`) and the driven wrench's share of the fit (`min_driven_share`; the
+    /// coefficient must still be significant there): the candidate passed both in the first
+    /// sweep, and over a narrow band the full model's coefficient the mass rule reads trades
+    /// against the slope term (a 37 g part read 17 g, a 23 g one 3 g, in the default study),
+    /// while a broad part's share there fell to 0.09.
     pub min_snr: f64,
     /// The confirmation's finding must lie within `max(tolerance_zetas x zeta, min
     /// tolerance_rel)` of the candidate's frequency, relative (default 1 and 0.02).
@@ -122,8 +127,9 @@ pub struct SweepPlan {
 
 /// Why `f` is not certain, from the `analysis` it came from (empty: certain). The reasons,
 /// each checked against `cfg`: a low snr, a frequency near the analysed band's ends, a
-/// non-linear or broad resonance, no significant coefficient in the driven pose DOF, and (with
-/// a bench model) a mass the driven wrench does not resolve.
+/// non-linear or broad resonance, and not seen in the channel the part must show in: with a
+/// mass estimate (a bench model, a translational sweep) a mass the driven wrench does not
+/// resolve, else no significant coefficient in the driven pose DOF.
 pub fn needs_confirmation(f: &Finding, analysis: &Analysis, cfg: &ConfirmConfig) -> Vec<String> {
     let mut why = Vec::new();
     if f.snr.is_nan() || f.snr < cfg.certain_snr {
@@ -139,14 +145,21 @@ pub fn needs_confirmation(f: &Finding, analysis: &Analysis, cfg: &ConfirmConfig)
     if f.damping_ratio > cfg.broad_zeta {
         why.push(format!("broad (damping {:.3} above {})", f.damping_ratio, cfg.broad_zeta));
     }
-    let driven_pose = analysis.reference.strip_prefix("cmd_").unwrap_or(&analysis.reference);
-    if !f.dofs.iter().any(|d| d == driven_pose) {
-        why.push(format!("not significant in the driven DOF {driven_pose}"));
-    }
-    if let (Some(m), Some(se)) = (f.mass_kg, f.mass_std_err_kg)
-        && (m.is_nan() || m.abs() < cfg.certain_mass_sigma * se)
-    {
-        why.push(format!("mass {m:.3} kg within {} standard errors ({se:.3} kg)", cfg.certain_mass_sigma));
+    // The channel a part must show in: the driven wrench where there is one (a part always
+    // pushes on the actuators; a stiff position loop can hide it from the pose), else the
+    // driven pose DOF.
+    match (f.mass_kg, f.mass_std_err_kg) {
+        (Some(m), Some(se)) => {
+            if m.is_nan() || m.abs() < cfg.certain_mass_sigma * se {
+                why.push(format!("mass {m:.3} kg within {} standard errors ({se:.3} kg)", cfg.certain_mass_sigma));
+            }
+        }
+        _ => {
+            let driven_pose = analysis.reference.strip_prefix("cmd_").unwrap_or(&analysis.reference);
+            if !f.dofs.iter().any(|d| d == driven_pose) {
+                why.push(format!("not significant in the driven DOF {driven_pose}"));
+            }
+        }
     }
     why
 }
@@ -317,7 +330,11 @@ mod tests {
         assert_eq!(why(&Finding { nonlinear: true, ..finding(11.0, 0.03, 200.0) }), vec!["non-linear"]);
         assert!(why(&finding(11.0, 0.081, 200.0))[0].starts_with("broad"));
         assert!(why(&finding(11.0, 0.08, 200.0)).is_empty());
-        assert_eq!(why(&Finding { dofs: vec!["x".into()], ..finding(11.0, 0.03, 200.0) }), vec!["not significant in the driven DOF z"]);
+        // The driven pose DOF is asked for only without a mass estimate.
+        let pose_only = |dofs: Vec<String>| Finding { dofs, mass_kg: None, mass_std_err_kg: None, ..finding(11.0, 0.03, 200.0) };
+        assert_eq!(why(&pose_only(vec!["x".into()])), vec!["not significant in the driven DOF z"]);
+        assert!(why(&pose_only(vec!["z".into()])).is_empty());
+        assert!(why(&Finding { dofs: vec!["x".into()], ..finding(11.0, 0.03, 200.0) }).is_empty());
         // 0.5 kg at 0.1 kg standard error is exactly 5 sigma: resolved; at 0.11 kg it is not.
         assert!(why(&Finding { mass_std_err_kg: Some(0.1), ..finding(11.0, 0.03, 200.0) }).is_empty());
         assert!(why(&Finding { mass_std_err_kg: Some(0.11), ..finding(11.0, 0.03, 200.0) })[0].starts_with("mass 0.500 kg"));

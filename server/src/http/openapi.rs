@@ -652,7 +652,7 @@ pub fn job_spec_schemas() -> Map<String, Value> {
                 "noise": r("NoiseSpec"),
                 "seed": {"type": "integer", "minimum": 0, "maximum": u64::MAX, "default": 0, "description": "Seed of every random number of the run (default 0)."},
                 "confirm": {"type": "string", "enum": ["auto", "off", "always"], "default": "auto",
-                    "description": "Which findings get a confirmation measurement in the same job (a slow, narrow sweep around each on the same bench, beside its rigid twin): `auto` the uncertain ones (low snr, near the band's edge, non-linear, broad, not significant in the driven DOF, mass not resolved), `always` every one, `off` none. A finding that needed it counts only once confirmed (default auto)."}
+                    "description": "Which findings get a confirmation measurement in the same job (a slow, narrow sweep around each on the same bench, beside its rigid twin): `auto` the uncertain ones (low snr, near the band's edge, non-linear, broad, mass not resolved or, without a mass estimate, not significant in the driven DOF), `always` every one, `off` none. A finding that needed it counts only once confirmed (default auto)."}
             }
         }),
     );
