@@ -228,10 +228,11 @@ pub fn run(
     detect: &DetectConfig,
     progress: &mut dyn FnMut(f64) -> bool,
 ) -> Result<Outcome, PipelineError> {
-    run_phased(driver, job, baseline, detect, progress, &mut |_| ())
+    run_phased(driver, job, baseline, detect, &ConfirmConfig::default(), progress, &mut |_| ())
 }
 
-/// [`run`], telling `phase` what it does at each change.
+/// [`run`] with the confirmation settings `confirm` (the default ones, except in tests of a
+/// deliberately broken confirmation), telling `phase` what it does at each change.
 ///
 /// # Errors
 /// As [`run`].
@@ -240,6 +241,7 @@ pub fn run_phased(
     job: &ValidJob,
     baseline: Baseline,
     detect: &DetectConfig,
+    confirm: &ConfirmConfig,
     progress: &mut dyn FnMut(f64) -> bool,
     phase: &mut dyn FnMut(Phase),
 ) -> Result<Outcome, PipelineError> {
@@ -302,7 +304,7 @@ pub fn run_phased(
     let mut analysis = analyze(job, &recording, &baselines, detect)?;
     timing.analyze_s = t2.elapsed().as_secs_f64();
     let t3 = Instant::now();
-    let (confirmations, cancelled) = confirm_findings(driver, job, &mut analysis, detect, &ConfirmConfig::default(), progress, phase)?;
+    let (confirmations, cancelled) = confirm_findings(driver, job, &mut analysis, detect, confirm, progress, phase)?;
     if !confirmations.is_empty() {
         timing.confirm_s = t3.elapsed().as_secs_f64();
     }
@@ -578,9 +580,15 @@ mod tests {
     fn a_weak_part_is_confirmed_and_off_keeps_the_first_sweeps_finding() {
         let mut phases = Vec::new();
         let spec = weak_part();
-        let o = run_phased(&InProcess, &spec.validate().unwrap(), Baseline::RigidTwin, &DetectConfig::default(), &mut |_| true, &mut |p| {
-            phases.push(p)
-        })
+        let o = run_phased(
+            &InProcess,
+            &spec.validate().unwrap(),
+            Baseline::RigidTwin,
+            &DetectConfig::default(),
+            &ConfirmConfig::default(),
+            &mut |_| true,
+            &mut |p| phases.push(p),
+        )
         .unwrap();
         assert_eq!(phases, vec![Phase::Measure, Phase::Analyse, Phase::Confirm { index: 1, of: 1 }]);
         let v = &o.analysis.as_ref().unwrap().verdict;

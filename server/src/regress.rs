@@ -6,7 +6,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-use hexbench_analysis::{DetectConfig, Verdict, VerdictKind};
+use hexbench_analysis::{ConfirmConfig, DetectConfig, Verdict, VerdictKind};
 use serde::Serialize;
 
 pub use crate::catalog::{CaseText, list_cases};
@@ -58,6 +58,9 @@ pub struct Rates {
 pub struct RunOptions<'a> {
     /// The detector configuration (the default one, except in tests of a broken detector).
     pub detect: &'a DetectConfig,
+    /// The confirmation settings (the default ones, except in tests of a broken
+    /// confirmation).
+    pub confirm: &'a ConfirmConfig,
     /// When set, running cases stop within one control cycle and come back `cancelled`.
     pub cancel: Option<&'a AtomicBool>,
     /// Each case runs on at least this many seeds ([`case_seeds`]; 1: its own).
@@ -68,7 +71,10 @@ pub struct RunOptions<'a> {
 pub fn run_case(path: &Path) -> CaseResult {
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     match std::fs::read_to_string(path) {
-        Ok(text) => run_case_text(&CaseText { name, text }, RunOptions { detect: &DetectConfig::default(), cancel: None, seeds: 1 }),
+        Ok(text) => run_case_text(
+            &CaseText { name, text },
+            RunOptions { detect: &DetectConfig::default(), confirm: &ConfirmConfig::default(), cancel: None, seeds: 1 },
+        ),
         Err(e) => CaseResult {
             name,
             description: String::new(),
@@ -229,7 +235,7 @@ fn run_seed(
             Baseline::Recordings(vec![crate::bridge::recording_of(&out)])
         }
     };
-    let o = pipeline::run(&InProcess, job, baseline, opts.detect, &mut |_| !cancelled()).map_err(err)?;
+    let o = pipeline::run_phased(&InProcess, job, baseline, opts.detect, opts.confirm, &mut |_| !cancelled(), &mut |_| ()).map_err(err)?;
     match (o.analysis, o.positioning, &expected.positioning) {
         (Some(analysis), _, _) => {
             let verdict = analysis.verdict;
@@ -567,7 +573,21 @@ mod tests {
     }
 
     fn run(cases: &[CaseText], detect: &DetectConfig) -> Vec<CaseResult> {
-        run_case_texts(cases, 2, RunOptions { detect, cancel: None, seeds: 1 }, &|_, _| {})
+        run_case_texts(cases, 2, RunOptions { detect, confirm: &ConfirmConfig::default(), cancel: None, seeds: 1 }, &|_, _| {})
+    }
+
+    /// The cases with `confirm: off` in their jobs: a detector's rules, each on its own (a
+    /// confirmation measurement is a second layer, and would hide a broken rule's extra
+    /// finding).
+    fn unconfirmed(cases: Vec<CaseText>) -> Vec<CaseText> {
+        cases
+            .into_iter()
+            .map(|c| {
+                let mut v: serde_json::Value = serde_json::from_str(&c.text).unwrap();
+                v["job"]["confirm"] = serde_json::json!("off");
+                CaseText { name: c.name, text: v.to_string() }
+            })
+            .collect()
     }
 
     /// Issue 8 acceptance: a deliberately broken detector fails the catalog. A few cases go
@@ -590,7 +610,7 @@ mod tests {
         assert!(good.iter().all(|r| r.pass), "{}", table(&good));
         for (what, detect, must_fail, why) in broken_detectors() {
             assert!(names.contains(&must_fail), "{must_fail} is not in the subset");
-            let bad = run(&cases(&[must_fail]), &detect);
+            let bad = run(&unconfirmed(cases(&[must_fail])), &detect);
             assert!(bad.iter().all(|r| !r.pass), "{what} should fail {must_fail}:\n{}", table(&bad));
             let reasons = bad[0].reasons.join("; ");
             assert!(reasons.contains(why), "{what} should fail {must_fail} with {why:?}, not: {reasons}");
@@ -598,6 +618,21 @@ mod tests {
                 assert!(bad[0].reasons.iter().all(|w| false_alarm(w)), "{what}: {must_fail} fails for other than false alarms: {reasons}");
             }
         }
+        // A confirmation that never confirms (its threshold 1e9) loses the weak part it
+        // measures; one that measures nothing (a cap of 0) keeps the broad extra finding a
+        // broken tail rule lets through, which the default confirmation measures and removes.
+        let never = ConfirmConfig { min_snr: 1e9, ..ConfirmConfig::default() };
+        let o = RunOptions { detect: &DetectConfig::default(), confirm: &never, cancel: None, seeds: 1 };
+        let bad = run_case_texts(&cases(&["threshold-30g"]), 2, o, &|_, _| {});
+        assert!(!bad[0].pass && bad[0].reasons.join("; ").contains("verdict Pass, expected LoosePart"), "{}", table(&bad));
+        let no_tails = DetectConfig { tail_zeta_ratio: 0.0, ..DetectConfig::default() };
+        let tails = cases(&["noise10x-config3-tails"]);
+        let layered = run(&tails, &no_tails);
+        assert!(layered[0].pass, "the default confirmation removes the tail rule's extra finding:\n{}", table(&layered));
+        let none = ConfirmConfig { max_confirmations: 0, ..ConfirmConfig::default() };
+        let o = RunOptions { detect: &no_tails, confirm: &none, cancel: None, seeds: 1 };
+        let bad = run_case_texts(&tails, 2, o, &|_, _| {});
+        assert!(!bad[0].pass && bad[0].reasons.join("; ").contains("unexpected finding"), "{}", table(&bad));
     }
 
     /// The manual full-catalog check (`cargo test -p hexbench-server --release full_catalog
@@ -614,7 +649,12 @@ mod tests {
         let mut measured = Vec::new();
         let mut wrong = Vec::new();
         for (what, detect, must_fail, _) in broken_detectors() {
-            let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None, seeds: 1 }, &|_, _| {});
+            let results = run_case_texts(
+                &cases,
+                threads,
+                RunOptions { detect: &detect, confirm: &ConfirmConfig::default(), cancel: None, seeds: 1 },
+                &|_, _| {},
+            );
             let failed: Vec<&str> = results.iter().filter(|r| !r.pass).map(|r| r.name.as_str()).collect();
             println!("== broken detector: {what}: {} of {} cases fail: {failed:?}\n{}", failed.len(), results.len(), table(&results));
             // A breakage whose guard is a pending case (tests/faults-pending) may pass the
@@ -814,7 +854,12 @@ mod tests {
     fn a_cancelled_run_starts_no_case() {
         let cases = cases(&["seed001-config0", "seed001-config1"]);
         let stop = AtomicBool::new(true);
-        let r = run_case_texts(&cases, 2, RunOptions { detect: &DetectConfig::default(), cancel: Some(&stop), seeds: 1 }, &|_, _| {});
+        let r = run_case_texts(
+            &cases,
+            2,
+            RunOptions { detect: &DetectConfig::default(), confirm: &ConfirmConfig::default(), cancel: Some(&stop), seeds: 1 },
+            &|_, _| {},
+        );
         assert!(r.is_empty());
     }
 }

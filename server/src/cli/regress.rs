@@ -44,7 +44,12 @@ pub fn regress(dir: Option<&Path>, junit: Option<&Path>, jobs: Option<usize>, se
     };
     print(&table_header(w));
     let detect = hexbench_analysis::DetectConfig::default();
-    let results = run_case_texts(&cases, threads, RunOptions { detect: &detect, cancel: None, seeds }, &|_, r| print(&table_line(r, w)));
+    let results = run_case_texts(
+        &cases,
+        threads,
+        RunOptions { detect: &detect, confirm: &hexbench_analysis::ConfirmConfig::default(), cancel: None, seeds },
+        &|_, r| print(&table_line(r, w)),
+    );
     print(&table_rates(&results));
     if let Some(path) = junit {
         std::fs::write(path, junit_xml(&results)).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;

@@ -33,7 +33,15 @@ impl Scheduler {
         let text = CaseText { name: case.name, text: case.text };
         let result = tokio::task::spawn_blocking(move || {
             let detect = hexbench_analysis::DetectConfig::default();
-            run_case_text(&text, RunOptions { detect: &detect, cancel: Some(stop.as_ref()), seeds: 1 })
+            run_case_text(
+                &text,
+                RunOptions {
+                    detect: &detect,
+                    confirm: &hexbench_analysis::ConfirmConfig::default(),
+                    cancel: Some(stop.as_ref()),
+                    seeds: 1,
+                },
+            )
         })
         .await?;
         live.set_progress(1.0);

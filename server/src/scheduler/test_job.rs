@@ -112,6 +112,7 @@ impl Scheduler {
                 &valid,
                 baseline,
                 &detect,
+                &hexbench_analysis::ConfirmConfig::default(),
                 &mut |f| {
                     live.set_progress(f);
                     if f - last_sent >= 0.01 && last_t.elapsed().as_millis() >= 100 {

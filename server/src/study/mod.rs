@@ -378,7 +378,7 @@ fn draw_once(spec: &StudySpec, rng: &mut ChaCha8Rng) -> (JobSpec, Option<(JobSpe
         sample_rate_hz: 1000.0,
         noise: NoiseSpec { scale: noise },
         seed,
-        confirm: hexbench_sim::Confirm::Auto,
+        confirm: spec.confirm,
     };
     let stored = chance(rng, spec.baseline.stored_fraction);
     let b = &spec.baseline;

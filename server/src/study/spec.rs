@@ -212,6 +212,11 @@ pub struct StudySpec {
     /// draws on the stiff, damped servo; `{"params": {"spring": {...}}}` on a changed one).
     #[serde(default)]
     pub pneumatic_bench: Option<serde_json::Value>,
+    /// The `confirm` of every draw's job (`auto`, the default; `off`: the first sweep's
+    /// findings stand, as before confirmation measurements; `always`). It draws nothing: the
+    /// same seed gives the same draws whatever it is.
+    #[serde(default)]
+    pub confirm: hexbench_sim::Confirm,
 }
 
 impl Default for StudySpec {
@@ -292,6 +297,7 @@ impl Default for StudySpec {
             },
             benches: Benches { pneumatic, electric },
             pneumatic_bench: None,
+            confirm: hexbench_sim::Confirm::Auto,
         }
     }
 }
