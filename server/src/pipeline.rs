@@ -410,12 +410,14 @@ pub fn confirmation_detect(detect: &DetectConfig, cfg: &ConfirmConfig) -> Detect
 /// the narrow sweep of [`confirm::plan_sweep`] on the job's own `driver` beside its rigid twin,
 /// analysed with the confirmation's threshold (`cfg.min_snr`), judged
 /// ([`confirm::judge`]) and applied to the verdict ([`confirm::apply_confirmations`]).
-/// A sweep the bench refuses or loses leaves its finding standing, with a warning. Progress
+/// A sweep the bench refuses or loses, or whose analysis cannot be made, leaves its finding
+/// standing, with a warning. Progress
 /// goes from 0.95 to 0.99 over the confirmations. Returns them, and whether the caller
 /// cancelled during them (the ones left are then not measured).
 ///
 /// # Errors
-/// When a confirmation's analysis fails.
+/// None today: every failure of a confirmation is its `not_measured` judgement (the `Result`
+/// keeps the pipeline's shape).
 pub fn confirm_findings(
     driver: &dyn BenchDriver,
     job: &ValidJob,
@@ -469,8 +471,12 @@ pub fn confirm_findings(
                 Ok(None) => return Ok((rec, confirm::not_measured(reasons.clone(), &plan, "its rigid twin was stopped".into()))),
                 Err(e) => return Ok((rec, confirm::not_measured(reasons.clone(), &plan, format!("its rigid twin: {e}")))),
             };
-            let found = analyze(&valid, &rec, &[twin_rec], &conf_detect)?;
-            Ok((rec, confirm::judge(&f, reasons.clone(), &plan, &found.verdict, cfg)))
+            // An analysis that cannot be made (a band cut too narrow by a loss of control)
+            // leaves the finding standing, like a sweep the bench could not run.
+            match analyze(&valid, &rec, &[twin_rec], &conf_detect) {
+                Ok(found) => Ok((rec, confirm::judge(&f, reasons.clone(), &plan, &found.verdict, cfg))),
+                Err(e) => Ok((rec, confirm::not_measured(reasons.clone(), &plan, format!("its analysis: {e}")))),
+            }
         };
         let (recording, confirmation) = run_one()?;
         judged.push((i, confirmation.clone()));
@@ -674,6 +680,27 @@ mod tests {
             v.findings[1].warnings.iter().any(|w| w.starts_with("not confirmed: the bench cannot run it")),
             "{:?}",
             v.findings[1].warnings
+        );
+    }
+
+    /// A confirmation whose analysis cannot be made (here: a detector setting its stages
+    /// refuse) leaves the finding standing with the reason, and the job goes on.
+    #[test]
+    fn a_confirmation_that_cannot_be_analysed_leaves_the_finding() {
+        let spec = JobSpec { confirm: Confirm::Always, ..weak_part() };
+        let valid = spec.validate().unwrap();
+        let mut a = run_spec(&JobSpec { confirm: Confirm::Off, ..spec }).analysis.unwrap();
+        let refused = DetectConfig { frf_headroom: 1.0, ..DetectConfig::default() };
+        let (runs, _) =
+            confirm_findings(&InProcess, &valid, &mut a, &refused, &ConfirmConfig::default(), &mut |_| true, &mut |_| ()).unwrap();
+        let c = &runs[0].confirmation;
+        assert!(!c.measured && c.note.as_deref().unwrap().starts_with("its analysis: "), "{c:?}");
+        assert!(runs[0].recording.len() > 30_000, "the sweep itself ran and is kept");
+        assert_eq!((a.verdict.verdict, a.verdict.findings.len()), (VerdictKind::LoosePart, 1));
+        assert!(
+            a.verdict.findings[0].warnings.iter().any(|w| w.starts_with("not confirmed: its analysis")),
+            "{:?}",
+            a.verdict.findings[0].warnings
         );
     }
 
