@@ -76,20 +76,13 @@ pub(super) async fn insert(tx: &mut AnyConnection, run_id: i64, confirmations: V
         .bind(c.confirmation_json)
         .execute(&mut *tx)
         .await?;
-        for (idx, b) in c.blobs.into_iter().enumerate() {
-            sqlx::query(
-                "INSERT INTO confirmation_channels (run_id, confirmation_idx, idx, kind, name, unit, data) VALUES ($1, $2, $3, $4, $5, $6, $7)",
-            )
-            .bind(run_id)
-            .bind(k as i64)
-            .bind(idx as i64)
-            .bind(b.kind)
-            .bind(b.name)
-            .bind(b.unit)
-            .bind(b.data)
-            .execute(&mut *tx)
-            .await?;
-        }
+        super::runs::insert_blobs(
+            tx,
+            "INSERT INTO confirmation_channels (run_id, confirmation_idx, idx, kind, name, unit, data) VALUES ($1, $2, $3, $4, $5, $6, $7)",
+            &[run_id, k as i64],
+            c.blobs,
+        )
+        .await?;
     }
     Ok(())
 }

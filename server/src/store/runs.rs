@@ -167,16 +167,18 @@ async fn insert_run(tx: &mut AnyConnection, r: &RunRecord<'_>, verdict: Option<&
 }
 
 async fn insert_channels(tx: &mut AnyConnection, run_id: i64, blobs: Vec<Blob>) -> sqlx::Result<()> {
+    insert_blobs(tx, "INSERT INTO channels (run_id, idx, kind, name, unit, data) VALUES ($1, $2, $3, $4, $5, $6)", &[run_id], blobs).await
+}
+
+/// Inserts encoded channels with `sql`, whose parameters are `keys`, then the channel's index,
+/// kind, name, unit and data (the `channels` table, and the confirmations' own).
+pub(super) async fn insert_blobs(tx: &mut AnyConnection, sql: &'static str, keys: &[i64], blobs: Vec<Blob>) -> sqlx::Result<()> {
     for (idx, b) in blobs.into_iter().enumerate() {
-        sqlx::query("INSERT INTO channels (run_id, idx, kind, name, unit, data) VALUES ($1, $2, $3, $4, $5, $6)")
-            .bind(run_id)
-            .bind(idx as i64)
-            .bind(b.kind)
-            .bind(b.name)
-            .bind(b.unit)
-            .bind(b.data)
-            .execute(&mut *tx)
-            .await?;
+        let mut q = sqlx::query(sql);
+        for k in keys {
+            q = q.bind(*k);
+        }
+        q.bind(idx as i64).bind(b.kind).bind(b.name).bind(b.unit).bind(b.data).execute(&mut *tx).await?;
     }
     Ok(())
 }
